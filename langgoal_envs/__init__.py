@@ -1,0 +1,36 @@
+"""LangGoal: language-conditioned, sparse-reward RL environments with hindsight teachers.
+
+``import langgoal_envs`` registers every environment with Gymnasium::
+
+    import gymnasium as gym
+    import langgoal_envs
+
+    env = gym.make("LangGoal/KGW-Compose-v0")
+"""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+__version__ = "0.1.0"
+
+#: Every registered env id with its constructor arguments.
+KGW_ENVS: dict[str, dict] = {
+    "LangGoal/KGW-Single-v0": {"variant": "single", "n_lava": 3},
+    "LangGoal/KGW-Single-6Lava-v0": {"variant": "single", "n_lava": 6},
+    "LangGoal/KGW-Compose-v0": {"variant": "compose", "n_lava": 3},
+}
+
+for _env_id, _kwargs in KGW_ENVS.items():
+    if _env_id not in registry:
+        register(
+            id=_env_id,
+            entry_point="langgoal_envs.kgw.env:KrazyGridEnv",
+            vector_entry_point="langgoal_envs.kgw.vector:KrazyGridVectorEnv",
+            kwargs=dict(_kwargs),
+        )
+
+
+def env_ids() -> tuple[str, ...]:
+    """All LangGoal env ids registered with Gymnasium."""
+    return tuple(k for k in registry if k.startswith("LangGoal/"))

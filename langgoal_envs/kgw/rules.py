@@ -1,0 +1,140 @@
+"""KrazyGrid World rules as lookup tables, shared by the single and the batched env.
+
+Both envs step through the same tables (moves, tile events, termination) and
+draw layouts from the same counter-based sampler, so the same seed gives the
+same trajectory in either (tested). Keeping every rule in a table makes the
+batched env a handful of numpy gathers per step.
+
+Achievement code (7 bits, what a step's ``info["achieved_mask"]`` and
+``info["ended"]`` encode): bits 0-2 red/blue/green goal reached, bits 3-5
+red/blue/green lava reached, bit 6 the episode has ended at this step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+SIZE = 9
+N_CELLS = SIZE * SIZE
+COLOURS: tuple[str, ...] = ("red", "blue", "green")
+FUNCTIONS: tuple[str, ...] = ("normal", "goal", "lava")
+NORMAL, GOAL, LAVA = 0, 1, 2
+N_GOALS = 3
+
+# Observation channels: one-hot function ++ one-hot colour ++ agent plane.
+CHANNELS: tuple[str, ...] = FUNCTIONS + COLOURS + ("agent",)
+AGENT_CHANNEL = len(CHANNELS) - 1
+
+ACTIONS: tuple[str, ...] = ("up", "down", "left", "right", "flag")
+UP, DOWN, LEFT, RIGHT, FLAG = range(5)
+_DELTAS = {UP: (-1, 0), DOWN: (1, 0), LEFT: (0, -1), RIGHT: (0, 1), FLAG: (0, 0)}
+
+GOAL_BITS = 0b000111
+LAVA_BITS = 0b111000
+ENDED_BIT = 1 << 6
+N_CODES = 1 << 7
+
+#: History vector order (compose observation ``"history"``).
+EVENT_NAMES: tuple[str, ...] = tuple(f"{c} goal" for c in COLOURS) + tuple(f"{c} lava" for c in COLOURS)
+
+
+def _next_position_table() -> np.ndarray:
+    """NEXT[cell, action] -> cell after the move; bumping into the border stays put."""
+    table = np.zeros((N_CELLS, len(ACTIONS)), dtype=np.int64)
+    for cell in range(N_CELLS):
+        r, c = divmod(cell, SIZE)
+        for a, (dr, dc) in _DELTAS.items():
+            nr, nc = min(max(r + dr, 0), SIZE - 1), min(max(c + dc, 0), SIZE - 1)
+            table[cell, a] = nr * SIZE + nc
+    return table
+
+
+NEXT = _next_position_table()
+#: EVENT[function * 3 + colour] -> achievement bit set by entering that tile.
+EVENT = np.array([0, 0, 0, 1, 2, 4, 8, 16, 32], dtype=np.int64)
+_GOALS_REACHED = np.array([bin(m & GOAL_BITS).count("1") for m in range(N_CODES)])
+#: Termination by what has been reached (the flag is handled by the envs).
+TERMINATES = {
+    # single-goal: any goal or any lava ends the episode
+    "single": np.array([m & (GOAL_BITS | LAVA_BITS) != 0 for m in range(N_CODES)]),
+    # compositional: any lava, or two different goals
+    "compose": np.array([(m & LAVA_BITS) != 0 or _GOALS_REACHED[m] >= 2 for m in range(N_CODES)]),
+}
+#: Step limits from appendix A.
+MAX_STEPS = {"single": 25, "compose": 50}
+N_ACTIONS = {"single": 4, "compose": 5}
+
+# The 6 permutations of the three colours, indexed by a random draw.
+_PERMS3 = np.array([[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]], dtype=np.int64)
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+
+
+def _mix(x: np.ndarray) -> np.ndarray:
+    """splitmix64 finaliser on a uint64 array (wrap-around arithmetic is intended)."""
+    x = (x ^ (x >> np.uint64(30))) * _M1
+    x = (x ^ (x >> np.uint64(27))) * _M2
+    return x ^ (x >> np.uint64(31))
+
+
+def draw_keys(rng: np.random.Generator, n: int = 1) -> np.ndarray:
+    """Layout-stream keys drawn from an env's ``np_random`` (the only source of randomness)."""
+    return rng.integers(0, np.iinfo(np.int64).max, size=n, dtype=np.int64).astype(np.uint64)
+
+
+def sample_layouts(
+    keys: np.ndarray, episodes: np.ndarray, n_lava: int, n_missions: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Layouts for episode number ``episodes[i]`` of the stream ``keys[i]``.
+
+    Counter-based, so any batch of envs resets in one vectorised call and a
+    single env gets the same layout for the same (key, episode).
+
+    Returns ``(function, colour, agent_cell, mission_draw)`` with shapes
+    ``(R, 81)``, ``(R, 81)``, ``(R,)``, ``(R,)``: cells are distinct; the three
+    goals take one colour each; the first three lavas take one colour each
+    (so every colour has a lava) and further lavas a random colour.
+    """
+    rows = len(keys)
+    n_items = 1 + N_GOALS + n_lava
+    base = _mix(keys.astype(np.uint64) ^ _mix(episodes.astype(np.uint64) + np.uint64(1)))
+    draws = np.arange(1, n_items + 4 + n_lava, dtype=np.uint64)
+    u = _mix(base[:, None] + draws[None, :] * _GOLDEN)  # (R, n_draws)
+
+    # Partial Fisher-Yates shuffle of the 81 cells: the first n_items are distinct.
+    perm = np.broadcast_to(np.arange(N_CELLS, dtype=np.int64), (rows, N_CELLS)).copy()
+    ridx = np.arange(rows)
+    for i in range(n_items):
+        j = i + (u[:, i] % np.uint64(N_CELLS - i)).astype(np.int64)
+        a = perm[ridx, i].copy()
+        perm[ridx, i] = perm[ridx, j]
+        perm[ridx, j] = a
+    cells = perm[:, :n_items]
+
+    function = np.zeros((rows, N_CELLS), dtype=np.int64)
+    colour = np.zeros((rows, N_CELLS), dtype=np.int64)
+    goal_colours = _PERMS3[(u[:, n_items] % np.uint64(6)).astype(np.int64)]
+    lava_colours = np.empty((rows, n_lava), dtype=np.int64)
+    lava_colours[:, :3] = _PERMS3[(u[:, n_items + 1] % np.uint64(6)).astype(np.int64)][:, : min(3, n_lava)]
+    if n_lava > 3:
+        lava_colours[:, 3:] = (u[:, n_items + 2 : n_items + n_lava - 1] % np.uint64(3)).astype(np.int64)
+    goal_cells, lava_cells = cells[:, 1 : 1 + N_GOALS], cells[:, 1 + N_GOALS :]
+    function[ridx[:, None], goal_cells] = GOAL
+    colour[ridx[:, None], goal_cells] = goal_colours
+    function[ridx[:, None], lava_cells] = LAVA
+    colour[ridx[:, None], lava_cells] = lava_colours
+    mission_draw = (base % np.uint64(max(n_missions, 1))).astype(np.int64)
+    return function, colour, cells[:, 0].copy(), mission_draw
+
+
+def encode_grid(function: np.ndarray, colour: np.ndarray) -> np.ndarray:
+    """One-hot tile planes ``(R, 9, 9, 7)`` uint8 for layouts, agent plane left empty."""
+    rows = function.shape[0]
+    image = np.zeros((rows, N_CELLS, len(CHANNELS)), dtype=np.uint8)
+    r = np.arange(rows)[:, None]
+    c = np.arange(N_CELLS)[None, :]
+    image[r, c, function] = 1
+    coloured = function != NORMAL
+    image[r, c, len(FUNCTIONS) + colour] |= coloured.astype(np.uint8)
+    return image.reshape(rows, SIZE, SIZE, len(CHANNELS))

@@ -1,0 +1,209 @@
+"""A native batched KrazyGrid World in numpy.
+
+Reach it with ``gymnasium.make_vec(env_id, num_envs=N,
+vectorization_mode="vector_entry_point")``. Sub-env ``i`` of a reset with
+``seed=s`` follows exactly the trajectory of ``KrazyGridEnv`` reset with seed
+``s + i`` (as ``SyncVectorEnv`` seeds its sub-envs), including every later
+autoreset, because both step through :mod:`langgoal_envs.kgw.rules`.
+
+Autoreset follows Gymnasium 1.x ``NEXT_STEP``: the step after an episode ends
+resets that sub-env, ignores its action and returns the first observation of
+the new episode with reward 0 and both flags false.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+from langgoal_envs.kgw import rules
+from langgoal_envs.kgw.env import KrazyGridEnv, check_config, observation_space
+from langgoal_envs.kgw.language import kgw_language
+from langgoal_envs.kgw.render import draw
+
+
+class KrazyGridVectorEnv(gym.vector.VectorEnv):
+    """``num_envs`` KrazyGrid envs stepped together; arguments as :class:`KrazyGridEnv`.
+
+    Observations are batched: ``image (N, 9, 9, 7) uint8``, ``mission`` a tuple
+    of N strings, ``history (N, 6)`` for compose. ``info`` holds arrays
+    ``success``, ``achieved_mask``, ``ended``, ``step`` and ``mission_index``
+    (position of each mission in ``self.missions``, or -1 for a mission given
+    through ``options``), each with its ``_key`` mask. ``copy=False`` returns
+    the internal image buffer instead of a copy (faster, but it changes under you).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 8, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int,
+        variant: str = "single",
+        n_lava: int = 3,
+        instructions: str | Sequence[str] = "train",
+        max_steps: int | None = None,
+        render_mode: str | None = None,
+        tile_size: int = 32,
+        copy: bool = True,
+    ) -> None:
+        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r}; it must be a positive int")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode={render_mode!r}; the batched env supports 'rgb_array' or None")
+        self.max_steps = check_config(variant, n_lava, max_steps)
+        self.num_envs = int(num_envs)
+        self.variant, self.n_lava, self.copy = variant, int(n_lava), copy
+        self.render_mode, self.tile_size = render_mode, int(tile_size)
+        self.language = kgw_language(variant)
+        self.missions = self.language.resolve(instructions)
+        self._mission_rows = np.array([self.language.index(m) for m in self.missions])
+        n_actions = rules.N_ACTIONS[variant]
+        self.single_observation_space = observation_space(variant, max(len(t) for t in self.language.instructions("all")))
+        self.single_action_space = gym.spaces.Discrete(n_actions)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = gym.spaces.MultiDiscrete(np.full(self.num_envs, n_actions))
+
+        n = self.num_envs
+        self._keys = np.zeros(n, dtype=np.uint64)
+        self._episode = np.zeros(n, dtype=np.uint64)
+        self._function = np.zeros((n, rules.N_CELLS), dtype=np.int64)
+        self._colour = np.zeros((n, rules.N_CELLS), dtype=np.int64)
+        self._image = np.zeros((n, rules.N_CELLS, len(rules.CHANNELS)), dtype=np.uint8)
+        self._pos = np.zeros(n, dtype=np.int64)
+        self._mask = np.zeros(n, dtype=np.int64)
+        self._t = np.zeros(n, dtype=np.int64)
+        self._row = np.zeros(n, dtype=np.int64)  # mission row in the truth table
+        self._mission_index = np.zeros(n, dtype=np.int64)
+        self._missions = np.empty(n, dtype=object)
+        self._autoreset = np.zeros(n, dtype=bool)
+        self._arange = np.arange(n)
+        self._terminates = rules.TERMINATES[variant]
+        self._table = self.language.table
+        self._history_table = np.array([[m >> i & 1 for i in range(6)] for m in range(rules.N_CODES)], dtype=np.int8)
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None):
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"got {len(seeds)} seeds for {self.num_envs} envs")
+        for i, s in enumerate(seeds):
+            rng, _ = seeding.np_random(s)
+            self._keys[i] = rules.draw_keys(rng)[0]
+        self._episode[:] = 0
+        self._reset_rows(self._arange)
+        if options:
+            unknown = set(options) - {"mission"}
+            if unknown:
+                raise ValueError(f"unknown reset options {sorted(unknown)}; the only option is 'mission'")
+            given = options["mission"]
+            given = [given] * self.num_envs if isinstance(given, str) else list(given)
+            if len(given) != self.num_envs:
+                raise ValueError(f"options['mission'] has {len(given)} missions for {self.num_envs} envs")
+            for i, m in enumerate(given):
+                self._row[i] = self.language.index(m)
+                self._missions[i] = " ".join(m.split())
+                self._mission_index[i] = -1
+        self._autoreset[:] = False
+        return self._observation(), self._info(np.zeros(self.num_envs, dtype=bool), np.zeros(self.num_envs, dtype=bool))
+
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        """Start the next episode of the given sub-envs (layouts drawn in one call)."""
+        function, colour, agent, mission_draw = rules.sample_layouts(
+            self._keys[rows], self._episode[rows], self.n_lava, len(self.missions)
+        )
+        self._function[rows] = function
+        self._colour[rows] = colour
+        image = rules.encode_grid(function, colour).reshape(len(rows), rules.N_CELLS, len(rules.CHANNELS))
+        image[np.arange(len(rows)), agent, rules.AGENT_CHANNEL] = 1
+        self._image[rows] = image
+        self._pos[rows] = agent
+        self._mask[rows] = 0
+        self._t[rows] = 0
+        self._mission_index[rows] = mission_draw
+        self._row[rows] = self._mission_rows[mission_draw]
+        self._missions[rows] = np.asarray(self.missions, dtype=object)[mission_draw]
+
+    # ------------------------------------------------------------------- step
+    def step(self, actions):
+        actions = np.asarray(actions)
+        if actions.shape != (self.num_envs,) or not np.issubdtype(actions.dtype, np.integer):
+            raise ValueError(f"actions must be {self.num_envs} integers, got shape {actions.shape} dtype {actions.dtype}")
+        n_actions = self.single_action_space.n
+        bad = (actions < 0) | (actions >= n_actions)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"action {actions[i]} of env {i} is out of range; allowed: 0..{n_actions - 1}")
+        live = ~self._autoreset
+        a = np.where(live, actions, rules.FLAG if n_actions > 4 else 0)
+        idx = self._arange
+        before = self._table[self._row, self._mask]
+
+        # move, mark the tile entered, decide the episode's end: the same tables as the single env
+        new = rules.NEXT[self._pos, a]
+        new = np.where(live, new, self._pos)
+        moved = new != self._pos
+        self._image[idx[moved], self._pos[moved], rules.AGENT_CHANNEL] = 0
+        self._image[idx[moved], new[moved], rules.AGENT_CHANNEL] = 1
+        self._pos = new
+        self._mask |= np.where(live, rules.EVENT[self._function[idx, new] * 3 + self._colour[idx, new]], 0)
+        self._t += live
+        terminated = self._terminates[self._mask]
+        if n_actions > 4:
+            terminated |= (a == rules.FLAG) & self._table[self._row, self._mask | rules.ENDED_BIT]
+        terminated &= live
+        truncated = live & ~terminated & (self._t >= self.max_steps)
+        ended = terminated | truncated
+        now = self._table[self._row, self._mask | np.where(ended, rules.ENDED_BIT, 0)]
+        reward = (now & ~before & live).astype(np.float32)
+
+        if not live.all():  # NEXT_STEP autoreset of sub-envs that ended last step
+            rows = np.flatnonzero(~live)
+            self._episode[rows] += np.uint64(1)
+            self._reset_rows(rows)
+            now[rows] = False
+        self._autoreset = ended
+        return self._observation(), reward, terminated, truncated, self._info(now, ended)
+
+    def _observation(self) -> dict[str, Any]:
+        image = self._image.reshape(self.num_envs, rules.SIZE, rules.SIZE, len(rules.CHANNELS))
+        obs = {"image": image.copy() if self.copy else image, "mission": tuple(self._missions)}
+        if self.variant == "compose":
+            obs["history"] = self._history_table[self._mask]
+        return obs
+
+    def _info(self, success: np.ndarray, ended: np.ndarray) -> dict[str, Any]:
+        info = {
+            "success": success,
+            "achieved_mask": self._mask.copy(),
+            "ended": ended,
+            "step": self._t.copy(),
+            "mission_index": self._mission_index.copy(),
+        }
+        ones = np.ones(self.num_envs, dtype=bool)
+        info.update({f"_{k}": ones for k in list(info)})
+        return info
+
+    # ------------------------------------------------------------- utilities
+    def compute_reward(self, instruction: str, infos: Sequence[dict[str, Any]]) -> np.ndarray:
+        """Per-step rewards of one sub-env's recorded infos (see :meth:`KrazyGridEnv.compute_reward`)."""
+        return self.language.compute_reward(instruction, infos)
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            gym.logger.warn("render() needs render_mode='rgb_array'")
+            return None
+        return tuple(draw(self._function[i], self._colour[i], self._pos[i], self.tile_size) for i in range(self.num_envs))
+
+
+__all__ = ["KrazyGridVectorEnv", "KrazyGridEnv"]

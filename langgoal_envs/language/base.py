@@ -1,0 +1,235 @@
+"""The family-neutral language contract shared by every LangGoal env family.
+
+A :class:`Language` knows, for one env family:
+
+* the goal space ``G`` (canonical instruction strings) and the desired subset
+  ``G_d`` (paper, appendix D);
+* the standard instruction splits (``train``, ``test``, ``train-syn``,
+  ``test-syn``), loaded from versioned JSON data;
+* how to decide whether an instruction is satisfied by what an episode has
+  achieved so far (:meth:`Language.satisfied`), which is the single source of
+  truth for rewards (:meth:`Language.compute_reward`) and for the teachers.
+
+An *achievement* is whatever a family's env writes into every step's ``info``
+(KrazyGrid: a bit mask of reached tiles plus an "episode ended" bit; Doom: the
+objects reached so far). Teachers and the relabelling helper only ever call the
+methods below, so they work unchanged for every family.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from typing import Any
+
+import numpy as np
+
+SPLIT_NAMES: tuple[str, ...] = ("train", "test", "train-syn", "test-syn")
+"""The four standard splits: multitask (MT), zero-shot (ZSL), and both with synonyms."""
+
+
+class UnknownInstructionError(ValueError):
+    """An instruction that the env's language does not know."""
+
+
+def normalise(text: str) -> str:
+    """Collapse white space and strip, keeping case (canonical forms are case-sensitive)."""
+    return " ".join(text.split())
+
+
+def words(text: str) -> list[str]:
+    """Lower-cased word tokens of an instruction (the tokenizer's unit)."""
+    return normalise(text).lower().split(" ") if text.strip() else []
+
+
+def synonym_variants(instruction: str, synonyms: Mapping[str, Sequence[str]]) -> list[str]:
+    """Every instruction made by replacing exactly one word or phrase with a synonym.
+
+    ``synonyms`` maps an original word or phrase (matched case-insensitively at
+    word boundaries) to its replacements. The first letter's case is kept, so
+    "Reach red goal" gives "Approach red goal". Order is deterministic: by
+    position in the instruction, then by the table's order.
+    """
+    out: list[str] = []
+    seen = {instruction}
+    matches: list[tuple[int, int, str]] = []
+    for original, replacements in synonyms.items():
+        for m in re.finditer(r"\b" + re.escape(original) + r"\b", instruction, flags=re.IGNORECASE):
+            for rep in replacements:
+                matches.append((m.start(), m.end(), rep))
+    matches.sort(key=lambda x: (x[0], x[1]))
+    for start, end, rep in matches:
+        found = instruction[start:end]
+        if found[:1].isupper():
+            rep = rep[:1].upper() + rep[1:]
+        variant = instruction[:start] + rep + instruction[end:]
+        if variant not in seen:
+            seen.add(variant)
+            out.append(variant)
+    return out
+
+
+@dataclass(frozen=True)
+class SplitData:
+    """One env's versioned splits as stored in ``langgoal_envs/data/splits/*.json``."""
+
+    name: str
+    version: int
+    splits: Mapping[str, tuple[str, ...]]
+    description: str
+
+    @classmethod
+    def load(cls, name: str) -> "SplitData":
+        """Load ``data/splits/{name}.json`` shipped inside the package."""
+        path = resources.files("langgoal_envs") / "data" / "splits" / f"{name}.json"
+        raw = json.loads(path.read_text(encoding="utf-8"))
+        missing = [s for s in SPLIT_NAMES if s not in raw["splits"]]
+        if missing:
+            raise ValueError(f"split file {name}.json lacks splits {missing}; every env needs {SPLIT_NAMES}")
+        return cls(
+            name=raw["name"],
+            version=int(raw["version"]),
+            splits={k: tuple(v) for k, v in raw["splits"].items()},
+            description=raw.get("description", ""),
+        )
+
+
+class Language(ABC):
+    """Instructions, splits and satisfaction rules for one env family.
+
+    Subclasses set :attr:`goal_space`, :attr:`desired`, :attr:`synonyms` and
+    implement :meth:`satisfied`; everything else is shared.
+    """
+
+    #: Canonical instruction strings of the whole goal space G.
+    goal_space: tuple[str, ...]
+    #: The desired subset G_d.
+    desired: frozenset[str]
+    #: Synonym table: original word/phrase -> replacements.
+    synonyms: Mapping[str, tuple[str, ...]]
+
+    def __init__(self, split_data: SplitData) -> None:
+        self.split_data = split_data
+        self._index = {g: i for i, g in enumerate(self.goal_space)}
+        # Every accepted spelling -> canonical instruction. Synonym variants
+        # come from the table, so syn splits parse without a hand list.
+        self._canonical: dict[str, str] = {g: g for g in self.goal_space}
+        for g in self.goal_space:
+            for v in synonym_variants(g, self.synonyms):
+                self._canonical.setdefault(v, g)
+        for split, items in split_data.splits.items():
+            for text in items:
+                if normalise(text) not in self._canonical:
+                    raise ValueError(
+                        f"split {split!r} of {split_data.name} v{split_data.version} holds {text!r}, "
+                        "which the grammar cannot parse"
+                    )
+        test = set(self.canonical(t) for t in split_data.splits["test"])
+        held_out = test - set(self.canonical(t) for t in split_data.splits["train"])
+        #: Instructions a teacher may speak: G without the held-out test instructions,
+        #: so relabelling never leaks the zero-shot split into training.
+        self.advice_pool: tuple[str, ...] = tuple(g for g in self.goal_space if g not in held_out)
+
+    # ----------------------------------------------------------------- lookup
+    @property
+    def split_version(self) -> int:
+        """Version of the split data; bumped whenever any split changes."""
+        return self.split_data.version
+
+    def instructions(self, split: str = "train") -> tuple[str, ...]:
+        """Instructions of ``split`` (one of :data:`SPLIT_NAMES`, ``"goal_space"`` or ``"all"``)."""
+        if split == "goal_space":
+            return self.goal_space
+        if split == "all":
+            seen: dict[str, None] = dict.fromkeys(self.goal_space)
+            for s in SPLIT_NAMES:
+                seen.update(dict.fromkeys(self.split_data.splits[s]))
+            return tuple(seen)
+        if split not in self.split_data.splits:
+            raise ValueError(f"unknown split {split!r}; choose one of {SPLIT_NAMES + ('goal_space', 'all')}")
+        return self.split_data.splits[split]
+
+    def resolve(self, instructions: "str | Sequence[str]") -> tuple[str, ...]:
+        """Missions an env samples from: a split name or an explicit list (each validated)."""
+        if isinstance(instructions, str):
+            if instructions in SPLIT_NAMES or instructions in ("goal_space", "all"):
+                return self.instructions(instructions)
+            raise ValueError(
+                f"instructions={instructions!r} is not a split; pass one of "
+                f"{SPLIT_NAMES + ('goal_space', 'all')} or a list of instructions"
+            )
+        items = tuple(normalise(t) for t in instructions)
+        if not items:
+            raise ValueError("instructions is empty; give a split name or at least one instruction")
+        for t in items:
+            self.canonical(t)
+        return items
+
+    def canonical(self, instruction: str) -> str:
+        """The canonical form of ``instruction`` (synonyms replaced), or a clear error."""
+        if not isinstance(instruction, str):
+            raise UnknownInstructionError(f"an instruction must be a str, got {type(instruction).__name__}")
+        try:
+            return self._canonical[normalise(instruction)]
+        except KeyError:
+            raise UnknownInstructionError(
+                f"unknown instruction {instruction!r} for {self.split_data.name}; "
+                "list the valid ones with env.unwrapped.language.instructions('all') "
+                f"(e.g. {self.goal_space[0]!r})"
+            ) from None
+
+    def index(self, instruction: str) -> int:
+        """Position of the instruction's canonical form in :attr:`goal_space`."""
+        return self._index[self.canonical(instruction)]
+
+    def is_desired(self, instruction: str) -> bool:
+        """Whether the instruction is in the desired goal space G_d."""
+        return self.canonical(instruction) in self.desired
+
+    @property
+    def vocabulary(self) -> tuple[str, ...]:
+        """Sorted lower-case words of the training vocabulary (train split plus advice pool)."""
+        vocab: set[str] = set()
+        for text in self.instructions("train") + self.advice_pool:
+            vocab.update(words(text))
+        return tuple(sorted(vocab))
+
+    @property
+    def max_words(self) -> int:
+        """Length in words of the longest instruction in any split."""
+        return max(len(words(t)) for t in self.instructions("all"))
+
+    # ---------------------------------------------------------------- rewards
+    @abstractmethod
+    def satisfied(self, instruction: str, info: Mapping[str, Any]) -> bool:
+        """Whether ``instruction`` holds given one step's ``info`` (what was achieved so far)."""
+
+    def compute_reward(self, instruction: str, infos: Sequence[Mapping[str, Any]]) -> np.ndarray:
+        """Per-step sparse rewards of an episode as if ``instruction`` had been its mission.
+
+        Reward is 1 at the first step where the instruction becomes satisfied and 0
+        elsewhere, exactly the rule the envs use: the language analogue of
+        ``GoalEnv.compute_reward``. ``infos`` are the step infos (not the reset info).
+        """
+        canonical = self.canonical(instruction)
+        rewards = np.zeros(len(infos), dtype=np.float32)
+        before = False
+        for t, info in enumerate(infos):
+            now = self.satisfied(canonical, info)
+            if now and not before:
+                rewards[t] = 1.0
+            before = now
+        return rewards
+
+    # ------------------------------------------------------------- teachers
+    def achieved(self, info: Mapping[str, Any]) -> list[str]:
+        """Instructions of the advice pool that ``info`` satisfies (knowledgeable teacher's candidates)."""
+        return [g for g in self.advice_pool if self.satisfied(g, info)]
+
+    def unachieved(self, info: Mapping[str, Any]) -> list[str]:
+        """Desired instructions of the advice pool that ``info`` does not satisfy (discouraging teacher)."""
+        return [g for g in self.advice_pool if g in self.desired and not self.satisfied(g, info)]

@@ -1,0 +1,134 @@
+"""Relabelling episodes with teachers' advice: the augmented transitions of Algorithm 1.
+
+Typical use with any replay buffer::
+
+    from langgoal_envs.relabel import Episode, AdviceBudget, relabel
+    from langgoal_envs.teachers import ACTRCE
+
+    budget = AdviceBudget(fraction=0.1, total_frames=2_000_000)
+    for goal in relabel(episode, env.unwrapped.language, ACTRCE, rng, budget, frame):
+        for t, (obs, action, reward, next_obs, done) in enumerate(goal.transitions(episode)):
+            buffer.add(obs, action, reward, next_obs, done)
+
+Each relabelled goal keeps the episode's states and actions, replaces the
+mission with the advice and recomputes every step's reward with the env's own
+reward rule (:meth:`Language.compute_reward`), so a relabelled trajectory is
+exactly what the env would have produced had the advice been the mission.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from langgoal_envs.language.base import Language
+from langgoal_envs.teachers import Advice, TeacherGroup, advise
+
+
+@dataclass(frozen=True)
+class AdviceBudget:
+    """Advice only during the first ``fraction`` of ``total_frames`` training frames (paper: 1.0, 0.1, 0.01)."""
+
+    fraction: float = 1.0
+    total_frames: int | None = None
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.fraction <= 1.0:
+            raise ValueError(f"fraction={self.fraction!r}; it must be in [0, 1]")
+        if self.fraction < 1.0 and (self.total_frames is None or self.total_frames <= 0):
+            raise ValueError(f"a fraction of {self.fraction} needs total_frames > 0, got {self.total_frames!r}")
+
+    def active(self, frame: int) -> bool:
+        """Whether advice is still given at training frame ``frame``."""
+        if self.fraction >= 1.0:
+            return True
+        return frame < self.fraction * self.total_frames
+
+
+@dataclass
+class Episode:
+    """One finished episode of a single env: ``T`` steps, ``T + 1`` observations."""
+
+    observations: list[dict[str, Any]] = field(default_factory=list)
+    actions: list[Any] = field(default_factory=list)
+    rewards: list[float] = field(default_factory=list)
+    terminated: list[bool] = field(default_factory=list)
+    truncated: list[bool] = field(default_factory=list)
+    infos: list[Mapping[str, Any]] = field(default_factory=list)
+
+    @property
+    def mission(self) -> str:
+        """The instruction the episode was played under."""
+        return self.observations[0]["mission"]
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+    @property
+    def done(self) -> bool:
+        """Whether the last step ended the episode."""
+        return bool(self.actions) and (self.terminated[-1] or self.truncated[-1])
+
+    def add(self, action: Any, observation: dict[str, Any], reward: float, terminated: bool, truncated: bool, info: Mapping[str, Any]) -> None:
+        """Append one ``env.step`` result."""
+        if not self.observations:
+            raise ValueError("Episode.add before the first observation: start with Episode(observations=[obs])")
+        if self.done:
+            raise ValueError("the episode has already ended; start a new Episode")
+        self.actions.append(action)
+        self.observations.append(observation)
+        self.rewards.append(float(reward))
+        self.terminated.append(bool(terminated))
+        self.truncated.append(bool(truncated))
+        self.infos.append(info)
+
+
+@dataclass(frozen=True)
+class RelabelledGoal:
+    """The episode under another mission: ``advice`` and the per-step ``rewards`` it earns."""
+
+    advice: Advice
+    rewards: np.ndarray
+
+    @property
+    def mission(self) -> str:
+        return self.advice.instruction
+
+    def transitions(self, episode: Episode) -> Iterator[tuple[dict[str, Any], Any, float, dict[str, Any], bool]]:
+        """``(obs, action, reward, next_obs, terminated)`` per step with the mission replaced."""
+        obs = [{**o, "mission": self.mission} for o in episode.observations]
+        for t in range(len(episode)):
+            yield obs[t], episode.actions[t], float(self.rewards[t]), obs[t + 1], episode.terminated[t]
+
+
+def relabel(
+    episode: Episode,
+    language: Language,
+    group: TeacherGroup,
+    rng: np.random.Generator,
+    budget: AdviceBudget = AdviceBudget(),
+    frame: int = 0,
+) -> list[RelabelledGoal]:
+    """The teacher group's advice on ``episode`` as relabelled goals (none once the budget is spent).
+
+    Rewards come from the env's own rule; an advice whose recomputed rewards
+    contradict the teacher (a positive advice that earns nothing, a negative
+    one that earns a reward) raises, since it means a teacher or a rule is wrong.
+    """
+    if not episode.done:
+        raise ValueError("relabel needs a finished episode (its last step terminated or truncated)")
+    if not budget.active(frame):
+        return []
+    out = []
+    for advice in advise(group, language, episode.infos[-1], rng):
+        rewards = language.compute_reward(advice.instruction, episode.infos)
+        if (rewards.sum() > 0) != (advice.reward > 0):
+            raise AssertionError(
+                f"advice {advice} disagrees with the reward rule (rewards {rewards.tolist()}) for mission {episode.mission!r}"
+            )
+        out.append(RelabelledGoal(advice, rewards))
+    return out
+

@@ -1,0 +1,129 @@
+"""Teachers: hindsight advice in words about what an episode achieved (paper section 3, appendix D).
+
+A teacher looks at an episode's last step ``info`` (what was achieved, and
+whatever the env family records for its teachers) and returns advice: a list
+of :class:`Advice` (instruction, reward). Teachers are family-neutral: they
+ask the env's :class:`~langgoal_envs.language.base.Language` which
+instructions the episode achieved (:meth:`Language.achieved`) and which
+desired ones it did not (:meth:`Language.unachieved`); each family decides
+those sets (KrazyGrid: the grammar over G minus held-out instructions; Doom:
+appendix B.5's rules).
+
+Kinds (appendix D):
+
+* :class:`Optimistic` - achieved desired goals, reward 1;
+* :class:`Knowledgeable` - anything achieved, desired or not, reward 1;
+* :class:`Discouraging` - a desired goal not achieved, reward 0;
+* :class:`Pessimistic` - only undesired achievements, reward 1.
+
+Each teacher gives at most ``k`` pieces of advice (sampled without replacement
+from its candidates; ``k=None`` gives them all). The groups used by the paper
+are :data:`ACTRCE` (knowledgeable + discouraging), :data:`ACTRCE_MINUS`
+(optimistic + discouraging) and :data:`PESSIMISTIC` (pre-training).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from langgoal_envs.language.base import Language
+
+
+@dataclass(frozen=True)
+class Advice:
+    """One piece of advice: relabel the episode with ``instruction``; it earned ``reward``."""
+
+    instruction: str
+    reward: float
+
+
+@dataclass(frozen=True)
+class Teacher:
+    """Base teacher: pick up to ``k`` candidates and attach the teacher's reward."""
+
+    k: int | None = 1
+    name = "teacher"
+    reward = 1.0
+
+    def __post_init__(self) -> None:
+        if self.k is not None and (not isinstance(self.k, int) or self.k < 1):
+            raise ValueError(f"k={self.k!r}; it must be a positive int or None (all candidates)")
+
+    def candidates(self, language: Language, info: Mapping[str, Any]) -> list[str]:
+        """Every instruction this teacher could say about an episode ending in ``info``."""
+        raise NotImplementedError
+
+    def advise(self, language: Language, info: Mapping[str, Any], rng: np.random.Generator) -> list[Advice]:
+        """Advice about the episode whose last step info is ``info``."""
+        pool = self.candidates(language, info)
+        if self.k is not None and len(pool) > self.k:
+            pool = [pool[i] for i in sorted(rng.choice(len(pool), size=self.k, replace=False))]
+        return [Advice(g, self.reward) for g in pool]
+
+
+@dataclass(frozen=True)
+class Knowledgeable(Teacher):
+    """Describes whatever was achieved, desired or not (reward 1)."""
+
+    name = "knowledgeable"
+
+    def candidates(self, language: Language, info: Mapping[str, Any]) -> list[str]:
+        return language.achieved(info)
+
+
+@dataclass(frozen=True)
+class Optimistic(Teacher):
+    """Describes achieved desired goals only (reward 1); silent when none was achieved."""
+
+    name = "optimistic"
+
+    def candidates(self, language: Language, info: Mapping[str, Any]) -> list[str]:
+        return [g for g in language.achieved(info) if g in language.desired]
+
+
+@dataclass(frozen=True)
+class Pessimistic(Teacher):
+    """Describes achieved undesired goals only (reward 1)."""
+
+    name = "pessimistic"
+
+    def candidates(self, language: Language, info: Mapping[str, Any]) -> list[str]:
+        return [g for g in language.achieved(info) if g not in language.desired]
+
+
+@dataclass(frozen=True)
+class Discouraging(Teacher):
+    """Names a desired goal that was not achieved (reward 0)."""
+
+    name = "discouraging"
+    reward = 0.0
+
+    def candidates(self, language: Language, info: Mapping[str, Any]) -> list[str]:
+        return language.unachieved(info)
+
+
+TeacherGroup = Sequence[Teacher]
+ACTRCE: tuple[Teacher, ...] = (Knowledgeable(), Discouraging())
+ACTRCE_MINUS: tuple[Teacher, ...] = (Optimistic(), Discouraging())
+PESSIMISTIC: tuple[Teacher, ...] = (Pessimistic(),)
+GROUPS: dict[str, tuple[Teacher, ...]] = {"actrce": ACTRCE, "actrce-minus": ACTRCE_MINUS, "pessimistic": PESSIMISTIC}
+
+
+def teacher_group(name: str) -> tuple[Teacher, ...]:
+    """A named teacher group: ``actrce``, ``actrce-minus`` or ``pessimistic``."""
+    try:
+        return GROUPS[name]
+    except KeyError:
+        raise ValueError(f"unknown teacher group {name!r}; choose one of {sorted(GROUPS)}") from None
+
+
+def advise(group: TeacherGroup, language: Language, info: Mapping[str, Any], rng: np.random.Generator) -> list[Advice]:
+    """All advice of a teacher group about one episode, in the group's order."""
+    out: list[Advice] = []
+    for teacher in group:
+        out.extend(teacher.advise(language, info, rng))
+    return out
