@@ -117,11 +117,15 @@ class KrazyGridEnv(gym.Env):
         self.observation_space = observation_space(variant, max(len(t) for t in self.language.instructions("all")))
         self.action_space = spaces.Discrete(rules.N_ACTIONS[variant])
 
+        #: Name of each action, by index (``langgoal play`` maps keys by these names).
+        self.action_names: tuple[str, ...] = rules.ACTIONS[: rules.N_ACTIONS[variant]]
+
         # Rule tables as Python lists: scalar indexing of lists is the fastest path.
         self._next = rules.NEXT.tolist()
+        self._event = rules.EVENT.tolist()
         self._terminates = rules.TERMINATES[variant].tolist()
         self._names = [tuple(n for i, n in enumerate(rules.EVENT_NAMES) if m >> i & 1) for m in range(64)]
-        self._history = [np.array([m >> i & 1 for i in range(6)], dtype=np.int8) for m in range(64)]
+        self._history = list(rules.HISTORY[:64])
         self._key: np.ndarray | None = None
         self._episode = 0
         self._window = None
@@ -136,7 +140,7 @@ class KrazyGridEnv(gym.Env):
             self._episode = 0
         else:
             self._episode += 1
-        function, colour, agent, draw_ = rules.sample_layouts(
+        kinds, agent, draw_ = rules.sample_layouts(
             self._key, np.array([self._episode], dtype=np.uint64), self.n_lava, len(self.missions)
         )
         mission = self.missions[int(draw_[0])]
@@ -149,10 +153,10 @@ class KrazyGridEnv(gym.Env):
                 mission = " ".join(options["mission"].split())
         self._mission = mission
         self._truth = self.language.table[self.language.index(mission)].tolist()
-        self._function, self._colour = function[0], colour[0]
-        self._function_l, self._colour_l = self._function.tolist(), self._colour.tolist()
-        self._image = rules.encode_grid(function, colour)[0]
-        self._flat = self._image.reshape(rules.N_CELLS, len(rules.CHANNELS))
+        self._kinds = kinds[0]
+        self._kinds_l = self._kinds.tolist()
+        self._flat = rules.encode_grid(kinds)[0]
+        self._image = self._flat.reshape(rules.SIZE, rules.SIZE, len(rules.CHANNELS))
         self._pos = int(agent[0])
         self._flat[self._pos, rules.AGENT_CHANNEL] = 1
         self._mask = 0
@@ -166,12 +170,13 @@ class KrazyGridEnv(gym.Env):
     def step(self, action):
         if self._ended:
             raise RuntimeError("step() called after the episode ended; call reset() first")
-        try:
-            a = int(action)
-        except (TypeError, ValueError):
-            raise ValueError(f"action {action!r} is not an integer; allowed: 0..{self.action_space.n - 1}") from None
-        if not 0 <= a < self.action_space.n or a != action:
-            raise ValueError(f"action {action!r} is out of range; allowed: 0..{self.action_space.n - 1} {rules.ACTIONS[: self.action_space.n]}")
+        if isinstance(action, np.ndarray) and action.shape == () and np.issubdtype(action.dtype, np.integer):
+            action = action.item()
+        if not isinstance(action, (int, np.integer)) or isinstance(action, bool):
+            raise ValueError(f"action {action!r} is not an integer; allowed: 0..{self.action_space.n - 1} {self.action_names}")
+        a = int(action)
+        if not 0 <= a < self.action_space.n:
+            raise ValueError(f"action {action!r} is out of range; allowed: 0..{self.action_space.n - 1} {self.action_names}")
         self._t += 1
         before = self._truth[self._mask]
         new = self._next[self._pos][a]
@@ -179,7 +184,7 @@ class KrazyGridEnv(gym.Env):
             self._flat[self._pos, rules.AGENT_CHANNEL] = 0
             self._flat[new, rules.AGENT_CHANNEL] = 1
             self._pos = new
-        self._mask |= int(rules.EVENT[self._function_l[new] * 3 + self._colour_l[new]])
+        self._mask |= self._event[self._kinds_l[new]]
         terminated = self._terminates[self._mask]
         if a == rules.FLAG and self._truth[self._mask | rules.ENDED_BIT]:
             terminated = True
@@ -216,7 +221,7 @@ class KrazyGridEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
-        frame = draw(self._function, self._colour, self._pos, self.tile_size)
+        frame = draw(self._kinds, self._pos, self.tile_size)
         if self.render_mode == "rgb_array":
             return frame
         from langgoal_envs.window import Window

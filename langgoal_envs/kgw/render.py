@@ -15,7 +15,7 @@ _GRID_LINE = np.array((170, 170, 170), dtype=np.uint8)
 
 @cache
 def sprites(tile: int) -> tuple[np.ndarray, np.ndarray]:
-    """(tiles[9, T, T, 3] indexed by function * 3 + colour, agent mask[T, T])."""
+    """(tiles[9, T, T, 3] indexed by tile kind = function * 3 + colour, agent mask[T, T])."""
     yy, xx = np.mgrid[0:tile, 0:tile]
     centre = (tile - 1) / 2
     out = np.empty((9, tile, tile, 3), dtype=np.uint8)
@@ -38,11 +38,10 @@ def sprites(tile: int) -> tuple[np.ndarray, np.ndarray]:
     return out, agent
 
 
-def draw(function: np.ndarray, colour: np.ndarray, agent_cell: int, tile: int) -> np.ndarray:
-    """Frame ``(9*tile, 9*tile, 3)`` uint8 of one layout with the agent as a black disc."""
+def draw(kinds: np.ndarray, agent_cell: int, tile: int) -> np.ndarray:
+    """Frame ``(9*tile, 9*tile, 3)`` uint8 of one layout (tile kinds, see :mod:`rules`) with the agent as a black disc."""
     tiles, agent = sprites(tile)
-    ids = (function * 3 + colour).reshape(SIZE, SIZE)
-    frame = tiles[ids].transpose(0, 2, 1, 3, 4).reshape(SIZE * tile, SIZE * tile, 3)
+    frame = tiles[np.asarray(kinds).reshape(SIZE, SIZE)].transpose(0, 2, 1, 3, 4).reshape(SIZE * tile, SIZE * tile, 3)
     r, c = divmod(int(agent_cell), SIZE)
     cell = frame[r * tile : (r + 1) * tile, c * tile : (c + 1) * tile]
     cell[agent] = 0

@@ -50,8 +50,22 @@ def _next_position_table() -> np.ndarray:
 
 
 NEXT = _next_position_table()
-#: EVENT[function * 3 + colour] -> achievement bit set by entering that tile.
-EVENT = np.array([0, 0, 0, 1, 2, 4, 8, 16, 32], dtype=np.int64)
+#: NEXT flattened: the cell after ``action`` from ``cell`` is ``NEXT_FLAT[cell * N_ACTIONS_ALL + action]``.
+N_ACTIONS_ALL = len(ACTIONS)
+NEXT_FLAT = NEXT.reshape(-1).copy()
+
+# A tile's kind is one number, ``function * 3 + colour`` (0..8); normal tiles
+# always have colour 0, so kinds 1 and 2 never occur.
+N_KINDS = len(FUNCTIONS) * len(COLOURS)
+#: EVENT[kind] -> achievement bit set by entering a tile of that kind.
+EVENT = np.array([0, 0, 0, 1, 2, 4, 8, 16, 32], dtype=np.uint8)
+#: KIND_PLANES[kind] -> the tile's observation channels (agent plane 0).
+KIND_PLANES = np.zeros((N_KINDS, len(CHANNELS)), dtype=np.uint8)
+for _kind in range(N_KINDS):
+    _function, _colour = divmod(_kind, len(COLOURS))
+    KIND_PLANES[_kind, _function] = 1
+    if _function != NORMAL:
+        KIND_PLANES[_kind, len(FUNCTIONS) + _colour] = 1
 _GOALS_REACHED = np.array([bin(m & GOAL_BITS).count("1") for m in range(N_CODES)])
 #: Termination by what has been reached (the flag is handled by the envs).
 TERMINATES = {
@@ -63,12 +77,15 @@ TERMINATES = {
 #: Step limits from appendix A.
 MAX_STEPS = {"single": 25, "compose": 50}
 N_ACTIONS = {"single": 4, "compose": 5}
+#: HISTORY[code] -> the compose observation's history vector (reached events, :data:`EVENT_NAMES` order).
+HISTORY = np.array([[m >> i & 1 for i in range(len(EVENT_NAMES))] for m in range(N_CODES)], dtype=np.int8)
 
 # The 6 permutations of the three colours, indexed by a random draw.
-_PERMS3 = np.array([[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]], dtype=np.int64)
+_PERMS3 = np.array([[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]], dtype=np.uint8)
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
+_CELLS = np.arange(N_CELLS, dtype=np.uint8)
 
 
 def _mix(x: np.ndarray) -> np.ndarray:
@@ -85,16 +102,17 @@ def draw_keys(rng: np.random.Generator, n: int = 1) -> np.ndarray:
 
 def sample_layouts(
     keys: np.ndarray, episodes: np.ndarray, n_lava: int, n_missions: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Layouts for episode number ``episodes[i]`` of the stream ``keys[i]``.
 
     Counter-based, so any batch of envs resets in one vectorised call and a
     single env gets the same layout for the same (key, episode).
 
-    Returns ``(function, colour, agent_cell, mission_draw)`` with shapes
-    ``(R, 81)``, ``(R, 81)``, ``(R,)``, ``(R,)``: cells are distinct; the three
-    goals take one colour each; the first three lavas take one colour each
-    (so every colour has a lava) and further lavas a random colour.
+    Returns ``(kinds, agent_cell, mission_draw)`` with shapes ``(R, 81)``
+    uint8 (tile kind ``function * 3 + colour`` per cell), ``(R,)``, ``(R,)``:
+    the agent, goals and lavas take distinct cells; the three goals take one
+    colour each; the first three lavas take one colour each (so every colour
+    has a lava) and further lavas a random colour.
     """
     rows = len(keys)
     n_items = 1 + N_GOALS + n_lava
@@ -103,38 +121,31 @@ def sample_layouts(
     u = _mix(base[:, None] + draws[None, :] * _GOLDEN)  # (R, n_draws)
 
     # Partial Fisher-Yates shuffle of the 81 cells: the first n_items are distinct.
-    perm = np.broadcast_to(np.arange(N_CELLS, dtype=np.int64), (rows, N_CELLS)).copy()
-    ridx = np.arange(rows)
+    # Flat indexing into one uint8 buffer keeps this loop cheap for large batches.
+    perm = np.tile(_CELLS, rows)
+    row_start = np.arange(rows, dtype=np.int64) * N_CELLS
+    offsets = (u[:, :n_items] % (N_CELLS - np.arange(n_items, dtype=np.uint64))).astype(np.int64)
     for i in range(n_items):
-        j = i + (u[:, i] % np.uint64(N_CELLS - i)).astype(np.int64)
-        a = perm[ridx, i].copy()
-        perm[ridx, i] = perm[ridx, j]
-        perm[ridx, j] = a
-    cells = perm[:, :n_items]
+        here = row_start + i
+        there = here + offsets[:, i]
+        a = perm[here]
+        perm[here] = perm[there]
+        perm[there] = a
+    cells = perm.reshape(rows, N_CELLS)[:, :n_items].astype(np.int64)
 
-    function = np.zeros((rows, N_CELLS), dtype=np.int64)
-    colour = np.zeros((rows, N_CELLS), dtype=np.int64)
     goal_colours = _PERMS3[(u[:, n_items] % np.uint64(6)).astype(np.int64)]
-    lava_colours = np.empty((rows, n_lava), dtype=np.int64)
+    lava_colours = np.empty((rows, n_lava), dtype=np.uint8)
     lava_colours[:, :3] = _PERMS3[(u[:, n_items + 1] % np.uint64(6)).astype(np.int64)][:, : min(3, n_lava)]
     if n_lava > 3:
-        lava_colours[:, 3:] = (u[:, n_items + 2 : n_items + n_lava - 1] % np.uint64(3)).astype(np.int64)
-    goal_cells, lava_cells = cells[:, 1 : 1 + N_GOALS], cells[:, 1 + N_GOALS :]
-    function[ridx[:, None], goal_cells] = GOAL
-    colour[ridx[:, None], goal_cells] = goal_colours
-    function[ridx[:, None], lava_cells] = LAVA
-    colour[ridx[:, None], lava_cells] = lava_colours
+        lava_colours[:, 3:] = (u[:, n_items + 2 : n_items + n_lava - 1] % np.uint64(3)).astype(np.uint8)
+    kinds = np.zeros((rows, N_CELLS), dtype=np.uint8)
+    ridx = np.arange(rows)[:, None]
+    kinds[ridx, cells[:, 1 : 1 + N_GOALS]] = GOAL * 3 + goal_colours
+    kinds[ridx, cells[:, 1 + N_GOALS :]] = LAVA * 3 + lava_colours
     mission_draw = (base % np.uint64(max(n_missions, 1))).astype(np.int64)
-    return function, colour, cells[:, 0].copy(), mission_draw
+    return kinds, cells[:, 0].copy(), mission_draw
 
 
-def encode_grid(function: np.ndarray, colour: np.ndarray) -> np.ndarray:
-    """One-hot tile planes ``(R, 9, 9, 7)`` uint8 for layouts, agent plane left empty."""
-    rows = function.shape[0]
-    image = np.zeros((rows, N_CELLS, len(CHANNELS)), dtype=np.uint8)
-    r = np.arange(rows)[:, None]
-    c = np.arange(N_CELLS)[None, :]
-    image[r, c, function] = 1
-    coloured = function != NORMAL
-    image[r, c, len(FUNCTIONS) + colour] |= coloured.astype(np.uint8)
-    return image.reshape(rows, SIZE, SIZE, len(CHANNELS))
+def encode_grid(kinds: np.ndarray) -> np.ndarray:
+    """One-hot tile planes ``(R, 81, 7)`` uint8 of layouts ``(R, 81)``, agent plane left empty."""
+    return KIND_PLANES.take(kinds.astype(np.intp), axis=0)

@@ -70,22 +70,26 @@ class KrazyGridVectorEnv(gym.vector.VectorEnv):
         self.action_space = gym.spaces.MultiDiscrete(np.full(self.num_envs, n_actions))
 
         n = self.num_envs
+        self.action_names: tuple[str, ...] = rules.ACTIONS[:n_actions]
         self._keys = np.zeros(n, dtype=np.uint64)
         self._episode = np.zeros(n, dtype=np.uint64)
-        self._function = np.zeros((n, rules.N_CELLS), dtype=np.int64)
-        self._colour = np.zeros((n, rules.N_CELLS), dtype=np.int64)
-        self._image = np.zeros((n, rules.N_CELLS, len(rules.CHANNELS)), dtype=np.uint8)
+        # State is kept flat so every rule is one gather over all sub-envs:
+        # cell c of sub-env i is element i * 81 + c, its channel k element (i * 81 + c) * 7 + k.
+        self._kinds = np.zeros(n * rules.N_CELLS, dtype=np.uint8)
+        self._bits = np.zeros(n * rules.N_CELLS, dtype=np.uint8)  # achievement bit of each cell
+        self._image = np.zeros(n * rules.N_CELLS * len(rules.CHANNELS), dtype=np.uint8)
+        self._cell_base = np.arange(n, dtype=np.int64) * rules.N_CELLS
         self._pos = np.zeros(n, dtype=np.int64)
-        self._mask = np.zeros(n, dtype=np.int64)
-        self._t = np.zeros(n, dtype=np.int64)
-        self._row = np.zeros(n, dtype=np.int64)  # mission row in the truth table
+        self._agent_at = np.zeros(n, dtype=np.int64)  # flat image index of each agent-plane 1
+        self._mask = np.zeros(n, dtype=np.uint8)
+        self._t = np.zeros(n, dtype=np.int32)
+        self._row_base = np.zeros(n, dtype=np.int64)  # mission row * N_CODES in the flat truth table
         self._mission_index = np.zeros(n, dtype=np.int64)
-        self._missions = np.empty(n, dtype=object)
+        self._missions: list[str] = [""] * n
         self._autoreset = np.zeros(n, dtype=bool)
-        self._arange = np.arange(n)
         self._terminates = rules.TERMINATES[variant]
-        self._table = self.language.table
-        self._history_table = np.array([[m >> i & 1 for i in range(6)] for m in range(rules.N_CODES)], dtype=np.int8)
+        self._truth = self.language.table.reshape(-1)
+        self._ones = np.ones(n, dtype=bool)
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None):
@@ -97,11 +101,7 @@ class KrazyGridVectorEnv(gym.vector.VectorEnv):
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(f"got {len(seeds)} seeds for {self.num_envs} envs")
-        for i, s in enumerate(seeds):
-            rng, _ = seeding.np_random(s)
-            self._keys[i] = rules.draw_keys(rng)[0]
-        self._episode[:] = 0
-        self._reset_rows(self._arange)
+        given = None
         if options:
             unknown = set(options) - {"mission"}
             if unknown:
@@ -110,29 +110,44 @@ class KrazyGridVectorEnv(gym.vector.VectorEnv):
             given = [given] * self.num_envs if isinstance(given, str) else list(given)
             if len(given) != self.num_envs:
                 raise ValueError(f"options['mission'] has {len(given)} missions for {self.num_envs} envs")
+            rows_given = [self.language.index(m) for m in given]  # a clear error before any state changes
+        for i, s in enumerate(seeds):
+            rng, _ = seeding.np_random(s)
+            self._keys[i] = rules.draw_keys(rng)[0]
+        self._episode[:] = 0
+        # fresh arrays: earlier infos may still hold the old ones
+        self._mask, self._t, self._mission_index = self._mask.copy(), self._t.copy(), self._mission_index.copy()
+        self._reset_rows(np.arange(self.num_envs))
+        if given is not None:
             for i, m in enumerate(given):
-                self._row[i] = self.language.index(m)
+                self._row_base[i] = rows_given[i] * rules.N_CODES
                 self._missions[i] = " ".join(m.split())
                 self._mission_index[i] = -1
         self._autoreset[:] = False
-        return self._observation(), self._info(np.zeros(self.num_envs, dtype=bool), np.zeros(self.num_envs, dtype=bool))
+        no = np.zeros(self.num_envs, dtype=bool)
+        return self._observation(), self._info(no, no)
 
     def _reset_rows(self, rows: np.ndarray) -> None:
         """Start the next episode of the given sub-envs (layouts drawn in one call)."""
-        function, colour, agent, mission_draw = rules.sample_layouts(
+        kinds, agent, mission_draw = rules.sample_layouts(
             self._keys[rows], self._episode[rows], self.n_lava, len(self.missions)
         )
-        self._function[rows] = function
-        self._colour[rows] = colour
-        image = rules.encode_grid(function, colour).reshape(len(rows), rules.N_CELLS, len(rules.CHANNELS))
-        image[np.arange(len(rows)), agent, rules.AGENT_CHANNEL] = 1
-        self._image[rows] = image
+        n, n_ch = self.num_envs, len(rules.CHANNELS)
+        # whole-row assignments through 2-D views of the flat state (contiguous rows copy fast)
+        self._kinds.reshape(n, rules.N_CELLS)[rows] = kinds
+        kinds = kinds.astype(np.intp)  # take() with intp indices is the fast path
+        self._bits.reshape(n, rules.N_CELLS)[rows] = rules.EVENT.take(kinds)
+        self._image.reshape(n, rules.N_CELLS * n_ch)[rows] = rules.KIND_PLANES.take(kinds, axis=0).reshape(len(rows), -1)
         self._pos[rows] = agent
+        self._agent_at[rows] = (self._cell_base[rows] + agent) * n_ch + rules.AGENT_CHANNEL
+        self._image[self._agent_at[rows]] = 1
         self._mask[rows] = 0
         self._t[rows] = 0
         self._mission_index[rows] = mission_draw
-        self._row[rows] = self._mission_rows[mission_draw]
-        self._missions[rows] = np.asarray(self.missions, dtype=object)[mission_draw]
+        self._row_base[rows] = self._mission_rows[mission_draw] * rules.N_CODES
+        missions = self.missions
+        for r, m in zip(rows.tolist(), mission_draw.tolist()):
+            self._missions[r] = missions[m]
 
     # ------------------------------------------------------------------- step
     def step(self, actions):
@@ -140,36 +155,38 @@ class KrazyGridVectorEnv(gym.vector.VectorEnv):
         if actions.shape != (self.num_envs,) or not np.issubdtype(actions.dtype, np.integer):
             raise ValueError(f"actions must be {self.num_envs} integers, got shape {actions.shape} dtype {actions.dtype}")
         n_actions = self.single_action_space.n
-        bad = (actions < 0) | (actions >= n_actions)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"action {actions[i]} of env {i} is out of range; allowed: 0..{n_actions - 1}")
+        if actions.min() < 0 or actions.max() >= n_actions:
+            i = int(np.flatnonzero((actions < 0) | (actions >= n_actions))[0])
+            raise ValueError(f"action {actions[i]} of env {i} is out of range; allowed: 0..{n_actions - 1} {self.action_names}")
+        # Sub-envs that ended last step ("dead") are stepped too, to keep every
+        # rule a single gather; their results are discarded and they are reset below.
         live = ~self._autoreset
-        a = np.where(live, actions, rules.FLAG if n_actions > 4 else 0)
-        idx = self._arange
-        before = self._table[self._row, self._mask]
+        truth = self._truth
+        before = truth[self._row_base + self._mask]
 
         # move, mark the tile entered, decide the episode's end: the same tables as the single env
-        new = rules.NEXT[self._pos, a]
-        new = np.where(live, new, self._pos)
-        moved = new != self._pos
-        self._image[idx[moved], self._pos[moved], rules.AGENT_CHANNEL] = 0
-        self._image[idx[moved], new[moved], rules.AGENT_CHANNEL] = 1
+        new = rules.NEXT_FLAT[self._pos * rules.N_ACTIONS_ALL + actions]
+        cell = self._cell_base + new
+        self._image[self._agent_at] = 0
+        self._agent_at = cell * len(rules.CHANNELS) + rules.AGENT_CHANNEL
+        self._image[self._agent_at] = 1
         self._pos = new
-        self._mask |= np.where(live, rules.EVENT[self._function[idx, new] * 3 + self._colour[idx, new]], 0)
-        self._t += live
-        terminated = self._terminates[self._mask]
+        mask = self._mask | self._bits[cell]
+        t = self._t + 1
+        terminated = self._terminates[mask]
         if n_actions > 4:
-            terminated |= (a == rules.FLAG) & self._table[self._row, self._mask | rules.ENDED_BIT]
+            terminated |= (actions == rules.FLAG) & truth[self._row_base + (mask | rules.ENDED_BIT)]
         terminated &= live
-        truncated = live & ~terminated & (self._t >= self.max_steps)
+        truncated = (t >= self.max_steps) & ~terminated & live
         ended = terminated | truncated
-        now = self._table[self._row, self._mask | np.where(ended, rules.ENDED_BIT, 0)]
+        now = truth[self._row_base + (mask | (ended.view(np.uint8) << 6))]
         reward = (now & ~before & live).astype(np.float32)
+        self._mask, self._t = mask, t
 
         if not live.all():  # NEXT_STEP autoreset of sub-envs that ended last step
             rows = np.flatnonzero(~live)
             self._episode[rows] += np.uint64(1)
+            self._mission_index = self._mission_index.copy()  # the last info holds the old one
             self._reset_rows(rows)
             now[rows] = False
         self._autoreset = ended
@@ -179,20 +196,20 @@ class KrazyGridVectorEnv(gym.vector.VectorEnv):
         image = self._image.reshape(self.num_envs, rules.SIZE, rules.SIZE, len(rules.CHANNELS))
         obs = {"image": image.copy() if self.copy else image, "mission": tuple(self._missions)}
         if self.variant == "compose":
-            obs["history"] = self._history_table[self._mask]
+            obs["history"] = rules.HISTORY[self._mask]
         return obs
 
     def _info(self, success: np.ndarray, ended: np.ndarray) -> dict[str, Any]:
-        info = {
-            "success": success,
-            "achieved_mask": self._mask.copy(),
-            "ended": ended,
-            "step": self._t.copy(),
-            "mission_index": self._mission_index.copy(),
+        # The state arrays are replaced (never changed in place) after being
+        # returned, so the info can hold them without copies.
+        ones = self._ones
+        return {
+            "success": success, "_success": ones,
+            "achieved_mask": self._mask, "_achieved_mask": ones,
+            "ended": ended, "_ended": ones,
+            "step": self._t, "_step": ones,
+            "mission_index": self._mission_index, "_mission_index": ones,
         }
-        ones = np.ones(self.num_envs, dtype=bool)
-        info.update({f"_{k}": ones for k in list(info)})
-        return info
 
     # ------------------------------------------------------------- utilities
     def compute_reward(self, instruction: str, infos: Sequence[dict[str, Any]]) -> np.ndarray:
@@ -203,7 +220,8 @@ class KrazyGridVectorEnv(gym.vector.VectorEnv):
         if self.render_mode != "rgb_array":
             gym.logger.warn("render() needs render_mode='rgb_array'")
             return None
-        return tuple(draw(self._function[i], self._colour[i], self._pos[i], self.tile_size) for i in range(self.num_envs))
+        kinds = self._kinds.reshape(self.num_envs, rules.N_CELLS)
+        return tuple(draw(kinds[i], self._pos[i], self.tile_size) for i in range(self.num_envs))
 
 
 __all__ = ["KrazyGridVectorEnv", "KrazyGridEnv"]
