@@ -1,0 +1,31 @@
+"""The evaluation protocol and the Python API behind ``langgoal evaluate`` and the leaderboard.
+
+Typical use::
+
+    from langgoal_envs.evaluation import evaluate, evaluate_submission
+
+    outcomes = evaluate("oracle", env="kgw", splits="all", workers=2)
+    evaluate_submission("my_pkg.agents:make", "my-agent.json", training_seeds=[0, 1, 2],
+                        metadata={"agent": "My agent", "authors": ["Me"], "training_frames": 10**6,
+                                  "advice_budget": 1.0, "encoder": "gru"})
+
+Modules: :mod:`.protocol` (episode lists), :mod:`.metrics`, :mod:`.runner`,
+:mod:`.submission` (format and validator), :mod:`.site` (the static page),
+:mod:`.cli` (``langgoal evaluate``).
+"""
+
+from langgoal_envs.evaluation.protocol import PROTOCOL, PROTOCOL_VERSION, Protocol, ProtocolEpisode, suite
+from langgoal_envs.evaluation.runner import evaluate, evaluate_submission
+from langgoal_envs.evaluation.submission import SubmissionError, validate
+
+__all__ = [
+    "PROTOCOL",
+    "PROTOCOL_VERSION",
+    "Protocol",
+    "ProtocolEpisode",
+    "SubmissionError",
+    "evaluate",
+    "evaluate_submission",
+    "suite",
+    "validate",
+]

@@ -1,0 +1,183 @@
+"""The leaderboard's store: submit, verify, reproduce (the logic behind ``langgoal leaderboard``).
+
+Layout under the root (``leaderboard/`` in the repository)::
+
+    submissions/<entry>.json   one submission each, stored byte for byte as submitted
+    verified/<entry>.json      verification record: the submission's SHA-256 and the
+                               training seeds whose outcomes a re-run reproduced
+    index.html, assets/        the page (site.build)
+
+An entry's name is the slug of its agent name. Nothing is ever overwritten:
+submitting a second entry with the same name, or the same outcomes under
+another name, is refused with the existing file named. A verification
+record only counts while its SHA-256 matches the stored file.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import hashlib
+import json
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from langgoal_envs.evaluation import submission
+from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol
+from langgoal_envs.evaluation.runner import evaluate
+from langgoal_envs.evaluation.site import slug
+
+#: Reference agents of ``reproduce``: spec -> metadata.
+REFERENCE_AGENTS: dict[str, dict[str, Any]] = {
+    "random": {
+        "agent": "random",
+        "description": "Uniformly random actions (reseeded per episode): the floor.",
+        "authors": ["LangGoal maintainers"],
+        "training_frames": 0,
+        "advice_budget": None,
+        "encoder": "none",
+        "privileged": False,
+    },
+    "oracle": {
+        "agent": "oracle",
+        "description": "Planner with the env's rules: shortest plan that satisfies the mission (KGW), the ceiling.",
+        "authors": ["LangGoal maintainers"],
+        "training_frames": 0,
+        "advice_budget": None,
+        "encoder": "none",
+        "privileged": True,
+    },
+}
+
+
+class BoardError(RuntimeError):
+    """A refused leaderboard operation (existing entry, mismatching outcomes, ...)."""
+
+
+def entry_name(data: Mapping[str, Any]) -> str:
+    """The entry (file stem) a submission is stored under."""
+    return slug(data["metadata"]["agent"])
+
+
+def submit(path: str | Path, root: str | Path = "leaderboard", protocol: Protocol = PROTOCOL) -> Path:
+    """Validate a submission file and store it; never overwrites. Returns the stored path."""
+    raw = Path(path).read_bytes()
+    if len(raw) > submission.MAX_BYTES:
+        raise submission.SubmissionError("<file>", f"{len(raw):,} bytes; the limit is {submission.MAX_BYTES:,}")
+    data = submission.loads(raw)
+    submission.validate(data, protocol)
+    store = Path(root) / "submissions"
+    store.mkdir(parents=True, exist_ok=True)
+    target = store / f"{entry_name(data)}.json"
+    if target.exists():
+        raise BoardError(f"{target} already exists (agent {data['metadata']['agent']!r}); entries are never overwritten: "
+                         "give the agent another name, or remove the old entry deliberately")
+    digest = submission.results_digest(data)
+    for other in sorted(store.glob("*.json")):
+        if submission.results_digest(submission.loads(other.read_bytes())) == digest:
+            raise BoardError(f"duplicate entry: {other} already holds exactly these outcomes")
+    with target.open("xb") as fh:  # "x": fail rather than replace, even in a race
+        fh.write(raw)
+    return target
+
+
+def compare(data: Mapping[str, Any], outcomes: Mapping[int, Mapping[str, Mapping[str, Sequence[Mapping[str, Any]]]]]) -> list[str]:
+    """Differences between a submission's episodes and re-run outcomes ``{seed: {env: {split: rows}}}``."""
+    problems = []
+    for env_id, env in data["results"].items():
+        for split, block in env["splits"].items():
+            for run in block["runs"]:
+                s = run["training_seed"]
+                if s not in outcomes:
+                    continue
+                fresh = outcomes[s][env_id][split]
+                for i, (a, b) in enumerate(zip(run["episodes"], fresh)):
+                    if (a["success"], a["length"]) != (b["success"], b["length"]) or abs(a["return"] - b["return"]) > 1e-9:
+                        problems.append(f"{env_id} {split} seed {s} episode {i} (reset seed {a['seed']}): submitted "
+                                        f"success={a['success']} length={a['length']} return={a['return']}, re-run "
+                                        f"success={b['success']} length={b['length']} return={b['return']}")
+    return problems
+
+
+def verify(
+    path: str | Path,
+    agent: "str | Callable[..., Any]",
+    root: str | Path = "leaderboard",
+    *,
+    training_seeds: Sequence[int] | None = None,
+    agent_kwargs: Mapping[str, Any] | None = None,
+    protocol: Protocol = PROTOCOL,
+    workers: int | None = 1,
+    progress: bool = True,
+) -> tuple[list[str], Path | None]:
+    """Re-run ``agent`` on a submission's episodes; ``(differences, record path or None)``.
+
+    When every episode matches and the file is a stored entry (or byte-identical
+    to one), the entry's verification record gains these training seeds.
+    """
+    raw = Path(path).read_bytes()
+    data = submission.loads(raw)
+    submission.validate(data, protocol)
+    seeds = list(data["metadata"]["training_seeds"]) if training_seeds is None else [int(s) for s in training_seeds]
+    unknown = sorted(set(seeds) - set(data["metadata"]["training_seeds"]))
+    if unknown:
+        raise ValueError(f"training seeds {unknown} are not in the submission's {data['metadata']['training_seeds']}")
+    envs = list(data["results"])
+    outcomes = {s: evaluate(agent, envs, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
+                            workers=workers, progress=progress) for s in seeds}
+    problems = compare(data, outcomes)
+    if problems:
+        return problems, None
+    digest = hashlib.sha256(raw).hexdigest()
+    stored = Path(root) / "submissions" / f"{entry_name(data)}.json"
+    if not stored.exists() or hashlib.sha256(stored.read_bytes()).hexdigest() != digest:
+        return [], None
+    record_path = Path(root) / "verified" / stored.name
+    done: set[int] = set()
+    if record_path.exists():
+        old = json.loads(record_path.read_text(encoding="utf-8"))
+        if old.get("sha256") == digest:
+            done = set(old.get("training_seeds", []))
+    record = {
+        "submission": stored.name,
+        "sha256": digest,
+        "training_seeds": sorted(done | set(seeds)),
+        "agent": agent if isinstance(agent, str) else getattr(agent, "__qualname__", repr(agent)),
+        "date": dt.datetime.now(dt.timezone.utc).date().isoformat(),
+        "package_versions": submission.package_versions(),
+    }
+    record_path.parent.mkdir(parents=True, exist_ok=True)
+    record_path.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
+    return [], record_path
+
+
+def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: Protocol = PROTOCOL,
+              workers: int | None = None, progress: bool = True, log: Callable[[str], None] = print) -> Path:
+    """Evaluate the reference agents on ``env``, submit (or confirm) and verify them, build the page."""
+    from langgoal_envs.evaluation import site
+
+    root = Path(root)
+    for spec, meta in REFERENCE_AGENTS.items():
+        runs = {0: evaluate(spec, env, "all", training_seed=0, protocol=protocol, workers=workers, progress=progress)}
+        data = submission.build(meta, runs, protocol=protocol)
+        stored = root / "submissions" / f"{entry_name(data)}.json"
+        if stored.exists():
+            old = submission.loads(stored.read_bytes())
+            if submission.results_digest(old) != submission.results_digest(data) or set(old["results"]) != set(data["results"]):
+                raise BoardError(f"{stored} exists with different outcomes; remove it deliberately to replace it")
+            log(f"{spec}: {stored} already holds these outcomes")
+        else:
+            tmp = root / f".{stored.name}.tmp"
+            submission.write(tmp, data, protocol=protocol, overwrite=True)
+            try:
+                stored = submit(tmp, root, protocol)
+            finally:
+                tmp.unlink(missing_ok=True)
+            log(f"{spec}: submitted {stored}")
+        problems, record = verify(stored, spec, root, protocol=protocol, workers=workers, progress=progress)
+        if problems:
+            raise BoardError(f"{spec} did not reproduce its own outcomes: {problems[0]}")
+        log(f"{spec}: verified ({record})")
+    index = site.build(root, protocol)
+    log(f"page: {index}")
+    return index

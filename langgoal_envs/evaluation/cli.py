@@ -1,0 +1,115 @@
+"""``langgoal evaluate``: score an agent on the protocol's episodes and write a submission.
+
+::
+
+    langgoal evaluate --agent oracle --env kgw --split all --out oracle.json
+    langgoal evaluate --agent my_pkg.agents:make --agent-arg checkpoint=run0.pt --env LangGoal/KGW-Compose-v0 --split test
+
+``--env`` takes an env id, a suite (``kgw``, ``doom``, ``all``) or a comma
+list; ``--split`` ``all``, one split or a comma list. A table of results is
+printed; ``--out`` (needs ``--split all``) writes a leaderboard submission,
+with the metadata from the flags below (``--training-seed`` repeated gives
+one run per seed, each from a fresh agent built with that seed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from langgoal_envs.language.base import SPLIT_NAMES
+
+
+def parse_agent_args(items: list[str]) -> dict[str, Any]:
+    """``["k=v", ...]`` -> kwargs; each value parsed as JSON when it is JSON, else kept as a string."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.isidentifier():
+            raise ValueError(f"--agent-arg {item!r}; expected KEY=VALUE with KEY a Python identifier")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
+
+
+def _advice(text: str) -> float | None:
+    if text.lower() == "none":
+        return None
+    return float(text)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="langgoal evaluate", description=__doc__.split("\n\n")[0])
+    p.add_argument("--agent", required=True, help="registered name (random, oracle, ...) or module:factory")
+    p.add_argument("--agent-arg", action="append", default=[], metavar="KEY=VALUE", help="keyword for the factory (JSON value or string)")
+    p.add_argument("--env", default="kgw", help="env id, suite (kgw, doom, all) or comma list (default: %(default)s)")
+    p.add_argument("--split", default="all", help=f"all or from {', '.join(SPLIT_NAMES)} (default: %(default)s)")
+    p.add_argument("--out", help="write a leaderboard submission here (refuses to overwrite)")
+    p.add_argument("--training-seed", type=int, action="append", help="training seed(s); one run each (default: 0)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: every CPU)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    g = p.add_argument_group("submission metadata")
+    g.add_argument("--name", help="agent name on the page (default: the spec)")
+    g.add_argument("--authors", nargs="+", default=["anonymous"])
+    g.add_argument("--description", default="")
+    g.add_argument("--url", help="http(s) link to the paper or code")
+    g.add_argument("--code-commit", help="default: git rev-parse HEAD of the current folder")
+    g.add_argument("--training-frames", type=int, default=0)
+    g.add_argument("--advice-budget", type=_advice, default=None, help="fraction of frames with advice, or none")
+    g.add_argument("--encoder", default="none")
+    g.add_argument("--privileged", action="store_true", help="the agent reads more than observations (oracle is marked anyway)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``langgoal evaluate``; returns the exit status."""
+    args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
+    from langgoal_envs.agents import is_privileged
+    from langgoal_envs.evaluation import metrics, submission
+    from langgoal_envs.evaluation.protocol import env_facts, split_list
+    from langgoal_envs.evaluation.runner import evaluate
+
+    try:
+        splits = split_list(args.split)
+        if args.out and splits != SPLIT_NAMES:
+            raise ValueError(f"--out writes a submission, which needs every split; use --split all (got {args.split!r})")
+        kwargs = parse_agent_args(args.agent_arg)
+        seeds = args.training_seed or [0]
+        runs = {s: evaluate(args.agent, args.env, splits, training_seed=s, agent_kwargs=kwargs,
+                            workers=args.workers, progress=not args.no_progress) for s in seeds}
+        print(f"{'env':<30} {'split':<10} {'seed':>4} {'success':>8} {'95% Wilson':>16} {'length':>7} {'CSR area':>8}")
+        for s, outcomes in runs.items():
+            for env_id, by_split in outcomes.items():
+                for split, rows in by_split.items():
+                    m = metrics.summarize([r["success"] for r in rows], [r["length"] for r in rows], env_facts(env_id).max_steps)
+                    lo, hi = m["success_ci"]
+                    print(f"{env_id:<30} {split:<10} {s:>4} {m['success_rate']:8.3f}   [{lo:.3f}, {hi:.3f}] "
+                          f"{m['mean_length']:7.2f} {m['csr_area']:8.3f}")
+        if args.out:
+            meta: dict[str, Any] = {
+                "agent": args.name or args.agent,
+                "description": args.description,
+                "authors": args.authors,
+                "training_frames": args.training_frames,
+                "advice_budget": args.advice_budget,
+                "encoder": args.encoder,
+                "privileged": bool(args.privileged or is_privileged(args.agent)),
+            }
+            if args.url:
+                meta["url"] = args.url
+            if args.code_commit:
+                meta["code_commit"] = args.code_commit
+            data = submission.build(meta, runs)
+            print(f"wrote {submission.write(args.out, data)}")
+    except (ValueError, TypeError, RuntimeError, FileExistsError) as err:
+        print(f"langgoal evaluate: {err}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,202 @@
+"""Evaluation protocol: which episodes every agent is scored on.
+
+Protocol version 1 fixes, for every env and split (``train``, ``test``,
+``train-syn``, ``test-syn``: MT, ZSL, MT+syn, ZSL+syn), an ordered list of
+episodes ``(reset seed, instruction)``; every agent meets exactly these.
+
+Derivation (documented so anyone can re-derive it without this code):
+
+* ``n`` episodes per split: 1,000 for KrazyGrid, 500 for Doom.
+* ``key = "langgoal/protocol-v{version}/{env_id}/{split}/splits-v{split data version}"``;
+  ``h(tag, i, j)`` = the first 8 bytes (big endian) of
+  ``sha256(f"{key}/{tag}/{i}/{j}")``.
+* Instructions are balanced: episode ``i`` (before shuffling) gets
+  ``instructions[i % k]`` where ``instructions`` is the split as listed in
+  its JSON file and ``k`` its length; the ``n`` pairs are then ordered by
+  ``h("order", i, 0)``.
+* The reset seed of (shuffled) episode ``i`` is ``h("seed", i, j) mod 2**31``
+  for the smallest ``j >= 0`` not already taken by an earlier episode of the
+  list, so seeds are distinct within a split.
+* An episode is ``env.reset(seed=seed, options={"mission": instruction})``
+  followed by ``agent.act`` until ``terminated or truncated``. Its outcome is
+  the last step's ``info["success"]``, the number of steps, and the sum of
+  rewards.
+
+Only ``hashlib`` is involved, so the lists never depend on the numpy version.
+KGW-Single's ``test`` split lists the same instructions as ``train`` by
+design (see its split JSON); its episodes still differ, because the split
+name is part of the key: it measures held-out layouts.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cache
+from typing import NamedTuple
+
+import gymnasium as gym
+
+import langgoal_envs
+from langgoal_envs.language.base import SPLIT_NAMES
+
+#: The protocol version this package implements.
+PROTOCOL_VERSION = 1
+#: Name of every env family and the prefix of its env ids.
+FAMILIES: dict[str, str] = {"kgw": "LangGoal/KGW-", "doom": "LangGoal/Doom-"}
+SUITES: tuple[str, ...] = ("kgw", "doom", "all")
+
+
+class ProtocolEpisode(NamedTuple):
+    """One episode of the protocol: the reset seed and the mission."""
+
+    seed: int
+    instruction: str
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """An evaluation protocol: its version and episodes per split for each family.
+
+    ``Protocol()`` is the official version 1. Smaller ones (tests, quick looks)
+    are ``Protocol(episodes_per_split={"kgw": 20, "doom": 10})``; their lists are
+    prefixes of nothing in particular, so the validator only accepts a
+    submission against the very protocol it was made with.
+    """
+
+    version: int = PROTOCOL_VERSION
+    episodes_per_split: Mapping[str, int] = field(default_factory=lambda: {"kgw": 1000, "doom": 500})
+
+    def __post_init__(self) -> None:
+        if self.version != PROTOCOL_VERSION:
+            raise ValueError(f"protocol version {self.version!r} is not implemented; this package implements {PROTOCOL_VERSION}")
+        for fam, n in self.episodes_per_split.items():
+            if fam not in FAMILIES:
+                raise ValueError(f"episodes_per_split has unknown family {fam!r}; families: {tuple(FAMILIES)}")
+            if not isinstance(n, int) or n < 1:
+                raise ValueError(f"episodes_per_split[{fam!r}]={n!r}; it must be a positive int")
+
+    @property
+    def official(self) -> bool:
+        """Whether this is the published protocol (1,000 KGW / 500 Doom episodes per split)."""
+        return dict(self.episodes_per_split) == {"kgw": 1000, "doom": 500}
+
+    def n_episodes(self, env_id: str) -> int:
+        """Episodes per split for ``env_id``'s family."""
+        fam = family(env_id)
+        if fam not in self.episodes_per_split:
+            raise ValueError(f"this protocol has no episode count for family {fam!r}")
+        return self.episodes_per_split[fam]
+
+    def episodes(self, env_id: str, split: str) -> tuple[ProtocolEpisode, ...]:
+        """The ordered episode list of ``env_id`` / ``split`` (see the module docstring)."""
+        facts = env_facts(env_id)
+        if split not in SPLIT_NAMES:
+            raise ValueError(f"unknown split {split!r}; choose one of {SPLIT_NAMES}")
+        return _derive(self.version, env_id, split, facts.split_version, facts.splits[split], self.n_episodes(env_id))
+
+    def describe(self) -> str:
+        """Plain-text description (shown on the leaderboard page)."""
+        counts = ", ".join(f"{n:,} per {fam.upper() if fam == 'kgw' else fam.capitalize()} split" for fam, n in self.episodes_per_split.items())
+        return (
+            f"Protocol v{self.version}: every agent plays the same fixed episodes ({counts}) on each env and on "
+            "each split: train (multitask, MT), test (zero-shot, ZSL: held-out instructions), train-syn and "
+            "test-syn (one word replaced by a synonym). An episode is a reset seed and an instruction, both "
+            "derived from the protocol version, the env id and the split with SHA-256; instructions are "
+            "balanced within a split. Success is the mission being satisfied when the episode ends. Reported: "
+            "success rate with a 95% Wilson interval, mean episode length, and the area under the cumulative "
+            "success rate curve (appendix F of the ACTRCE paper: CSR(x) = fraction of episodes that succeeded "
+            "in at most x steps; area = mean of CSR(x) for x = 1..T, so 1 means every episode succeeded in one "
+            "step). Across training seeds: interquartile mean (IQM) with 95% stratified-bootstrap intervals "
+            "(rliable)."
+        )
+
+
+#: The official protocol.
+PROTOCOL = Protocol()
+
+
+class EnvFacts(NamedTuple):
+    """What the protocol needs to know about an env: its splits and its step limit."""
+
+    splits: Mapping[str, tuple[str, ...]]
+    split_version: int
+    max_steps: int
+
+
+def family(env_id: str) -> str:
+    """The family (``"kgw"`` or ``"doom"``) of a LangGoal env id."""
+    for fam, prefix in FAMILIES.items():
+        if isinstance(env_id, str) and env_id.startswith(prefix):
+            return fam
+    raise ValueError(f"env id {env_id!r} is not a LangGoal env; known: {', '.join(langgoal_envs.env_ids())}")
+
+
+@cache
+def env_facts(env_id: str) -> EnvFacts:
+    """Splits, split version and step limit T of ``env_id`` (read once from a made env)."""
+    if env_id not in langgoal_envs.env_ids():
+        raise ValueError(f"unknown env id {env_id!r}; registered: {', '.join(langgoal_envs.env_ids())}")
+    env = gym.make(env_id)
+    try:
+        base = env.unwrapped
+        language = base.language
+        steps = getattr(base, "max_steps", None) or (env.spec.max_episode_steps if env.spec else None)
+        if not steps:
+            raise ValueError(f"{env_id} exposes no step limit (env.unwrapped.max_steps); the CSR curve needs one")
+        splits = {s: tuple(language.instructions(s)) for s in SPLIT_NAMES}
+        return EnvFacts(splits=splits, split_version=int(language.split_version), max_steps=int(steps))
+    finally:
+        env.close()
+
+
+def suite(name: str) -> tuple[str, ...]:
+    """Env ids of a suite (``kgw``, ``doom``, ``all``), one env id, or a comma-separated list of them."""
+    registered = langgoal_envs.env_ids()
+    if name == "kgw":
+        return tuple(langgoal_envs.KGW_ENVS)
+    if name == "doom":
+        return tuple(e for e in registered if e.startswith(FAMILIES["doom"]))
+    if name == "all":
+        return suite("kgw") + suite("doom")
+    out: list[str] = []
+    for item in (p.strip() for p in name.split(",")):
+        if item not in registered:
+            raise ValueError(f"--env {item!r} is neither a suite {SUITES} nor a registered env id ({', '.join(registered)})")
+        if item not in out:
+            out.append(item)
+    return tuple(out)
+
+
+def split_list(splits: str | Sequence[str]) -> tuple[str, ...]:
+    """``"all"``, one split name, a comma-separated string or a list of them, validated."""
+    items = [s.strip() for s in splits.split(",")] if isinstance(splits, str) else list(splits)
+    if items == ["all"]:
+        return SPLIT_NAMES
+    for s in items:
+        if s not in SPLIT_NAMES:
+            raise ValueError(f"unknown split {s!r}; choose 'all' or from {SPLIT_NAMES}")
+    return tuple(dict.fromkeys(items))
+
+
+def _h(key: str, tag: str, i: int, j: int) -> int:
+    return int.from_bytes(hashlib.sha256(f"{key}/{tag}/{i}/{j}".encode()).digest()[:8], "big")
+
+
+@cache
+def _derive(version: int, env_id: str, split: str, split_version: int, instructions: tuple[str, ...], n: int) -> tuple[ProtocolEpisode, ...]:
+    if not instructions:
+        raise ValueError(f"split {split!r} of {env_id} holds no instructions")
+    key = f"langgoal/protocol-v{version}/{env_id}/{split}/splits-v{split_version}"
+    order = sorted(range(n), key=lambda i: _h(key, "order", i, 0))
+    balanced = [instructions[i % len(instructions)] for i in order]
+    seeds: list[int] = []
+    taken: set[int] = set()
+    for i in range(n):
+        j = 0
+        while (s := _h(key, "seed", i, j) % 2**31) in taken:
+            j += 1
+        taken.add(s)
+        seeds.append(s)
+    return tuple(ProtocolEpisode(s, m) for s, m in zip(seeds, balanced))

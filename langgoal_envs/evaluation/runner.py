@@ -1,0 +1,164 @@
+"""Run agents on the protocol's episodes (Python API behind ``langgoal evaluate``).
+
+:func:`evaluate` plays an agent on every episode of the chosen envs and
+splits and returns the raw outcomes; :func:`evaluate_submission` does that
+for each training seed and writes a leaderboard submission file.
+
+Every episode starts from its own reset seed, so episodes are independent:
+a suite is cut into chunks of :data:`CHUNK` episodes that run on a pool of
+``workers`` processes (spawned, so torch/vizdoom state is never forked) and
+the outcomes are identical to a single-process run for any agent that is a
+function of its observations (and of the ``seed`` given to ``reset``).
+With ``workers > 1`` the agent must be a spec string or a picklable factory.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+from langgoal_envs.agents import as_action, is_privileged, make_agent, reset_agent
+from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, ProtocolEpisode, env_facts, split_list, suite
+
+#: Episodes per work unit of a parallel evaluation.
+CHUNK = 100
+#: Outcomes: ``{env_id: {split: [episode row, ...]}}``; a row is
+#: ``{"seed", "instruction", "success", "length", "return"}``.
+Outcomes = dict[str, dict[str, list[dict[str, Any]]]]
+AgentSpec = "str | Callable[..., Any]"
+
+
+def run_episode(agent: Any, env: gym.Env, episode: ProtocolEpisode, max_steps: int) -> dict[str, Any]:
+    """Play one protocol episode; the row stored in submissions."""
+    reset_agent(agent, episode.seed)
+    obs, info = env.reset(seed=episode.seed, options={"mission": episode.instruction})
+    length, total = 0, 0.0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(as_action(agent.act(obs)))
+        length += 1
+        total += float(reward)
+        if terminated or truncated:
+            break
+        if length > max_steps:
+            raise RuntimeError(f"episode {episode} ran past the env's step limit {max_steps} without ending")
+    return {"seed": episode.seed, "instruction": episode.instruction, "success": bool(info["success"]), "length": length, "return": total}
+
+
+def _run_chunk(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed: int | None, env_id: str, split: str,
+               start: int, stop: int, protocol: Protocol) -> tuple[str, str, int, list[dict[str, Any]]]:
+    """Worker: build env and agent, play episodes ``start:stop`` of one split."""
+    import langgoal_envs  # noqa: F401  (registers the envs in a spawned worker)
+
+    env = gym.make(env_id)
+    try:
+        bot = make_agent(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
+        steps = env_facts(env_id).max_steps
+        rows = [run_episode(bot, env, ep, steps) for ep in protocol.episodes(env_id, split)[start:stop]]
+    finally:
+        env.close()
+    return env_id, split, start, rows
+
+
+def evaluate(
+    agent: "str | Callable[..., Any]",
+    env: str | Sequence[str] = "kgw",
+    splits: str | Sequence[str] = "all",
+    *,
+    training_seed: int | None = None,
+    agent_kwargs: Mapping[str, Any] | None = None,
+    protocol: Protocol = PROTOCOL,
+    workers: int | None = 1,
+    progress: bool = True,
+) -> Outcomes:
+    """Play ``agent`` on the protocol's episodes of ``env`` (id, suite or list) and ``splits``.
+
+    ``agent`` is a spec (registered name or ``module:factory``) or a factory;
+    a fresh agent is built per env (and per chunk with ``workers > 1``), with
+    ``training_seed`` and ``agent_kwargs`` passed on to the factory (see
+    :mod:`langgoal_envs.agents`). ``workers=None`` uses every CPU. A tqdm bar
+    counts episodes unless ``progress=False``.
+    """
+    env_ids = suite(env) if isinstance(env, str) else tuple(e for item in env for e in suite(item))
+    split_names = split_list(splits)
+    units = [(e, s, i, min(i + CHUNK, protocol.n_episodes(e))) for e in env_ids for s in split_names
+             for i in range(0, protocol.n_episodes(e), CHUNK)]
+    total = sum(stop - start for _, _, start, stop in units)
+    workers = os.cpu_count() or 1 if workers is None else int(workers)
+    if workers < 1:
+        raise ValueError(f"workers={workers!r}; it must be >= 1 (or None for every CPU)")
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=total, desc=f"evaluate {agent if isinstance(agent, str) else getattr(agent, '__name__', 'agent')}",
+               unit="ep", disable=not progress, dynamic_ncols=True)
+    pieces: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
+    try:
+        if workers == 1:
+            for env_id in env_ids:
+                e = gym.make(env_id)
+                try:
+                    bot = make_agent(agent, e, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
+                    steps = env_facts(env_id).max_steps
+                    for s in split_names:
+                        rows = []
+                        for ep in protocol.episodes(env_id, s):
+                            rows.append(run_episode(bot, e, ep, steps))
+                            bar.update(1)
+                        pieces[(env_id, s, 0)] = rows
+                finally:
+                    e.close()
+        else:
+            ctx = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=min(workers, len(units)), mp_context=ctx) as pool:
+                futures = [pool.submit(_run_chunk, agent, agent_kwargs, training_seed, *u, protocol) for u in units]
+                for fut in as_completed(futures):
+                    env_id, s, start, rows = fut.result()
+                    pieces[(env_id, s, start)] = rows
+                    bar.update(len(rows))
+    finally:
+        bar.close()
+    out: Outcomes = {e: {s: [] for s in split_names} for e in env_ids}
+    for (env_id, s, _start), rows in sorted(pieces.items()):
+        out[env_id][s].extend(rows)
+    return out
+
+
+def evaluate_submission(
+    agent: "str | Callable[..., Any]",
+    out: str | Path,
+    *,
+    metadata: Mapping[str, Any],
+    training_seeds: Sequence[int] = (0,),
+    env: str | Sequence[str] = "kgw",
+    agent_kwargs: Mapping[str, Any] | None = None,
+    learning_curves: Mapping[str, Mapping[int, Sequence[tuple[int, float]]]] | None = None,
+    protocol: Protocol = PROTOCOL,
+    workers: int | None = 1,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Evaluate one agent per training seed on every split of ``env`` and write a submission to ``out``.
+
+    The factory gets ``training_seed`` (if it declares it), so it can load that
+    seed's checkpoint. ``metadata`` holds the fields of
+    :data:`langgoal_envs.evaluation.submission.METADATA_FIELDS` except
+    ``training_seeds``, ``protocol_version`` and, optionally, ``date``,
+    ``package_versions``, ``code_commit``, ``privileged`` (filled in when
+    absent). ``learning_curves`` maps env id -> training seed -> ``[(frames,
+    success rate), ...]``. The file is validated before it is written; returns
+    the submission dict.
+    """
+    from langgoal_envs.evaluation import submission
+
+    seeds = [int(s) for s in training_seeds]
+    runs = {s: evaluate(agent, env, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
+                        workers=workers, progress=progress) for s in seeds}
+    meta = dict(metadata)
+    meta.setdefault("privileged", is_privileged(agent))
+    data = submission.build(meta, runs, learning_curves=learning_curves, protocol=protocol)
+    submission.write(out, data, protocol=protocol)
+    return data

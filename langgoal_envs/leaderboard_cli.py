@@ -1,0 +1,80 @@
+"""``langgoal leaderboard``: submit, verify, build, reproduce.
+
+::
+
+    langgoal leaderboard submit FILE                 # validate, store under leaderboard/submissions/
+    langgoal leaderboard verify FILE --agent SPEC    # re-run the agent, mark the entry verified if it matches
+    langgoal leaderboard build                       # write leaderboard/index.html and its pictures
+    langgoal leaderboard reproduce                   # random + oracle on the KGW suite, submit, verify, build
+
+``--root DIR`` (default ``leaderboard``) picks the board's folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from langgoal_envs.evaluation.cli import parse_agent_args
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="langgoal leaderboard", description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def common(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--root", default="leaderboard", help="leaderboard folder (default: %(default)s)")
+
+    q = sub.add_parser("submit", help="validate a submission and store it (never overwrites)")
+    q.add_argument("file")
+    common(q)
+    q = sub.add_parser("verify", help="re-run an agent on a submission's episodes; mark it verified if all match")
+    q.add_argument("file")
+    q.add_argument("--agent", required=True, help="registered name or module:factory")
+    q.add_argument("--agent-arg", action="append", default=[], metavar="KEY=VALUE", help="keyword for the factory (JSON value or string)")
+    q.add_argument("--training-seed", type=int, action="append", help="verify only these training seeds (default: all)")
+    q.add_argument("--workers", type=int, default=None, help="processes (default: every CPU)")
+    q.add_argument("--no-progress", action="store_true")
+    common(q)
+    q = sub.add_parser("build", help="write the static page from the submissions")
+    common(q)
+    q = sub.add_parser("reproduce", help="evaluate random and oracle on the KGW suite, submit, verify and build")
+    q.add_argument("--workers", type=int, default=None, help="processes (default: every CPU)")
+    q.add_argument("--no-progress", action="store_true")
+    common(q)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``langgoal leaderboard ...``; returns the exit status."""
+    args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
+    from langgoal_envs.evaluation import board, site
+    from langgoal_envs.evaluation.submission import SubmissionError
+
+    try:
+        if args.command == "submit":
+            path = board.submit(args.file, args.root)
+            print(f"stored {path}; run `langgoal leaderboard build` to update the page")
+        elif args.command == "verify":
+            problems, record = board.verify(args.file, args.agent, args.root, training_seeds=args.training_seed,
+                                            agent_kwargs=parse_agent_args(args.agent_arg), workers=args.workers,
+                                            progress=not args.no_progress)
+            if problems:
+                print(f"NOT verified: {len(problems)} episode(s) differ; first: {problems[0]}", file=sys.stderr)
+                return 1
+            if record is None:
+                print(f"outcomes match, but {args.file} is not a stored entry of {args.root}; submit it, then verify the stored file")
+            else:
+                print(f"verified: every episode matches; record {record}")
+        elif args.command == "build":
+            print(f"wrote {site.build(args.root)}")
+        elif args.command == "reproduce":
+            board.reproduce(args.root, workers=args.workers, progress=not args.no_progress)
+    except (SubmissionError, board.BoardError, FileExistsError, FileNotFoundError, ValueError, RuntimeError) as err:
+        print(f"langgoal leaderboard {args.command}: {err}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
