@@ -34,3 +34,26 @@ for _env_id, _kwargs in KGW_ENVS.items():
 def env_ids() -> tuple[str, ...]:
     """All LangGoal env ids registered with Gymnasium."""
     return tuple(k for k in registry if k.startswith("LangGoal/"))
+
+
+# ViZDoom language rooms (optional extra ``doom``). Registering needs no ViZDoom:
+# the entry points are imported only by gymnasium.make, which then fails with
+# "pip install langgoal-envs[doom]" when the engine is missing.
+#: Every registered Doom env id with its constructor arguments.
+DOOM_ENVS: dict[str, dict] = {
+    "LangGoal/Doom-Easy-v0": {"mode": "easy"},
+    "LangGoal/Doom-Medium-v0": {"mode": "medium"},
+    "LangGoal/Doom-Hard-v0": {"mode": "hard"},
+    # 7 objects in a room of 1.5x the area (side 384 * sqrt(1.5) = 470).
+    "LangGoal/Doom-Hard7-v0": {"mode": "hard", "n_objects": 7, "room_side": 470},
+    "LangGoal/Doom-Compose-v0": {"mode": "easy", "variant": "compose"},
+}
+
+for _env_id, _kwargs in DOOM_ENVS.items():
+    if _env_id not in registry:
+        register(
+            id=_env_id,
+            entry_point="langgoal_envs.doom.env:DoomRoomEnv",
+            vector_entry_point="langgoal_envs.doom.vector:DoomVectorEnv",
+            kwargs=dict(_kwargs),
+        )

@@ -1,0 +1,143 @@
+"""Doom env speed next to a raw ViZDoom loop measured in the same run.
+
+``python -m langgoal_envs.doom.bench [--steps N] [--rounds R] [--envs ID ...]``
+(also reachable as ``main(argv)``). For each env it measures, interleaved
+over ``R`` rounds (the best round is reported, since other processes on a
+shared machine only ever slow a round down):
+
+* ``env``: ``gymnasium.make(id)`` (with Gymnasium's default wrappers) under
+  random actions, resetting at episode ends;
+* ``raw``: the same engine configuration (room, 5 or 7 objects, screen mode,
+  tics per action, buttons) driven directly with the same actions:
+  ``make_action(a, tics)`` + ``get_state().screen_buffer`` per step, and a
+  new episode with the objects placed at the same steps as the env's resets;
+  ``env/raw`` is the env's share of the raw rate;
+* ``reset``: mean milliseconds per ``env.reset()``;
+* ``vec x2``: ``make_vec(id, 2, vectorization_mode="vector_entry_point")``
+  total env steps/s and its ratio to the single env.
+The machine's load average (``os.getloadavg``) is printed with the results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+DEFAULT_ENVS = ("LangGoal/Doom-Easy-v0", "LangGoal/Doom-Hard-v0", "LangGoal/Doom-Hard7-v0", "LangGoal/Doom-Compose-v0")
+
+
+def raw_loop(env_id: str, actions: np.ndarray, starts: set[int], seed: int = 0) -> float:
+    """Steps/s of the bare engine with the env's configuration.
+
+    A room drawn by the env is played with the same ``actions`` and started
+    anew (``new_episode`` + placement) at the same steps ``starts`` as the
+    env's episodes, so both loops do the same engine work.
+    """
+    env = gym.make(env_id)
+    core = env.unwrapped
+    try:
+        core.reset(seed=seed)
+        room, engine, game = core.room, core.engine, core.engine.game
+        buttons, tics = core._buttons, core.tics
+        layout = [(c, x, y) for c, (x, y) in zip(room.objects, room.positions)]
+        t0 = time.perf_counter()
+        for t, a in enumerate(actions.tolist()):
+            if t in starts:
+                engine.start(layout, room.agent)
+            game.make_action(buttons[a], tics)
+            game.get_state().screen_buffer
+        return len(actions) / (time.perf_counter() - t0)
+    finally:
+        env.close()
+
+
+def env_loop(env: Any, actions: np.ndarray, seed: int = 0) -> tuple[float, set[int]]:
+    """Steps/s of a (single) env under ``actions`` and the steps at which it reset."""
+    env.reset(seed=seed)
+    starts = {0}
+    t0 = time.perf_counter()
+    for t, a in enumerate(actions.tolist()):
+        _, _, terminated, truncated, _ = env.step(a)
+        if terminated or truncated:
+            env.reset()
+            starts.add(t + 1)
+    return len(actions) / (time.perf_counter() - t0), starts
+
+
+def reset_ms(env: Any, n: int, seed: int = 0) -> float:
+    """Mean milliseconds per reset."""
+    env.reset(seed=seed)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        env.reset()
+    return (time.perf_counter() - t0) / n * 1000
+
+
+def vector_loop(env_id: str, num_envs: int, steps: int, seed: int = 0) -> float:
+    """Total env steps/s of the batched env (autoreset)."""
+    vec = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    rng = np.random.default_rng(seed)
+    try:
+        vec.reset(seed=seed)
+        n = max(1, steps // num_envs)
+        actions = rng.integers(0, 3, size=(n, num_envs))
+        t0 = time.perf_counter()
+        for t in range(n):
+            vec.step(actions[t])
+        return n * num_envs / (time.perf_counter() - t0)
+    finally:
+        vec.close()
+
+
+def bench(env_id: str, steps: int, rounds: int) -> dict[str, float]:
+    """Best-of-rounds figures for one env id."""
+    import langgoal_envs  # noqa: F401  (registers the ids)
+
+    best = {"raw": 0.0, "env": 0.0, "reset_ms": float("inf"), "vec2": 0.0}
+    env = gym.make(env_id)
+    try:
+        for r in range(rounds):
+            actions = np.random.default_rng(r).integers(0, 3, size=steps)
+            rate, starts = env_loop(env, actions, seed=r)
+            best["env"] = max(best["env"], rate)
+            best["raw"] = max(best["raw"], raw_loop(env_id, actions, starts, seed=r))
+            best["reset_ms"] = min(best["reset_ms"], reset_ms(env, max(50, steps // 10), seed=r))
+            best["vec2"] = max(best["vec2"], vector_loop(env_id, 2, steps, seed=r))
+    finally:
+        env.close()
+    return best
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the table; returns 0."""
+    parser = argparse.ArgumentParser(prog="langgoal-doom-bench", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", type=int, default=3000, help="steps per measurement (default 3000)")
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds; the best is reported (default 3)")
+    parser.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS), help="env ids")
+    args = parser.parse_args(argv)
+    if args.steps < 30 or args.rounds < 1:
+        parser.error(f"--steps must be >= 30 and --rounds >= 1 (got {args.steps}, {args.rounds})")
+    try:
+        from tqdm import tqdm
+    except ImportError:  # progress is a nicety
+        def tqdm(x, **_):
+            return x
+    print(f"load average before: {' '.join(f'{v:.2f}' for v in os.getloadavg())}  (cores: {os.cpu_count()})")
+    rows = []
+    for env_id in tqdm(args.envs, desc="doom bench", unit="env"):
+        rows.append((env_id, bench(env_id, args.steps, args.rounds)))
+    print(f"{'env':<28} {'raw steps/s':>12} {'env steps/s':>12} {'env/raw':>8} {'reset ms':>9} {'vec x2 /s':>10} {'vec/env':>8}")
+    for env_id, b in rows:
+        print(f"{env_id:<28} {b['raw']:>12.0f} {b['env']:>12.0f} {b['env'] / b['raw']:>8.1%} {b['reset_ms']:>9.2f} "
+              f"{b['vec2']:>10.0f} {b['vec2'] / b['env']:>7.2f}x")
+    print(f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,371 @@
+"""ViZDoom language rooms (ACTRCE paper appendix B; Chaplot et al. 2018's gated-attention rooms)."""
+
+from __future__ import annotations
+
+import string
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from langgoal_envs.doom.game import RESOLUTIONS, DoomEngine
+from langgoal_envs.doom.hud import Hud, resize_nearest
+from langgoal_envs.doom.language import PHRASES, doom_language
+from langgoal_envs.doom.objects import OBJECTS, reach_distance
+from langgoal_envs.doom.rooms import MODES, Room, sample_room
+
+MISSION_CHARSET = string.ascii_letters + " "
+ACTION_NAMES: tuple[str, ...] = ("turn_left", "turn_right", "forward")
+TURN_LEFT, TURN_RIGHT, FORWARD = range(3)
+#: Degrees turned per tic: Doom's own walking turn rate (640/65536 of a circle).
+TURN_DEGREES_PER_TIC = 640 * 360 / 65536
+DEFAULT_TICS = 5
+DEFAULT_FRAME = (168, 300)
+#: Step limits T: 30 for single targets (appendix B.1); the paper gives none for compositions, so
+#: like KrazyGrid's compositional variant (25 -> 50) the composition env doubles it.
+MAX_STEPS = {"single": 30, "compose": 60}
+#: A requested frame is centre-cropped from the smallest engine mode that holds
+#: it when that mode is at most this much larger in each dimension, else resized.
+CROP_SLACK = 1.1
+
+
+def screen_plan(height: int, width: int) -> tuple[tuple[int, int], tuple[slice, slice] | None]:
+    """Engine mode ``(w, h)`` for a requested frame and the centre crop (``None``: resize instead)."""
+    if not all(isinstance(v, (int, np.integer)) and v >= 16 for v in (height, width)):
+        raise ValueError(f"frame_shape=({height!r}, {width!r}); height and width must be ints >= 16")
+    covering = [m for m in RESOLUTIONS if m[0] >= width and m[1] >= height]
+    if not covering:
+        raise ValueError(f"frame_shape=({height}, {width}) is larger than every ViZDoom mode (max {max(RESOLUTIONS)})")
+    mode = min(covering, key=lambda m: (m[0] * m[1], m))
+    if mode[0] <= CROP_SLACK * width and mode[1] <= CROP_SLACK * height:
+        top, left = (mode[1] - height) // 2, (mode[0] - width) // 2
+        return mode, (slice(top, top + height), slice(left, left + width))
+    return mode, None
+
+
+def _swept_entry(x0: float, y0: float, x1: float, y1: float, ox: float, oy: float, half: float) -> float | None:
+    """Fraction of the move (x0, y0) -> (x1, y1) at which the player enters the square of half-side ``half``
+    around (ox, oy), or ``None`` if it never does (Liang-Barsky clipping)."""
+    t0, t1 = 0.0, 1.0
+    for p, q in ((x0 - x1, x0 - (ox - half)), (x1 - x0, (ox + half) - x0), (y0 - y1, y0 - (oy - half)), (y1 - y0, (oy + half) - y0)):
+        if p == 0.0:
+            if q < 0.0:
+                return None
+        else:
+            r = q / p
+            if p < 0.0:
+                t0 = max(t0, r)
+            else:
+                t1 = min(t1, r)
+            if t0 > t1:
+                return None
+    return t0
+
+
+class DoomRoomEnv(gym.Env):
+    """Go to the object the English instruction describes, in a ViZDoom room seen in first person.
+
+    A square room (``room_side`` map units, 384 by default) holds ``n_objects``
+    Doom objects of distinct classes (18 classes: torches, pillars, keycards,
+    skullkeys, armor; see :mod:`langgoal_envs.doom.objects`). Exactly one
+    object is a valid target of each part of the mission; the others are
+    distractors the mission does not describe (:mod:`langgoal_envs.doom.rooms`).
+    The room map is generated at run time; nothing is downloaded.
+
+    ## Observation
+    ``Dict``:
+    - ``"image"``: ``Box(0, 255, (H, W, 3), uint8)``, the first-person RGB view,
+      ``frame_shape=(H, W)`` (default ``(168, 300)`` as in the paper). The
+      engine renders at the smallest ViZDoom mode that holds the frame
+      (320x180 by default) and the frame is its centre crop when the mode is
+      within 10% of it, otherwise a nearest-neighbour resize. The engine's own
+      HUD, weapon, crosshair, messages and screen flashes are off.
+      Composition env: a black rectangle at the bottom left shows a thumbnail
+      of each object reached so far (up to 2; :mod:`langgoal_envs.doom.hud`).
+    - ``"mission"``: ``Text``, e.g. ``"Go to the short red torch"``.
+
+    ## Actions
+    ``Discrete(3)``, :attr:`action_names` ``("turn_left", "turn_right",
+    "forward")``; each is held for ``tics`` engine tics (default 5, as in the
+    original benchmark; 35 tics are one second of game time).
+    Motion (a design choice, tested): turns use the ``TURN_LEFT_RIGHT_DELTA``
+    button at Doom's walking turn rate, 3.515625 degrees per tic (17.58 per
+    action), exact and history-free (no slow start as with the binary turn
+    keys); ``forward`` holds the binary ``MOVE_FORWARD`` key, so it keeps
+    Doom's physics: walking speed builds up over consecutive forward steps
+    (about 10, 22, 30, ... up to 42 units per 5-tic step), momentum carries on
+    for a while after (a turn right after running still drifts), and walls and
+    solid objects block the player.
+
+    ## Rewards
+    1 at the step the mission becomes satisfied (the correct object reached;
+    for "A and B" the second of the two targets reached), 0 otherwise. The
+    same rule for any instruction over recorded infos is
+    ``env.unwrapped.compute_reward``.
+
+    ## Episode end
+    An object counts as *reached* when the player's path during a step enters
+    the square of half-side ``16 + radius + 8`` around it (Doom collides
+    axis-aligned squares; keys and armor vanish when touched, torches and
+    pillars stop the player at ``16 + radius``).
+    - ``terminated``: single envs when any object is reached (correct or not);
+      the composition env when a second, different object is reached;
+    - ``truncated``: after ``max_steps`` steps unless terminated then: T = 30
+      (appendix B.1); the paper states no T for compositions, so the
+      composition env doubles it to 60, as KrazyGrid's compositional variant
+      does (25 -> 50): two objects must be reached, and walking from one
+      object of the row to another needs backing away and turning round.
+
+    ## Info
+    ``success`` (mission satisfied), ``objects`` (class names in the room, in
+    a fixed order), ``reached`` (indices into ``objects`` of the objects
+    reached so far, in order), ``step``, ``mission``. Teachers read
+    ``objects`` and ``reached`` (:class:`~langgoal_envs.doom.language.DoomLanguage`).
+
+    ## Arguments
+    - ``mode``: ``"easy"`` (agent fixed, facing a row of objects), ``"medium"``
+      (agent fixed, objects at random depths in front of it) or ``"hard"``
+      (agent, facing and objects at random).
+    - ``n_objects``: objects per room (5; 7 for ``Doom-Hard7-v0``).
+    - ``room_side``: room side in map units (384; 576 for ``Doom-Hard7-v0``).
+    - ``variant``: ``"single"`` or ``"compose"`` ("A and B" missions, HUD,
+      episode ends at the second object).
+    - ``instructions``: a split name (``"train"``, ``"test"``, ``"train-syn"``,
+      ``"test-syn"``, ``"goal_space"``, ``"all"``) or a list of instructions to
+      sample missions from; ``reset(options={"mission": m})`` overrides it for
+      one episode.
+    - ``max_steps``: step limit (``None``: T = 30, compose 60). ``tics``: tics per action.
+    - ``frame_shape``: ``(height, width)`` of the image. ``hud``: draw the HUD
+      (default: only for ``variant="compose"``).
+    - ``render_mode``: ``"rgb_array"`` (the observation's frame) or ``"human"``.
+
+    The env holds one ViZDoom engine process: :meth:`close` frees it (and its
+    shared memory and temp files) and may be called any number of times. A
+    pickled env re-creates its engine and replays the current episode.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 7}
+    action_names: tuple[str, ...] = ACTION_NAMES
+
+    def __init__(
+        self,
+        mode: str = "easy",
+        n_objects: int = 5,
+        room_side: int = 384,
+        variant: str = "single",
+        instructions: str | Sequence[str] = "train",
+        max_steps: int | None = None,
+        tics: int = DEFAULT_TICS,
+        frame_shape: tuple[int, int] = DEFAULT_FRAME,
+        hud: bool | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        self._kwargs = dict(mode=mode, n_objects=n_objects, room_side=room_side, variant=variant,
+                            instructions=instructions, max_steps=max_steps, tics=tics,
+                            frame_shape=frame_shape, hud=hud, render_mode=render_mode)
+        self._engine: DoomEngine | None = None
+        self._window = None
+        if mode not in MODES:
+            raise ValueError(f"mode={mode!r}; choose one of {MODES}")
+        if not isinstance(n_objects, (int, np.integer)) or not 2 <= n_objects <= 9:
+            raise ValueError(f"n_objects={n_objects!r}; it must be an int from 2 to 9")
+        if not isinstance(room_side, (int, np.integer)) or not 256 <= room_side <= 2048:
+            raise ValueError(f"room_side={room_side!r}; it must be an int from 256 to 2048 map units")
+        if not isinstance(tics, (int, np.integer)) or not 1 <= tics <= 35:
+            raise ValueError(f"tics={tics!r}; it must be an int from 1 to 35 (engine tics per action)")
+        limit = MAX_STEPS.get(variant, 30) if max_steps is None else max_steps
+        if not isinstance(limit, (int, np.integer)) or limit < 1:
+            raise ValueError(f"max_steps={max_steps!r}; it must be a positive int (or None for T: 30, compose 60)")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r}; choose one of {self.metadata['render_modes']} or None")
+        if not (isinstance(frame_shape, (tuple, list)) and len(frame_shape) == 2):
+            raise ValueError(f"frame_shape={frame_shape!r}; give (height, width)")
+        self.mode, self.n_objects, self.room_side = mode, int(n_objects), int(room_side)
+        self.variant, self.tics, self.max_steps = variant, int(tics), int(limit)
+        self.render_mode = render_mode
+        self.language = doom_language(variant)  # validates variant
+        self.missions = self.language.resolve(instructions)
+        self.frame_shape = (int(frame_shape[0]), int(frame_shape[1]))
+        (self._mode_w, self._mode_h), self._crop = screen_plan(*self.frame_shape)
+        self.hud = Hud(*self.frame_shape) if (variant == "compose" if hud is None else hud) else None
+        self._needed = 2 if variant == "compose" else 1
+        self.observation_space = spaces.Dict({
+            "image": spaces.Box(0, 255, (*self.frame_shape, 3), np.uint8),
+            "mission": spaces.Text(max_length=max(len(t) for t in self.language.instructions("all")),
+                                   min_length=1, charset=MISSION_CHARSET),
+        })
+        self.action_space = spaces.Discrete(len(ACTION_NAMES))
+        turn = TURN_DEGREES_PER_TIC
+        self._buttons = ([0.0, -turn], [0.0, turn], [1.0, 0.0])  # delta v turns by -v degrees
+        self._engine = DoomEngine(self.room_side, self._mode_w, self._mode_h)
+        self._room: Room | None = None
+        self._actions: list[int] = []
+        self._ended = True
+        self._mission = ""
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        mission = None
+        if options:
+            unknown = set(options) - {"mission"}
+            if unknown:
+                raise ValueError(f"unknown reset options {sorted(unknown)}; the only option is 'mission'")
+            if "mission" in options:
+                self.language.canonical(options["mission"])  # a clear error for an unknown one
+                mission = " ".join(options["mission"].split())
+        if mission is None:
+            mission = self.missions[int(self.np_random.integers(len(self.missions)))]
+        parts = self.language.parts(mission)
+        room = sample_room(self.np_random, parts, self.mode, self.n_objects, self.room_side)
+        obs = self._start(room, mission)
+        if self.render_mode == "human":
+            self.render()
+        return obs, self._info(False)
+
+    def _start(self, room: Room, mission: str) -> dict[str, Any]:
+        """Play ``room`` under ``mission`` from its first frame."""
+        self._room, self._mission, self._actions = room, mission, []
+        self._names = room.names
+        present = [OBJECTS[c] for c in room.objects]
+        # Which objects each mission part describes in this room (the language's rule, fixed per episode).
+        self._described = [frozenset(i for i in range(len(present)) if PHRASES[p].describes(i, present))
+                           for p in self.language.parts(mission)]
+        self._boxes = [(float(x), float(y), float(reach_distance(OBJECTS[c]))) for c, (x, y) in zip(room.objects, room.positions)]
+        self._reached: list[int] = []
+        self._t = 0
+        self._ended = False
+        self._success = False
+        frame, pose = self.engine.start([(c, x, y) for c, (x, y) in zip(room.objects, room.positions)], room.agent)
+        self._pos = (float(pose[0]), float(pose[1]))
+        return self._observation(frame)
+
+    # ------------------------------------------------------------------- step
+    def step(self, action):
+        if self._ended:
+            raise RuntimeError("step() called after the episode ended (or before reset()); call reset() first")
+        try:
+            a = int(action)
+        except (TypeError, ValueError):
+            raise ValueError(f"action {action!r} is not an integer; allowed: 0..2 {ACTION_NAMES}") from None
+        if not 0 <= a < 3 or a != action:
+            raise ValueError(f"action {action!r} is out of range; allowed: 0..2 {ACTION_NAMES}")
+        self._actions.append(a)
+        frame, pose = self.engine.act(self._buttons[a], self.tics)
+        self._t += 1
+        x0, y0 = self._pos
+        x1, y1 = float(pose[0]), float(pose[1])
+        self._pos = (x1, y1)
+        hits = []
+        for i, (ox, oy, half) in enumerate(self._boxes):
+            if i not in self._reached:
+                t = _swept_entry(x0, y0, x1, y1, ox, oy, half)
+                if t is not None:
+                    hits.append((t, i))
+        reward = 0.0
+        if hits:
+            self._reached.extend(i for _, i in sorted(hits))
+            if not self._success and self._satisfied():
+                self._success, reward = True, 1.0
+        terminated = len(self._reached) >= self._needed
+        truncated = not terminated and self._t >= self.max_steps
+        self._ended = terminated or truncated
+        obs = self._observation(frame)
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, truncated, self._info(self._success)
+
+    def _satisfied(self) -> bool:
+        """The language's rule for this episode's mission, from the per-episode tables."""
+        if len(self._described) == 1:
+            return any(r in self._described[0] for r in self._reached)
+        a, b = self._described
+        return any(r in a and s in b for r in self._reached for s in self._reached if r != s)
+
+    def _observation(self, frame: np.ndarray) -> dict[str, Any]:
+        if self._crop is not None:
+            image = frame[self._crop].copy()
+        else:
+            image = resize_nearest(frame, *self.frame_shape)
+        if self.hud is not None:
+            self.hud.draw(image, tuple(self._room.objects[i] for i in self._reached))
+        self._image = image
+        return {"image": image, "mission": self._mission}
+
+    def _info(self, success: bool) -> dict[str, Any]:
+        return {"success": bool(success), "objects": self._names, "reached": tuple(self._reached),
+                "step": self._t, "mission": self._mission}
+
+    # ------------------------------------------------------------- utilities
+    @property
+    def engine(self) -> DoomEngine:
+        """The engine process of this env (an error once closed)."""
+        if self._engine is None:
+            from langgoal_envs.doom.game import DoomEngineError
+
+            raise DoomEngineError("this env is closed; create a new one")
+        return self._engine
+
+    @property
+    def room(self) -> Room | None:
+        """The current episode's layout (true positions; what the scripted expert reads)."""
+        return self._room
+
+    @property
+    def agent_pose(self) -> tuple[float, float, float]:
+        """The agent's true (x, y, angle in degrees)."""
+        return self.engine.pose()
+
+    def compute_reward(self, instruction: str, infos: Sequence[dict[str, Any]]) -> np.ndarray:
+        """Per-step rewards of recorded step infos as if ``instruction`` were the mission."""
+        return self.language.compute_reward(instruction, infos)
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        if self._room is None:
+            raise RuntimeError("render() before reset(); call reset() first")
+        if self.render_mode == "rgb_array":
+            return self._image.copy()
+        from langgoal_envs.window import Window
+
+        if self._window is None:
+            self._window = Window(f"LangGoal Doom ({self.mode}, {self.variant})", self.metadata["render_fps"])
+        reached = ", ".join(self._names[i] for i in self._reached) or "-"
+        big = np.repeat(np.repeat(self._image, 2, axis=0), 2, axis=1)
+        self._window.show(big, [self._mission, f"step {self._t}/{self.max_steps}  reached: {reached}"])
+        return None
+
+    def close(self) -> None:
+        """Free the engine process, its shared memory and temp files, and the window; idempotent."""
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+        if self._engine is not None:
+            self._engine.close()
+            self._engine = None
+
+    # --------------------------------------------------------------- pickling
+    def __getstate__(self) -> dict[str, Any]:
+        rng = self._np_random.bit_generator.state if self._np_random is not None else None
+        return {"kwargs": self._kwargs, "rng": rng, "seed": self._np_random_seed, "room": self._room,
+                "mission": self._mission, "actions": list(self._actions), "ended": self._ended}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(**state["kwargs"])
+        if state["rng"] is not None:
+            self._np_random = np.random.Generator(getattr(np.random, state["rng"]["bit_generator"])())
+            self._np_random.bit_generator.state = state["rng"]
+            self._np_random_seed = state["seed"]
+        if state["room"] is not None:
+            render_mode, self.render_mode = self.render_mode, None  # replay silently
+            try:
+                self._start(state["room"], state["mission"])
+                for a in state["actions"]:
+                    self.step(a)
+            finally:
+                self.render_mode = render_mode
+            self._ended = state["ended"]

@@ -1,0 +1,268 @@
+"""A scripted expert that walks to the mission's target using the true positions.
+
+It proves that episodes are solvable and gives demonstrations. Use it as any
+agent::
+
+    expert = DoomExpert()
+    expert.bind(env)          # the env as made by gymnasium.make
+    obs, info = env.reset(seed=0)
+    expert.reset()
+    action = expert.act(obs)
+
+Plan: go for the cheapest target not yet reached (compositions: either part
+first). If the straight path would touch another object's reach square (with
+a safety margin) or a reached solid object, follow the shortest clear path of
+the visibility graph over those squares' corners. Control:
+turn towards the current goal point while it is more than half a turn step
+off the heading, otherwise walk forward.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from typing import Any
+
+import gymnasium as gym
+
+from langgoal_envs.doom.env import FORWARD, TURN_DEGREES_PER_TIC, TURN_LEFT, TURN_RIGHT, _swept_entry
+from langgoal_envs.doom.game import FRICTION, THRUST
+from langgoal_envs.doom.objects import OBJECTS, PLAYER_RADIUS
+
+#: Extra clearance (map units) kept from other objects' reach squares.
+CLEARANCE = 14.0
+#: Corner nodes sit this much further out than the inflated squares.
+CORNER_OFFSET = 4.0
+#: A leg is replanned once it passes this close to a reach square (hysteresis below CLEARANCE).
+BLOCKED_CLEARANCE = 3.0
+#: A waypoint counts as passed within this distance.
+WAYPOINT_TOLERANCE = 28.0
+#: The expert aims this far inside the target's reach square, at its point nearest the agent.
+AIM_DEPTH = 10.0
+WALL_CLEARANCE = 20.0
+#: Margin (map units) the lookahead keeps from other objects' reach squares.
+SAFETY = 2.0
+#: Walking speed per step used to estimate steps to go (map units, 5-tic steps near top speed).
+WALK_SPEED = 38.0
+#: Steps of coasting appended to each lookahead (momentum check) and the weight of heading error.
+COAST_STEPS = 2
+HEADING_WEIGHT = 1.5
+
+
+class DoomExpert:
+    """Scripted expert for the Doom rooms: ``bind(env)``, ``reset()``, ``act(observation) -> action``."""
+
+    def __init__(self) -> None:
+        self.env: Any = None
+        self._waypoint: tuple[float, float] | None = None
+        self._goal: int | None = None
+
+    def bind(self, env: gym.Env) -> "DoomExpert":
+        """Attach to an env (wrapped or not); the expert reads ``env.unwrapped``'s true positions."""
+        from langgoal_envs.doom.env import DoomRoomEnv
+
+        if not isinstance(env.unwrapped, DoomRoomEnv):
+            raise TypeError(f"DoomExpert needs a LangGoal Doom env, got {type(env.unwrapped).__name__}")
+        self.env = env
+        return self
+
+    def reset(self) -> None:
+        """Forget the plan (call after each ``env.reset``)."""
+        self._waypoint, self._goal = None, None
+
+    # ------------------------------------------------------------- planning
+    def _obstacles(self, goal: int, clearance: float = CLEARANCE) -> list[tuple[float, float, float]]:
+        """Squares (x, y, half side) to keep out of: unreached objects' reach squares, reached solid objects."""
+        core = self.env.unwrapped
+        out = []
+        for i, (ox, oy, half) in enumerate(core._boxes):
+            if i == goal:
+                continue
+            if i not in core._reached:
+                out.append((ox, oy, half + clearance))
+            elif OBJECTS[core.room.objects[i]].solid:
+                out.append((ox, oy, PLAYER_RADIUS + OBJECTS[core.room.objects[i]].radius - 1.0))
+        return out
+
+    @staticmethod
+    def _clear(a: tuple[float, float], b: tuple[float, float], obstacles: list[tuple[float, float, float]]) -> bool:
+        return all(_swept_entry(*a, *b, ox, oy, half) is None for ox, oy, half in obstacles)
+
+    def _plan(self, pos: tuple[float, float], goal: int) -> tuple[float, float] | None:
+        """``None`` to go straight to ``goal``, else the next corner of the shortest clear path (visibility graph)."""
+        core = self.env.unwrapped
+        target = self._aim(pos, goal)
+        # Squares the agent already stands in (inflated) shrink to the bare reach square so that it can leave.
+        obstacles = [(ox, oy, h if not (abs(pos[0] - ox) <= h and abs(pos[1] - oy) <= h) else h - CLEARANCE)
+                     for ox, oy, h in self._obstacles(goal)]
+        if self._clear(pos, target, obstacles):
+            return None
+        side = core.room_side
+        nodes = [pos, target]
+        for ox, oy, half in obstacles:
+            h = half + CORNER_OFFSET
+            for dx, dy in ((-h, -h), (-h, h), (h, -h), (h, h)):
+                c = (ox + dx, oy + dy)
+                if all(WALL_CLEARANCE <= v <= side - WALL_CLEARANCE for v in c):
+                    nodes.append(c)
+        # Dijkstra over clear segments, from the agent (node 0) to the target (node 1).
+        dist = {0: 0.0}
+        previous: dict[int, int] = {}
+        todo = [(0.0, 0)]
+        done = set()
+        while todo:
+            d, u = heapq.heappop(todo)
+            if u in done:
+                continue
+            done.add(u)
+            if u == 1:
+                break
+            for v in range(1, len(nodes)):
+                if v in done:
+                    continue
+                nd = d + math.dist(nodes[u], nodes[v])
+                if nd < dist.get(v, math.inf) and self._clear(nodes[u], nodes[v], obstacles):
+                    dist[v], previous[v] = nd, u
+                    heapq.heappush(todo, (nd, v))
+        if 1 not in previous:
+            return None  # boxed in: head straight for it
+        path = [1]
+        while previous[path[-1]] != 0:
+            path.append(previous[path[-1]])
+        for v in reversed(path):  # the first node not already passed
+            if v == 1:
+                return None
+            if math.dist(pos, nodes[v]) >= WAYPOINT_TOLERANCE:
+                return nodes[v]
+        return None
+
+    def _aim(self, pos: tuple[float, float], goal: int) -> tuple[float, float]:
+        """The point of the goal's reach square (shrunk by AIM_DEPTH) nearest to ``pos``."""
+        gx, gy, half = self.env.unwrapped._boxes[goal]
+        h = half - AIM_DEPTH
+        near = (min(max(pos[0], gx - h), gx + h), min(max(pos[1], gy - h), gy + h))
+        for ox, oy, oh in self._obstacles(goal):
+            if abs(near[0] - ox) <= oh and abs(near[1] - oy) <= oh:
+                return gx, gy  # the near edge is crowded: aim at the centre
+        return near
+
+    def _pick_goal(self, pos: tuple[float, float], heading: float) -> int:
+        """The unreached target to go for: the cheaper order of legs (distance and turning, in steps)."""
+        core = self.env.unwrapped
+        left = [t for t in core.room.targets if t not in core._reached]
+        if not left:
+            return core.room.targets[-1]
+
+        def leg(a: tuple[float, float], h: float, t: int) -> tuple[float, float]:
+            gx, gy, _ = core._boxes[t]
+            bearing = math.degrees(math.atan2(gy - a[1], gx - a[0]))
+            return math.dist(a, (gx, gy)) / 40.0 + abs(_angle_diff(bearing, h)) / 17.6, bearing
+
+        def cost(order: tuple[int, ...]) -> float:
+            total, a, h = 0.0, pos, heading
+            for t in order:
+                c, h = leg(a, h, t)
+                total, a = total + c, core._boxes[t][:2]
+            return total
+
+        orders = [(t, *[u for u in left if u != t]) for t in left]
+        return min(orders, key=cost)[0]
+
+    # -------------------------------------------------------------- acting
+    def _rollout(self, x: float, y: float, vx: float, vy: float, heading: float, actions: tuple[int, ...]):
+        """Simulate Doom's walking physics tic by tic: visited points and the end state.
+
+        Walls and solid objects stop the velocity component that would enter
+        them (a simple version of Doom's sliding).
+        """
+        core = self.env.unwrapped
+        turn = TURN_DEGREES_PER_TIC
+        lo, hi = PLAYER_RADIUS, core.room_side - PLAYER_RADIUS
+        solids = self._solids
+        points = []
+        for a in actions:
+            for _ in range(core.tics):
+                if a == TURN_LEFT:
+                    heading += turn
+                elif a == TURN_RIGHT:
+                    heading -= turn
+                else:
+                    r = math.radians(heading)
+                    vx, vy = vx + THRUST * math.cos(r), vy + THRUST * math.sin(r)
+                nx, ny = x + vx, y + vy
+                for ox, oy, h in solids:
+                    if abs(nx - ox) < h and abs(ny - oy) < h:
+                        if not (abs(nx - ox) < h and abs(y - oy) < h):
+                            ny, vy = y, 0.0
+                        elif not (abs(x - ox) < h and abs(ny - oy) < h):
+                            nx, vx = x, 0.0
+                        else:
+                            nx, ny, vx, vy = x, y, 0.0, 0.0
+                if not lo <= nx <= hi:
+                    nx, vx = min(max(nx, lo), hi), 0.0
+                if not lo <= ny <= hi:
+                    ny, vy = min(max(ny, lo), hi), 0.0
+                x, y = nx, ny
+                vx, vy = vx * FRICTION, vy * FRICTION
+                points.append((x, y))
+        return points, (x, y, vx, vy, heading)
+
+    def act(self, observation: Any = None) -> int:
+        """The next action (0 turn_left, 1 turn_right, 2 forward); the observation is not needed.
+
+        Two-step lookahead through a model of Doom's walking physics: of the 9
+        action pairs, the first action of the pair whose simulated path enters
+        no other object's reach square and leaves the fewest estimated steps
+        to the current aim point (distance / walking speed + heading error /
+        turn step) or reaches the goal soonest.
+        """
+        if self.env is None:
+            raise RuntimeError("DoomExpert.act before bind(env)")
+        core = self.env.unwrapped
+        x, y, heading = core.agent_pose
+        vx, vy = core.engine.velocity()
+        pos = (x, y)
+        goal = self._pick_goal(pos, heading)
+        aim = self._waypoint if self._waypoint is not None else self._aim(pos, goal)
+        # Replan when the goal changes, a waypoint is passed, or the current leg got blocked (drift).
+        if (goal != self._goal or (self._waypoint is not None and math.dist(pos, self._waypoint) < WAYPOINT_TOLERANCE)
+                or not self._clear(pos, aim, self._obstacles(goal, BLOCKED_CLEARANCE))):
+            self._goal, self._waypoint = goal, self._plan(pos, goal)
+        tx, ty = self._waypoint if self._waypoint is not None else self._aim(pos, goal)
+        gx, gy, ghalf = core._boxes[goal]
+        others = [b for i, b in enumerate(core._boxes) if i != goal and i not in core._reached]
+        step_turn = TURN_DEGREES_PER_TIC * core.tics
+        self._solids = [(ox, oy, PLAYER_RADIUS + OBJECTS[c].radius) for c, (ox, oy) in zip(core.room.objects, core.room.positions)
+                        if OBJECTS[c].solid]
+        last = len([t for t in core.room.targets if t not in core._reached]) <= 1
+        best, best_cost = FORWARD, math.inf
+        for first in (FORWARD, TURN_LEFT, TURN_RIGHT):
+            for second in (FORWARD, TURN_LEFT, TURN_RIGHT):
+                # The pair, then coasting (turning, no thrust): where momentum would still carry the agent.
+                points, (ex, ey, _, _, eh) = self._rollout(x, y, vx, vy, heading, (first, second, *(TURN_LEFT,) * COAST_STEPS))
+                points_main = 2 * core.tics
+                ex, ey = points[points_main - 1]
+                eh = heading + (first == TURN_LEFT) * step_turn - (first == TURN_RIGHT) * step_turn
+                eh += (second == TURN_LEFT) * step_turn - (second == TURN_RIGHT) * step_turn
+                cost, hit = None, None
+                for k, (px, py) in enumerate(points):
+                    if any(abs(px - ox) <= half + SAFETY and abs(py - oy) <= half + SAFETY for ox, oy, half in others):
+                        cost = 1e6 + k
+                        break
+                    if hit is None and abs(px - gx) <= ghalf - 2 and abs(py - gy) <= ghalf - 2:
+                        hit = k
+                        if last:
+                            break
+                if cost is None and hit is not None:
+                    cost = -1e3 + hit / core.tics
+                if cost is None:
+                    error = abs(_angle_diff(math.degrees(math.atan2(ty - ey, tx - ex)), eh))
+                    cost = 2 + math.dist((ex, ey), (tx, ty)) / WALK_SPEED + HEADING_WEIGHT * max(0.0, error - step_turn / 2) / step_turn
+                if cost < best_cost:
+                    best, best_cost = first, cost
+        return best
+
+
+def _angle_diff(a: float, b: float) -> float:
+    """a - b wrapped to (-180, 180] degrees."""
+    return (a - b + 180.0) % 360.0 - 180.0

@@ -1,0 +1,213 @@
+"""One ViZDoom engine process for a language room: start, place objects, act, close.
+
+The engine is a separate process talking to Python through shared memory.
+:class:`DoomEngine` owns one and guarantees:
+
+* every file it needs (the generated map, ``_vizdoom.ini``) lives in a private
+  temporary directory, never in the working directory;
+* :meth:`DoomEngine.close` is idempotent and frees the engine process, its
+  shared memory and the temporary directory; it also runs when the object is
+  garbage-collected or the interpreter exits;
+* an engine that died or stopped answering raises :class:`DoomEngineError`
+  with a clear message instead of hanging or segfaulting later.
+
+Placement uses console commands (``+sv_cheats 1``): ``warp X Y`` moves the
+player and ``summon Class`` spawns an object ``16 + 2 * radius`` units in
+front of it. Right after ``new_episode()`` the player faces 90 degrees, so each
+object at ``(x, y)`` is summoned from ``(x, y - d)``; the agent is then warped
+to its start and turned to its facing with the ``TURN_LEFT_RIGHT_DELTA``
+button, all within the first tic.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+import threading
+import weakref
+from collections.abc import Sequence
+
+import numpy as np
+
+try:
+    import vizdoom as vzd
+except ImportError as _error:  # the optional extra
+    raise ImportError(
+        "the Doom envs need ViZDoom, the optional extra 'doom': pip install langgoal-envs[doom]"
+    ) from _error
+
+from langgoal_envs.doom.objects import OBJECTS, PLAYER_RADIUS
+from langgoal_envs.doom.wad import MAP_NAME, write_room_wad
+
+#: Buttons, in this order: MOVE_FORWARD (binary), TURN_LEFT_RIGHT_DELTA
+#: (value v turns the player by -v degrees per tic, history-free).
+BUTTONS = (vzd.Button.MOVE_FORWARD, vzd.Button.TURN_LEFT_RIGHT_DELTA)
+VARIABLES = (vzd.GameVariable.POSITION_X, vzd.GameVariable.POSITION_Y, vzd.GameVariable.ANGLE)
+#: Doom's player physics per tic (measured, tested): v <- FRICTION * v + THRUST * heading while walking.
+FRICTION = 0.90625
+THRUST = 0.78125
+#: Input is ignored for the first tics of an episode; start after them.
+EPISODE_START_TIME = 8
+SPAWN_ANGLE = 90.0
+_ENGINE_ERRORS = (
+    vzd.ViZDoomUnexpectedExitException,
+    vzd.ViZDoomIsNotRunningException,
+    vzd.ViZDoomErrorException,
+    vzd.MessageQueueException,
+    vzd.SharedMemoryException,
+)
+
+#: Screen modes the engine renders natively: (width, height) -> enum.
+RESOLUTIONS: dict[tuple[int, int], "vzd.ScreenResolution"] = {}
+for _name in dir(vzd.ScreenResolution):
+    if _name.startswith("RES_"):
+        _w, _h = (int(v) for v in _name[4:].split("X"))
+        RESOLUTIONS[(_w, _h)] = getattr(vzd.ScreenResolution, _name)
+
+
+class DoomEngineError(RuntimeError):
+    """The ViZDoom engine process died, was closed, or failed to start."""
+
+
+_CWD_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _inside(directory: str):
+    """Run with ``directory`` as working directory: the engine writes ``_vizdoom/`` into the working directory."""
+    with _CWD_LOCK:
+        here = os.getcwd()
+        os.chdir(directory)
+        try:
+            yield
+        finally:
+            os.chdir(here)
+
+
+def _close(game: "vzd.DoomGame", tmpdir: str) -> None:
+    try:
+        game.close()
+    finally:
+        shutil.rmtree(tmpdir, ignore_errors=True)
+
+
+class DoomEngine:
+    """A headless ViZDoom process rendering a square room of ``side`` units at ``width x height``.
+
+    ``labels=True`` also enables the labels buffer (used once to crop object
+    thumbnails for the HUD; it slows rendering, so the envs' engines leave it off).
+    """
+
+    def __init__(self, side: int, width: int, height: int, labels: bool = False) -> None:
+        if (width, height) not in RESOLUTIONS:
+            raise ValueError(f"{width}x{height} is not a ViZDoom screen mode; choose one of {sorted(RESOLUTIONS)}")
+        self.side, self.width, self.height = side, width, height
+        self.tmpdir = tempfile.mkdtemp(prefix="langgoal-doom-")
+        with _inside(self.tmpdir):
+            game = vzd.DoomGame()
+        self._game = game
+        self._finalizer = weakref.finalize(self, _close, game, self.tmpdir)
+        try:
+            wad = write_room_wad(os.path.join(self.tmpdir, "room.wad"), side)
+            game.set_doom_config_path(os.path.join(self.tmpdir, "_vizdoom.ini"))
+            game.set_doom_scenario_path(str(wad))
+            game.set_doom_map(MAP_NAME.lower())
+            game.set_screen_resolution(RESOLUTIONS[(width, height)])
+            game.set_screen_format(vzd.ScreenFormat.RGB24)
+            game.set_labels_buffer_enabled(labels)
+            for setter in ("hud", "crosshair", "weapon", "decals", "particles", "messages", "screen_flashes", "corpses"):
+                getattr(game, f"set_render_{setter}")(False)
+            game.set_window_visible(False)
+            game.set_sound_enabled(False)
+            game.set_available_buttons(list(BUTTONS))
+            game.set_available_game_variables(list(VARIABLES))
+            game.set_episode_start_time(EPISODE_START_TIME)
+            game.set_episode_timeout(0)
+            game.set_mode(vzd.Mode.PLAYER)
+            game.add_game_args("+sv_cheats 1")
+            with _inside(self.tmpdir):
+                game.init()
+        except Exception as error:
+            self.close()
+            raise DoomEngineError(f"the ViZDoom engine failed to start: {error}") from error
+
+    # ------------------------------------------------------------------ state
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` has run (or the object was finalised)."""
+        return not self._finalizer.alive
+
+    @property
+    def game(self) -> "vzd.DoomGame":
+        """The underlying ``DoomGame``; raises once closed."""
+        if self.closed:
+            raise DoomEngineError("the Doom engine is closed; create a new env (close() ends it for good)")
+        return self._game
+
+    def _failed(self, error: BaseException, doing: str) -> DoomEngineError:
+        self.close()
+        return DoomEngineError(
+            f"the ViZDoom engine process stopped while {doing} ({type(error).__name__}: {error}); "
+            "the env is unusable, create a new one"
+        )
+
+    # ------------------------------------------------------------ episodes
+    def start(self, objects: Sequence[tuple[int, float, float]], agent: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+        """New episode with ``objects`` (class index, x, y) and the agent at (x, y, angle degrees).
+
+        Returns the first frame and the agent's (x, y, angle).
+        """
+        game = self.game
+        try:
+            game.new_episode()
+            for index, x, y in objects:
+                obj = OBJECTS[index]
+                offset = PLAYER_RADIUS + 2 * obj.radius
+                game.send_game_command(f"warp {int(round(x))} {int(round(y - offset))}")
+                game.send_game_command(f"summon {obj.name}")
+            ax, ay, angle = agent
+            game.send_game_command(f"warp {int(round(ax))} {int(round(ay))}")
+            # One tic turning from the spawn angle: v turns by -v degrees.
+            turn = (angle - SPAWN_ANGLE + 180.0) % 360.0 - 180.0
+            game.make_action([0, -turn], 1)
+            state = game.get_state()
+            return state.screen_buffer, state.game_variables
+        except _ENGINE_ERRORS as error:
+            raise self._failed(error, "starting an episode") from error
+
+    def act(self, buttons: list[float], tics: int) -> tuple[np.ndarray, np.ndarray]:
+        """Hold ``buttons`` for ``tics`` tics; the new frame (H, W, 3 uint8) and (x, y, angle)."""
+        try:
+            self._game.make_action(buttons, tics)
+            state = self._game.get_state()
+            return state.screen_buffer, state.game_variables
+        except _ENGINE_ERRORS as error:
+            raise self._failed(error, "stepping") from error
+        except AttributeError as error:  # get_state() is None: the episode ended inside the engine
+            raise self._failed(error, "stepping") from error
+
+    def pose(self) -> tuple[float, float, float]:
+        """The agent's (x, y, angle degrees)."""
+        try:
+            g = self._game
+            return (
+                g.get_game_variable(vzd.GameVariable.POSITION_X),
+                g.get_game_variable(vzd.GameVariable.POSITION_Y),
+                g.get_game_variable(vzd.GameVariable.ANGLE),
+            )
+        except _ENGINE_ERRORS as error:
+            raise self._failed(error, "reading the agent's pose") from error
+
+    def velocity(self) -> tuple[float, float]:
+        """The agent's (vx, vy) in map units per tic."""
+        try:
+            g = self._game
+            return g.get_game_variable(vzd.GameVariable.VELOCITY_X), g.get_game_variable(vzd.GameVariable.VELOCITY_Y)
+        except _ENGINE_ERRORS as error:
+            raise self._failed(error, "reading the agent's velocity") from error
+
+    def close(self) -> None:
+        """Stop the engine process and free its shared memory and temp files; safe to call again."""
+        self._finalizer()

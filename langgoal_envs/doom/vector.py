@@ -1,0 +1,152 @@
+"""A batched Doom env: ``num_envs`` rooms stepped in parallel threads of one process.
+
+Reach it with ``gymnasium.make_vec(env_id, num_envs=N,
+vectorization_mode="vector_entry_point")``. Each sub-env is a
+:class:`~langgoal_envs.doom.env.DoomRoomEnv` with its own engine process;
+ViZDoom releases the GIL while an engine renders, so N engines run on N
+cores from one Python process, without the pickling and pipes of
+``AsyncVectorEnv``. Sub-env ``i`` of a reset with ``seed=s`` follows exactly
+the trajectory of a ``DoomRoomEnv`` reset with seed ``s + i`` (as
+``SyncVectorEnv`` seeds its sub-envs).
+
+Autoreset follows Gymnasium 1.x ``NEXT_STEP``: the step after an episode ends
+resets that sub-env, ignores its action and returns the first observation of
+the new episode with reward 0 and both flags false.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+from langgoal_envs.doom.env import ACTION_NAMES, DoomRoomEnv
+
+
+class DoomVectorEnv(gym.vector.VectorEnv):
+    """``num_envs`` Doom rooms stepped together; other arguments as :class:`DoomRoomEnv`.
+
+    Observations: ``image (N, H, W, 3) uint8`` and ``mission``, a tuple of N
+    strings. ``info`` holds arrays ``success`` and ``step`` and object arrays
+    ``objects``/``reached``/``mission`` (one tuple or string per sub-env), each
+    with its ``_key`` mask, so teachers can read any sub-env's info.
+    ``threads`` sets the worker threads (default: one per sub-env).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 7, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    action_names: tuple[str, ...] = ACTION_NAMES
+
+    def __init__(self, num_envs: int, render_mode: str | None = None, threads: int | None = None, **kwargs: Any) -> None:
+        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r}; it must be a positive int")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode={render_mode!r}; the batched env supports 'rgb_array' or None")
+        self.num_envs = int(num_envs)
+        self.render_mode = render_mode
+        self.envs: list[DoomRoomEnv] = []
+        self._pool: ThreadPoolExecutor | None = None
+        try:
+            for _ in range(self.num_envs):
+                self.envs.append(DoomRoomEnv(render_mode=render_mode, **kwargs))
+        except BaseException:
+            self.close()
+            raise
+        first = self.envs[0]
+        self.language, self.missions = first.language, first.missions
+        self.single_observation_space = first.observation_space
+        self.single_action_space = first.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = gym.spaces.MultiDiscrete(np.full(self.num_envs, self.single_action_space.n))
+        self._pool = ThreadPoolExecutor(max_workers=threads or self.num_envs, thread_name_prefix="langgoal-doom")
+        self._images = np.zeros((self.num_envs, *first.frame_shape, 3), dtype=np.uint8)
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+
+    def _map(self, fn, *args):
+        return list(self._pool.map(fn, *args))
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None):
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"got {len(seeds)} seeds for {self.num_envs} envs")
+        per_env: list[dict[str, Any] | None] = [options] * self.num_envs
+        if options and "mission" in options and not isinstance(options["mission"], str):
+            missions = list(options["mission"])
+            if len(missions) != self.num_envs:
+                raise ValueError(f"options['mission'] has {len(missions)} missions for {self.num_envs} envs")
+            per_env = [{**options, "mission": m} for m in missions]
+        results = self._map(lambda e, s, o: e.reset(seed=s, options=o), self.envs, seeds, per_env)
+        self._autoreset[:] = False
+        obs = [r[0] for r in results]
+        return self._batch(obs), self._batch_info([r[1] for r in results])
+
+    # ------------------------------------------------------------------- step
+    def step(self, actions):
+        actions = np.asarray(actions)
+        if actions.shape != (self.num_envs,) or not np.issubdtype(actions.dtype, np.integer):
+            raise ValueError(f"actions must be {self.num_envs} integers, got shape {actions.shape} dtype {actions.dtype}")
+        bad = (actions < 0) | (actions >= len(ACTION_NAMES))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"action {actions[i]} of env {i} is out of range; allowed: 0..2 {ACTION_NAMES}")
+
+        def one(i: int):
+            env = self.envs[i]
+            if self._autoreset[i]:
+                obs, info = env.reset()
+                return obs, 0.0, False, False, info
+            return env.step(int(actions[i]))
+
+        results = self._map(one, range(self.num_envs))
+        rewards = np.array([r[1] for r in results], dtype=np.float32)
+        terminated = np.array([r[2] for r in results], dtype=bool)
+        truncated = np.array([r[3] for r in results], dtype=bool)
+        self._autoreset = terminated | truncated
+        return self._batch([r[0] for r in results]), rewards, terminated, truncated, self._batch_info([r[4] for r in results])
+
+    def _batch(self, obs: list[dict[str, Any]]) -> dict[str, Any]:
+        for i, o in enumerate(obs):
+            self._images[i] = o["image"]
+        return {"image": self._images.copy(), "mission": tuple(o["mission"] for o in obs)}
+
+    def _batch_info(self, infos: list[dict[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "success": np.array([i["success"] for i in infos], dtype=bool),
+            "step": np.array([i["step"] for i in infos], dtype=np.int64),
+        }
+        for key in ("objects", "reached", "mission"):
+            arr = np.empty(self.num_envs, dtype=object)
+            arr[:] = [i[key] for i in infos]
+            out[key] = arr
+        ones = np.ones(self.num_envs, dtype=bool)
+        out.update({f"_{k}": ones for k in list(out)})
+        return out
+
+    # ------------------------------------------------------------- utilities
+    def compute_reward(self, instruction: str, infos: Sequence[dict[str, Any]]) -> np.ndarray:
+        """Per-step rewards of one sub-env's recorded infos (see :meth:`DoomRoomEnv.compute_reward`)."""
+        return self.language.compute_reward(instruction, infos)
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            gym.logger.warn("render() needs render_mode='rgb_array'")
+            return None
+        return tuple(e.render() for e in self.envs)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Stop every engine process and the worker threads; idempotent."""
+        for env in self.envs:
+            env.close()
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
