@@ -13,6 +13,7 @@ from gymnasium import spaces
 from langgoal_envs.kgw import rules
 from langgoal_envs.kgw.language import kgw_language
 from langgoal_envs.kgw.render import draw
+from langgoal_envs.language.mission_space import MissionText
 
 MISSION_CHARSET = string.ascii_letters + " "
 
@@ -21,7 +22,7 @@ def observation_space(variant: str, mission_length: int) -> spaces.Dict:
     """The observation space of one KGW env (shared with the batched env)."""
     obs = {
         "image": spaces.Box(0, 1, (rules.SIZE, rules.SIZE, len(rules.CHANNELS)), np.uint8),
-        "mission": spaces.Text(max_length=mission_length, min_length=1, charset=MISSION_CHARSET),
+        "mission": MissionText(max_length=mission_length, min_length=1, charset=MISSION_CHARSET),
     }
     if variant == "compose":
         obs["history"] = spaces.MultiBinary(len(rules.EVENT_NAMES))
@@ -54,7 +55,9 @@ class KrazyGridEnv(gym.Env):
     - ``"image"``: ``Box(0, 1, (9, 9, 7), uint8)``; per cell one-hot function
       (normal, goal, lava) ++ one-hot colour (red, blue, green; zeros on normal
       tiles) ++ agent plane (1 where the agent stands).
-    - ``"mission"``: ``Text``, the instruction, e.g. ``"Reach red goal"``.
+    - ``"mission"``: ``Text`` (:class:`~langgoal_envs.language.mission_space.MissionText`,
+      which also works in ``AsyncVectorEnv(shared_memory=True)``), the
+      instruction, e.g. ``"Reach red goal"``.
     - ``"history"`` (compose only): ``MultiBinary(6)``, what has been reached so
       far: red/blue/green goal, red/blue/green lava.
 

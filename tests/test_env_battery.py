@@ -1,0 +1,206 @@
+"""Every registered LangGoal env through one battery (as Minigrid tests its envs).
+
+The battery only uses the contract every family shares (DESIGN.md): a
+``Dict`` observation with ``"mission"``, ``reset(seed=, options={"mission":})``,
+``info["success"]``, ``env.unwrapped.language`` / ``missions`` /
+``max_steps``, ``render_modes`` ``["human", "rgb_array"]``. New families pass
+it by registering under ``LangGoal/``.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.envs.registration import EnvSpec
+from gymnasium.utils.env_checker import check_env
+
+import langgoal_envs
+
+ENV_IDS = langgoal_envs.env_ids()
+ROLLOUT = 120  # steps per determinism / pickling rollout: several episodes in KGW
+
+
+def test_every_family_is_registered():
+    assert {"LangGoal/KGW-Single-v0", "LangGoal/KGW-Single-6Lava-v0", "LangGoal/KGW-Compose-v0"} <= set(ENV_IDS)
+
+
+def _rollout(env: gym.Env, seed: int, steps: int, action_seed: int = 0) -> list:
+    """(obs, reward, terminated, truncated, success) of a seeded random-action run, resets included."""
+    actions = np.random.default_rng(action_seed)
+    obs, info = env.reset(seed=seed)
+    out = [(obs, info["success"])]
+    for _ in range(steps):
+        obs, reward, terminated, truncated, info = env.step(int(actions.integers(env.action_space.n)))
+        out.append((obs, reward, terminated, truncated, info["success"]))
+        if terminated or truncated:
+            obs, info = env.reset()
+            out.append((obs, info["success"]))
+    return out
+
+
+def _same(a, b) -> bool:
+    """Deep equality of nested tuples / dicts / arrays / scalars."""
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, (tuple, list)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, np.ndarray):
+        return isinstance(b, np.ndarray) and a.dtype == b.dtype and np.array_equal(a, b)
+    return a == b
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_check_env_without_warnings(env_id):
+    env = gym.make(env_id, render_mode="rgb_array")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_same_seed_same_episodes(env_id):
+    first, second = gym.make(env_id), gym.make(env_id)
+    a, b = _rollout(first, 7, ROLLOUT), _rollout(second, 7, ROLLOUT)
+    assert _same(a, b)
+    # a different seed gives a different run (the seed is actually used)
+    assert not _same(a, _rollout(second, 8, ROLLOUT))
+    first.close()
+    second.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_render_rgb_array(env_id):
+    env = gym.make(env_id, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+    assert frame.shape[0] > 0 and frame.shape[1] > 0 and frame.std() > 0  # not a blank image
+    env.step(0)
+    assert env.render().shape == frame.shape
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_render_human(env_id, monkeypatch):
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    env = gym.make(env_id, render_mode="human")
+    env.reset(seed=0)
+    assert env.render() is None
+    for _ in range(3):
+        _, _, terminated, truncated, _ = env.step(0)
+        if terminated or truncated:
+            env.reset()
+    env.close()
+    env.close()  # closing twice is harmless
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_pickle_and_deepcopy(env_id):
+    env = gym.make(env_id)
+    fresh = pickle.loads(pickle.dumps(env))
+    assert _same(_rollout(fresh, 3, 20), _rollout(env, 3, 20))
+
+    # mid-episode: the copy continues exactly like the original
+    env.reset(seed=11)
+    env.step(0)
+    for clone in (pickle.loads(pickle.dumps(env)), copy.deepcopy(env)):
+        actions = np.random.default_rng(5).integers(env.action_space.n, size=ROLLOUT)
+        original_run, clone_run = [], []
+        state = copy.deepcopy(env)  # keep the original's state for the next clone
+        for target, log in ((state, original_run), (clone, clone_run)):
+            for a in actions:
+                obs, reward, terminated, truncated, _ = target.step(int(a))
+                log.append((obs, reward, terminated, truncated))
+                if terminated or truncated:
+                    log.append(target.reset()[0])
+        assert _same(original_run, clone_run)
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_spec_json_round_trip(env_id):
+    env = gym.make(env_id)
+    text = env.spec.to_json()
+    json.loads(text)  # valid JSON
+    spec = EnvSpec.from_json(text)
+    assert spec == env.spec
+    remade = gym.make(spec)
+    assert remade.spec.id == env_id
+    assert _same(_rollout(remade, 1, 10), _rollout(env, 1, 10))
+    env.close()
+    remade.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_truncation_at_the_step_limit(env_id):
+    env = gym.make(env_id)
+    limit = env.unwrapped.max_steps
+    actions = np.random.default_rng(0).integers(env.action_space.n, size=100_000)
+    env.reset(seed=0)
+    length, truncations, i = 0, 0, 0
+    while truncations < 2:
+        assert i < len(actions), "no random-action episode reached the step limit"
+        _, _, terminated, truncated, _ = env.step(int(actions[i]))
+        i += 1
+        length += 1
+        assert not (terminated and truncated)
+        assert length <= limit
+        assert truncated == (length == limit and not terminated)
+        if terminated or truncated:
+            truncations += truncated
+            length = 0
+            env.reset()
+    env.close()
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_vector_envs(env_id, mode):
+    kwargs = {"shared_memory": True} if mode == "async" else {}
+    envs = gym.make_vec(env_id, num_envs=2, vectorization_mode=mode, vector_kwargs=kwargs)
+    single = gym.make(env_id)
+    obs, _ = envs.reset(seed=4)
+    first, _ = single.reset(seed=4)  # sub-env 0 is seeded with the seed itself
+    assert envs.observation_space.contains(obs)
+    assert _same(obs["mission"][0], first["mission"])
+    for key, space in first.items():
+        if isinstance(space, np.ndarray):
+            np.testing.assert_array_equal(obs[key][0], space)
+    for _ in range(40):
+        obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
+        assert reward.shape == terminated.shape == truncated.shape == (2,)
+        assert "success" in info
+    envs.close()
+    single.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_unknown_mission_is_a_clear_error(env_id):
+    env = gym.make(env_id)
+    with pytest.raises(ValueError, match="Fly to the moon"):
+        env.reset(seed=0, options={"mission": "Fly to the moon"})
+    # instructions of every split are accepted (a few of each, to stay fast on slow engines)
+    language = env.unwrapped.language
+    for split in ("train", "test", "train-syn", "test-syn"):
+        for mission in language.instructions(split)[:3]:
+            obs, _ = env.reset(seed=0, options={"mission": mission})
+            assert obs["mission"] == mission
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_out_of_range_action_raises(env_id):
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    n = env.action_space.n
+    for bad in (n, -1, 1.5, "up"):
+        with pytest.raises(ValueError, match="action"):
+            env.unwrapped.step(bad)
+    env.close()
