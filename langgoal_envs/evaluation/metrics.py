@@ -15,7 +15,7 @@ Per split, from the per-episode outcomes of one agent:
 Across training seeds (runs), following Agarwal et al. 2021 via ``rliable``:
 the interquartile mean (IQM, 25% trimmed mean) with a 95% percentile
 stratified-bootstrap interval (strata = tasks, here envs; 2,000 replications,
-``RandomState(0)`` so the numbers are reproducible and the validator can
+the global numpy RNG seeded with 0 for the call, so the numbers are reproducible and the validator can
 recompute them). With a single run the interval is that run's value twice
 (no bootstrap is possible); the page then shows the Wilson interval instead.
 """
@@ -100,20 +100,39 @@ def iqm_interval(scores: np.ndarray, reps: int = BOOTSTRAP_REPS, seed: int = BOO
     point = iqm(x)
     if x.shape[0] == 1:
         return point, point, point
+    key = (x.shape, x.tobytes(), reps, seed)
+    if key not in _INTERVALS:  # the validator and the page recompute the same intervals many times
+        if len(_INTERVALS) >= 10_000:
+            _INTERVALS.clear()
+        _INTERVALS[key] = _bootstrap(x, reps, seed)
+    return (point, *_INTERVALS[key])
+
+
+_INTERVALS: dict[tuple, tuple[float, float]] = {}
+
+
+def _bootstrap(x: np.ndarray, reps: int, seed: int) -> tuple[float, float]:
     from rliable import library as rly
     from rliable import metrics
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)  # arch's RandomState deprecation notice
-        _, intervals = rly.get_interval_estimates(
-            {"agent": x},
-            lambda s: np.array([metrics.aggregate_iqm(s)]),
-            reps=reps,
-            confidence_interval_size=CONFIDENCE,
-            random_state=np.random.RandomState(seed),
-        )
+    # rliable 1.2's StratifiedBootstrap draws its resampling indices from the global
+    # numpy RNG (its random_state only reaches arch), so seed that and put it back.
+    saved = np.random.get_state()
+    try:
+        np.random.seed(seed)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)  # arch's RandomState deprecation notice
+            _, intervals = rly.get_interval_estimates(
+                {"agent": x},
+                lambda s: np.array([metrics.aggregate_iqm(s)]),
+                reps=reps,
+                confidence_interval_size=CONFIDENCE,
+                random_state=np.random.RandomState(seed),
+            )
+    finally:
+        np.random.set_state(saved)
     low, high = intervals["agent"][:, 0]
-    return point, float(low), float(high)
+    return float(low), float(high)
 
 
 def aggregate_runs(summaries: Sequence[dict]) -> dict[str, object]:

@@ -45,7 +45,7 @@ SPLIT_TITLES = {
     "train-syn": "train-syn (MT + synonyms)",
     "test-syn": "test-syn (ZSL + synonyms)",
 }
-CSP = "default-src 'none'; img-src 'self'; style-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'"
+CSP = "default-src 'none'; img-src 'self'; style-src 'self'; base-uri 'none'; form-action 'none'"
 
 STYLE = """\
 body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 2rem auto; max-width: 72rem; padding: 0 1rem; color: #1d1d1f; }

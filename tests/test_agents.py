@@ -1,0 +1,149 @@
+"""Agent loading (specs, entry points) and the reference agents (random, the KGW oracle)."""
+
+from __future__ import annotations
+
+import importlib
+from collections import deque
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import langgoal_envs
+from langgoal_envs import agents
+from langgoal_envs.evaluation.protocol import PROTOCOL
+from langgoal_envs.evaluation.runner import run_episode
+from langgoal_envs.kgw import rules
+from langgoal_envs.kgw.expert import KGWExpert
+
+
+def test_builtins_and_entry_points(tmp_path, monkeypatch):
+    names = agents.registered_agents()
+    assert names["random"] == "langgoal_envs.agents:RandomAgent" and "oracle" in names
+    # A real installed distribution on sys.path registering an agent through the entry point group.
+    dist = tmp_path / "toy_agents-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: toy-agents\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text("[langgoal.agents]\ntoy = langgoal_envs.kgw.expert:KGWExpert\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    importlib.invalidate_caches()
+    assert agents.registered_agents()["toy"] == "langgoal_envs.kgw.expert:KGWExpert"
+    assert agents.resolve_factory("toy") is KGWExpert
+
+
+def test_spec_errors():
+    with pytest.raises(ValueError, match="unknown agent 'nobody'.*random"):
+        agents.resolve_factory("nobody")
+    with pytest.raises(ValueError, match="cannot import module 'no_such_mod'"):
+        agents.resolve_factory("no_such_mod:make")
+    with pytest.raises(ValueError, match="no attribute 'nothing'"):
+        agents.resolve_factory("langgoal_envs.agents:nothing")
+    with pytest.raises(ValueError, match="not callable"):
+        agents.resolve_factory("langgoal_envs.agents:ENTRY_POINT_GROUP")
+    env = gym.make("LangGoal/KGW-Single-v0")
+    with pytest.raises(TypeError, match="act\\(observation\\)"):
+        agents.make_agent(lambda: object(), env, env_id="LangGoal/KGW-Single-v0")
+
+
+def test_factory_gets_only_what_it_declares():
+    env = gym.make("LangGoal/KGW-Compose-v0")
+    seen = {}
+
+    class Probe:
+        def __init__(self, action_space, training_seed, scale=1):
+            seen.update(action_space=action_space, training_seed=training_seed, scale=scale)
+
+        def act(self, obs):
+            return 0
+
+    agents.make_agent(Probe, env, env_id="LangGoal/KGW-Compose-v0", training_seed=4, agent_kwargs={"scale": 3})
+    assert seen == {"action_space": env.action_space, "training_seed": 4, "scale": 3}
+
+    def anything(**kwargs):
+        seen["all"] = sorted(kwargs)
+        return Probe(kwargs["action_space"], kwargs["training_seed"])
+
+    agents.make_agent(anything, env, env_id="LangGoal/KGW-Compose-v0")
+    assert seen["all"] == ["action_space", "env_id", "observation_space", "training_seed"]
+
+
+def test_random_agent_reproducible():
+    space = gym.spaces.Discrete(5)
+    a, b = agents.RandomAgent(space), agents.RandomAgent(gym.spaces.Discrete(5))
+    a.reset(seed=7)
+    b.reset(seed=7)
+    xs, ys = [a.act(None) for _ in range(20)], [b.act(None) for _ in range(20)]
+    assert xs == ys and all(isinstance(x, int) and 0 <= x < 5 for x in xs) and len(set(xs)) > 1
+
+
+def _shortest_to_goal(image: np.ndarray, colour: int) -> int | None:
+    """Independent check for single-goal KGW: BFS through normal cells to the goal of ``colour``."""
+    fn = image[..., :3].argmax(-1)
+    col = image[..., 3:6].argmax(-1)
+    start = tuple(np.argwhere(image[..., rules.AGENT_CHANNEL] == 1)[0])
+    dist, todo = {start: 0}, deque([start])
+    while todo:
+        r, c = todo.popleft()
+        for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+            q = (min(max(r + dr, 0), 8), min(max(c + dc, 0), 8))
+            if q in dist:
+                continue
+            if fn[q] == rules.GOAL and col[q] == colour:
+                return dist[(r, c)] + 1
+            if fn[q] == rules.NORMAL:
+                dist[q] = dist[(r, c)] + 1
+                todo.append(q)
+    return None
+
+
+@pytest.mark.parametrize("env_id", ["LangGoal/KGW-Single-v0", "LangGoal/KGW-Single-6Lava-v0"])
+def test_oracle_is_optimal_on_single(env_id):
+    env = gym.make(env_id)
+    bot = agents.make_agent("oracle", env, env_id=env_id)
+    for ep in PROTOCOL.episodes(env_id, "train")[:300]:
+        obs, _ = env.reset(seed=ep.seed, options={"mission": ep.instruction})
+        best = _shortest_to_goal(obs["image"], rules.COLOURS.index(ep.instruction.split()[1]))
+        row = run_episode(bot, env, ep, 25)
+        if best is None or best > 25:
+            assert not row["success"]
+        else:
+            assert row["success"] and row["length"] == best, (ep, row, best)
+
+
+@pytest.mark.parametrize("env_id", list(langgoal_envs.KGW_ENVS))
+def test_oracle_solves_desired_missions(env_id):
+    env = gym.make(env_id)
+    bot = agents.make_agent("oracle", env, env_id=env_id)
+    for split in ("train", "test-syn"):
+        rows = [run_episode(bot, env, ep, env.unwrapped.max_steps) for ep in PROTOCOL.episodes(env_id, split)]
+        rate = np.mean([r["success"] for r in rows])
+        assert rate >= 0.99, (env_id, split, rate)  # the rest: layouts where the goal is walled in
+
+
+@pytest.mark.parametrize("variant_env", ["LangGoal/KGW-Single-v0", "LangGoal/KGW-Compose-v0"])
+def test_oracle_on_undesired_goals_too(variant_env):
+    env = gym.make(variant_env)
+    bot = agents.make_agent("oracle", env, env_id=variant_env)
+    language = env.unwrapped.language
+    undesired = [g for g in language.goal_space if not language.is_desired(g)]
+    ok = n = 0
+    for i, g in enumerate(undesired):
+        for seed in range(20):
+            row = run_episode(bot, env, type(PROTOCOL.episodes(variant_env, "train")[0])(1000 * i + seed, g), env.unwrapped.max_steps)
+            ok += row["success"]
+            n += 1
+    assert ok / n >= 0.97
+
+
+def test_oracle_dispatch():
+    assert isinstance(agents.oracle("LangGoal/KGW-Compose-v0"), KGWExpert)
+    try:
+        importlib.import_module("langgoal_envs.doom.expert")
+    except ImportError:
+        with pytest.raises(RuntimeError, match="langgoal_envs.doom.expert"):
+            agents.oracle("LangGoal/Doom-Easy-v0")
+    else:
+        bot = agents.oracle("LangGoal/Doom-Easy-v0")
+        assert callable(bot.act) and callable(bot.bind)
+    with pytest.raises(ValueError, match="not a LangGoal env"):
+        agents.oracle("CartPole-v1")

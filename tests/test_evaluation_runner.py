@@ -1,0 +1,100 @@
+"""The runner (Python API) and ``langgoal evaluate``."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import pytest
+
+from langgoal_envs.evaluation import Protocol, evaluate, evaluate_submission, submission
+from langgoal_envs.evaluation.cli import main as evaluate_main
+from langgoal_envs.evaluation.cli import parse_agent_args
+
+SMALL = Protocol(episodes_per_split={"kgw": 12, "doom": 6})
+
+
+class Recorder:
+    """An agent that records what the runner calls."""
+
+    log: list = []
+
+    def __init__(self, action_space, env_id):
+        self.space, self.env_id = action_space, env_id
+
+    def bind(self, env):
+        Recorder.log.append(("bind", self.env_id, type(env.unwrapped).__name__))
+
+    def reset(self, seed):
+        Recorder.log.append(("reset", seed))
+
+    def act(self, obs):
+        return 0
+
+
+def test_outcomes_follow_the_protocol():
+    out = evaluate("random", "kgw", "all", protocol=SMALL, progress=False)
+    for env_id, by_split in out.items():
+        steps = gym.make(env_id).unwrapped.max_steps
+        for split, rows in by_split.items():
+            assert [(r["seed"], r["instruction"]) for r in rows] == [tuple(e) for e in SMALL.episodes(env_id, split)]
+            for r in rows:
+                assert 1 <= r["length"] <= steps and r["success"] == (r["return"] > 0)
+
+
+def test_parallel_equals_serial():
+    serial = evaluate("random", "kgw", "test,train-syn", protocol=SMALL, progress=False)
+    parallel = evaluate("random", "kgw", "test,train-syn", protocol=SMALL, workers=2, progress=False)
+    assert serial == parallel
+
+
+def test_bind_and_reset_seed():
+    Recorder.log = []
+    evaluate(Recorder, "LangGoal/KGW-Single-v0", "train", protocol=SMALL, progress=False)
+    assert Recorder.log[0] == ("bind", "LangGoal/KGW-Single-v0", "KrazyGridEnv")
+    assert [x[1] for x in Recorder.log[1:]] == [e.seed for e in SMALL.episodes("LangGoal/KGW-Single-v0", "train")]
+
+
+def test_evaluate_errors():
+    with pytest.raises(ValueError, match="workers=0"):
+        evaluate("random", "kgw", protocol=SMALL, workers=0, progress=False)
+    with pytest.raises(ValueError, match="'dev'"):
+        evaluate("random", "kgw", "dev", protocol=SMALL, progress=False)
+
+
+def test_evaluate_submission_api(tmp_path):
+    curves = {"LangGoal/KGW-Single-v0": {0: [(0, 0.0), (1000, 0.2)], 1: [(0, 0.0), (1000, 0.3)]}}
+    data = evaluate_submission("oracle", tmp_path / "o.json", training_seeds=[0, 1], env="LangGoal/KGW-Single-v0",
+                               metadata={"agent": "oracle", "authors": ["a"], "training_frames": 0,
+                                         "advice_budget": None, "encoder": "none"},
+                               learning_curves=curves, protocol=SMALL, progress=False)
+    assert data["metadata"]["privileged"] is True and data["metadata"]["training_seeds"] == [0, 1]
+    submission.validate(submission.load(tmp_path / "o.json"), SMALL)
+    agg = data["results"]["LangGoal/KGW-Single-v0"]["splits"]["train"]["aggregate"]
+    assert agg["runs"] == 2 and agg["success_iqm"] == 1.0
+
+
+def test_cli_table_and_submission(tmp_path, capsys):
+    assert evaluate_main(["--agent", "oracle", "--env", "LangGoal/KGW-Single-v0", "--split", "train", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "LangGoal/KGW-Single-v0" in out and "1.000" in out
+    assert evaluate_main(["--agent", "random", "--split", "train", "--out", str(tmp_path / "x.json"), "--no-progress"]) == 1
+    assert "--split all" in capsys.readouterr().err
+    target = tmp_path / "r.json"
+    args = ["--agent", "random", "--env", "LangGoal/KGW-Single-v0", "--out", str(target), "--no-progress", "--workers", "1",
+            "--name", "my random", "--authors", "A", "B", "--advice-budget", "0.1", "--encoder", "gru"]
+    assert evaluate_main(args) == 0
+    data = json.loads(target.read_text())
+    assert data["metadata"]["agent"] == "my random" and data["metadata"]["advice_budget"] == 0.1
+    assert len(data["results"]["LangGoal/KGW-Single-v0"]["splits"]["test"]["runs"][0]["episodes"]) == 1000
+    submission.validate(data)
+    assert evaluate_main(args) == 1  # never overwrites
+    assert "exists" in capsys.readouterr().err
+    assert evaluate_main(["--agent", "nobody", "--no-progress"]) == 1
+    assert "unknown agent 'nobody'" in capsys.readouterr().err
+
+
+def test_parse_agent_args():
+    assert parse_agent_args(["n=3", "path=run/x.pt", "flag=true"]) == {"n": 3, "path": "run/x.pt", "flag": True}
+    with pytest.raises(ValueError, match="KEY=VALUE"):
+        parse_agent_args(["oops"])

@@ -1,0 +1,275 @@
+"""Submissions, the validator (on the real protocol), the store (submit / verify / reproduce) and the page."""
+
+from __future__ import annotations
+
+import copy
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from langgoal_envs.evaluation import Protocol, board, evaluate, site, submission
+from langgoal_envs.evaluation.submission import SubmissionError
+from langgoal_envs.leaderboard_cli import main as board_main
+
+REPO = Path(__file__).resolve().parents[1]
+SMALL = Protocol(episodes_per_split={"kgw": 12, "doom": 6})
+META = {"agent": "random", "authors": ["Tester"], "training_frames": 0, "advice_budget": None, "encoder": "none"}
+ENV = "LangGoal/KGW-Single-v0"
+
+
+@pytest.fixture(scope="module")
+def official():
+    """A random-agent submission on the real protocol v1 (all KGW envs, all splits, 1,000 episodes each)."""
+    return submission.build(META, {0: evaluate("random", "kgw", progress=False)})
+
+
+def test_real_protocol_submission_validates(official):
+    submission.validate(official)
+    assert len(official["results"]) == 3
+    raw = json.dumps(official).encode()
+    assert len(raw) < submission.MAX_BYTES
+    submission.validate(submission.loads(raw))
+
+
+def _set(path):
+    def apply(d):
+        *head, last = path
+        for k in head:
+            d = d[k]
+        return d, last
+
+    return apply
+
+
+def _episodes(d):
+    return d["results"][ENV]["splits"]["test"]["runs"][0]["episodes"]
+
+
+def _mutate_episode(field, value):
+    def f(d):
+        _episodes(d)[3][field] = value
+
+    return f
+
+
+def _flip_success(d):
+    _episodes(d)[5]["success"] = not _episodes(d)[5]["success"]
+
+
+def _swap(d):
+    e = _episodes(d)
+    e[0], e[1] = e[1], e[0]
+
+
+def _duplicate(d):
+    e = _episodes(d)
+    e[1] = dict(e[0])
+
+
+def _drop_split(d):
+    del d["results"][ENV]["splits"]["test"]
+
+
+def _dup_run(d):
+    runs = d["results"][ENV]["splits"]["test"]["runs"]
+    runs.append(copy.deepcopy(runs[0]))
+
+
+def _short(d):
+    del _episodes(d)[-1]
+
+
+def _unknown_env(d):
+    d["results"]["LangGoal/Nope-v0"] = d["results"][ENV]
+
+
+CASES = [
+    (lambda d: d["metadata"].update(protocol_version=2), "metadata.protocol_version"),
+    (_mutate_episode("seed", 12345), "episodes[3].seed"),
+    (_mutate_episode("instruction", "Reach blue goal and more"), "episodes[3].instruction"),
+    (_swap, "episodes[0].seed"),
+    (_duplicate, "duplicate episode"),
+    (_short, "has 999 episodes"),
+    (_drop_split, "splits: missing ['test']"),
+    (_flip_success, "summary.successes"),
+    (lambda d: d["results"][ENV]["splits"]["test"]["runs"][0]["summary"].update(success_rate=0.99), "summary.success_rate"),
+    (lambda d: d["results"][ENV]["splits"]["test"]["runs"][0]["summary"].update(csr_area=0.5), "summary.csr_area"),
+    (lambda d: d["results"][ENV]["splits"]["train"]["aggregate"].update(success_iqm=0.9), "aggregate.success_iqm"),
+    (_dup_run, "duplicate run for training seed 0"),
+    (_mutate_episode("length", 0), "episodes[3].length"),
+    (_mutate_episode("length", 26), "episodes[3].length"),
+    (_mutate_episode("success", 1), "episodes[3].success"),
+    (lambda d: d["metadata"].update(url="javascript:alert(1)"), "metadata.url"),
+    (lambda d: d["metadata"].update(url='https://x.org/"><script>'), "metadata.url"),
+    (lambda d: d["metadata"].update(agent="x" * 65), "metadata.agent"),
+    (lambda d: d["metadata"].update(agent="a\nb"), "metadata.agent"),
+    (lambda d: d["metadata"].update(training_seeds=[0, 1]), "no run for training seeds [1]"),
+    (lambda d: d["metadata"].update(training_frames=-1), "metadata.training_frames"),
+    (lambda d: d["metadata"].update(advice_budget=2), "metadata.advice_budget"),
+    (lambda d: d["metadata"].update(date="yesterday"), "metadata.date"),
+    (lambda d: d["metadata"].update(code_commit="<b>"), "metadata.code_commit"),
+    (lambda d: d["metadata"].update(shoe_size=9), "unknown fields ['shoe_size']"),
+    (lambda d: d["metadata"].pop("authors"), "metadata: missing ['authors']"),
+    (lambda d: d.update(extra=1), "unknown fields ['extra']"),
+    (lambda d: d.update(format="other"), "format"),
+    (_unknown_env, "results['LangGoal/Nope-v0']"),
+    (lambda d: d["results"][ENV].update(max_steps=30), "max_steps"),
+    (lambda d: d.update(learning_curves={ENV: [{"training_seed": 0, "points": [[10, 0.1], [5, 0.2]]}]}), "do not increase"),
+    (lambda d: d.update(learning_curves={ENV: [{"training_seed": 0, "points": [[10, 1.5]]}]}), "outside 0..1"),
+]
+
+
+@pytest.mark.parametrize("mutate, field", CASES, ids=[c[1] for c in CASES])
+def test_validator_rejects_naming_the_field(official, mutate, field):
+    bad = copy.deepcopy(official)
+    mutate(bad)
+    with pytest.raises(SubmissionError) as err:
+        submission.validate(bad)
+    assert field in str(err.value)
+
+
+def test_loader_rejects_bad_json():
+    with pytest.raises(SubmissionError, match="duplicate key 'agent'"):
+        submission.loads(b'{"metadata": {"agent": "a", "agent": "b"}}')
+    with pytest.raises(SubmissionError, match="NaN is not allowed"):
+        submission.loads(b'{"x": NaN}')
+    with pytest.raises(SubmissionError, match="not valid JSON"):
+        submission.loads(b"{")
+    with pytest.raises(SubmissionError, match="must be a JSON object"):
+        submission.loads(b"[1]")
+    with pytest.raises(SubmissionError, match="limit"):
+        submission.loads(b" " * (submission.MAX_BYTES + 1))
+
+
+def test_wrong_protocol_size_is_rejected():
+    small = submission.build(META, {0: evaluate("random", ENV, progress=False, protocol=SMALL)}, protocol=SMALL)
+    with pytest.raises(SubmissionError, match="has 12 episodes; protocol v1 lists 1000"):
+        submission.validate(small)
+
+
+def _small(name, agent="random", seeds=(0,)):
+    meta = dict(META, agent=name, privileged=agent == "oracle")
+    return submission.build(meta, {s: evaluate(agent, "kgw", progress=False, protocol=SMALL, training_seed=s) for s in seeds},
+                            protocol=SMALL)
+
+
+def test_submit_never_overwrites(tmp_path):
+    root = tmp_path / "lb"
+    first = tmp_path / "a.json"
+    submission.write(first, _small("random"), protocol=SMALL)
+    stored = board.submit(first, root, SMALL)
+    assert stored == root / "submissions" / "random.json" and stored.read_bytes() == first.read_bytes()
+    with pytest.raises(board.BoardError, match="already exists"):
+        board.submit(first, root, SMALL)
+    renamed = tmp_path / "b.json"
+    submission.write(renamed, _small("Random (again)"), protocol=SMALL)
+    with pytest.raises(board.BoardError, match="duplicate entry"):
+        board.submit(renamed, root, SMALL)
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(dict(_small("broken"), format="nope")))
+    with pytest.raises(SubmissionError, match="format"):
+        board.submit(bad, root, SMALL)
+    assert sorted(p.name for p in (root / "submissions").iterdir()) == ["random.json"]
+    with pytest.raises(FileExistsError):
+        submission.write(first, _small("random"), protocol=SMALL)
+
+
+def test_verify_marks_only_matching_outcomes(tmp_path):
+    root = tmp_path / "lb"
+    good = tmp_path / "good.json"
+    submission.write(good, _small("oracle", "oracle", seeds=(0, 1)), protocol=SMALL)
+    stored = board.submit(good, root, SMALL)
+    problems, record = board.verify(good, "oracle", root, protocol=SMALL, training_seeds=[0], progress=False)
+    assert problems == [] and json.loads(record.read_text())["training_seeds"] == [0]
+    assert site.load_entries(root, SMALL)[0].verified_seeds == (0,)
+    board.verify(stored, "oracle", root, protocol=SMALL, training_seeds=[1], progress=False)
+    assert site.load_entries(root, SMALL)[0].verified_seeds == (0, 1)
+
+    # A self-consistent file (aggregates recomputed) whose outcomes the agent does not produce.
+    runs = {0: evaluate("random", "kgw", progress=False, protocol=SMALL)}
+    runs[0][ENV]["train"][2]["success"] = not runs[0][ENV]["train"][2]["success"]
+    liar = tmp_path / "liar.json"
+    submission.write(liar, submission.build(dict(META, agent="liar"), runs, protocol=SMALL), protocol=SMALL)
+    board.submit(liar, root, SMALL)
+    problems, record = board.verify(liar, "random", root, protocol=SMALL, progress=False)
+    assert record is None and len(problems) == 1 and "episode 2" in problems[0]
+    assert not (root / "verified" / "liar.json").exists()
+
+    # A stale record (the entry changed since) no longer counts.
+    rec = root / "verified" / "oracle.json"
+    rec.write_text(json.dumps(dict(json.loads(rec.read_text()), sha256="0" * 64)))
+    assert site.load_entries(root, SMALL)[0].verified_seeds == ()
+    with pytest.raises(ValueError, match="training seeds \\[7\\]"):
+        board.verify(good, "oracle", root, protocol=SMALL, training_seeds=[7], progress=False)
+
+
+def test_cli_submit_verify_build(tmp_path, capsys, official):
+    root = tmp_path / "lb"
+    f = tmp_path / "random.json"
+    submission.write(f, official)
+    assert board_main(["submit", str(f), "--root", str(root)]) == 0
+    assert board_main(["submit", str(f), "--root", str(root)]) == 1
+    assert "already exists" in capsys.readouterr().err
+    assert board_main(["verify", str(root / "submissions" / "random.json"), "--agent", "random", "--root", str(root),
+                       "--workers", "1", "--no-progress"]) == 0
+    assert "verified" in capsys.readouterr().out
+    assert board_main(["verify", str(f), "--agent", "oracle", "--root", str(root), "--workers", "1", "--no-progress"]) == 1
+    assert "NOT verified" in capsys.readouterr().err
+    assert board_main(["build", "--root", str(root)]) == 0
+    page = (root / "index.html").read_text()
+    assert 'id="board-kgw-compose-v0-test-syn"' in page and "&#10003;" in page
+    assert json.loads((root / "submission.schema.json").read_text()) == submission.SCHEMA
+    assert {p.name for p in (root / "assets").glob("*.png")} >= {"csr-kgw-single-v0.png", "csr-kgw-compose-v0.png"}
+
+
+def test_page_escapes_everything(tmp_path):
+    root = tmp_path / "lb"
+    hostile = '<img src=x onerror=alert(1)><script>alert(2)</script>'
+    data = _small(hostile, "oracle")
+    data["metadata"].update(description='"><b>bold</b>', authors=["<i>me</i>"], url="https://example.org/a?b=1&c=2")
+    submission.validate(data, SMALL)
+    submission.write(root / "submissions" / "x.json", data, protocol=SMALL)
+    page = site.build(root, SMALL).read_text()
+    assert "<script>alert" not in page and "<img src=x" not in page and "<b>bold" not in page and "<i>me" not in page
+    assert "&lt;img src=x onerror=alert(1)&gt;&lt;script&gt;alert(2)&lt;/script&gt;" in page
+    assert 'href="https://example.org/a?b=1&amp;c=2" rel="nofollow noopener noreferrer"' in page
+    assert "script-src" not in page and "default-src 'none'" in page  # CSP: no script may run
+    assert site._safe_url("javascript:alert(1)") is None and site._safe_url("data:text/html,x") is None
+    assert site._label("$x^2$") == r"\$x^2\$"
+
+
+def test_build_rejects_a_bad_stored_file(tmp_path):
+    root = tmp_path / "lb"
+    (root / "submissions").mkdir(parents=True)
+    (root / "submissions" / "evil.json").write_text('{"format": "langgoal-submission"}')
+    with pytest.raises(SubmissionError, match="evil.json"):
+        site.build(root, SMALL)
+
+
+def test_reproduce_is_idempotent(tmp_path):
+    logs = []
+    index = board.reproduce(tmp_path / "lb", protocol=SMALL, workers=1, progress=False, log=logs.append)
+    assert index.exists() and any("random: submitted" in x for x in logs)
+    entries = site.load_entries(tmp_path / "lb", SMALL)
+    assert {e.name: e.verified_seeds for e in entries} == {"oracle": (0,), "random": (0,)}
+    logs.clear()
+    board.reproduce(tmp_path / "lb", protocol=SMALL, workers=1, progress=False, log=logs.append)
+    assert any("already holds these outcomes" in x for x in logs)
+
+
+def test_committed_board_is_valid_and_current(tmp_path):
+    """The committed leaderboard: valid on protocol v1, its page rebuilt from its submissions, random reproduced."""
+    committed = REPO / "leaderboard"
+    names = {p.stem for p in (committed / "submissions").glob("*.json")}
+    assert {"random", "oracle"} <= names
+    copy_root = tmp_path / "lb"
+    shutil.copytree(committed / "submissions", copy_root / "submissions")
+    shutil.copytree(committed / "verified", copy_root / "verified")
+    rebuilt = site.build(copy_root).read_text()
+    assert rebuilt == (committed / "index.html").read_text(), "leaderboard/index.html is stale: run `langgoal leaderboard build`"
+    entries = {e.name: e for e in site.load_entries(committed)}
+    assert entries["random"].verified_seeds == (0,) and entries["oracle"].verified_seeds == (0,)
+    fresh = evaluate("random", list(entries["random"].data["results"]), progress=False)
+    assert board.compare(entries["random"].data, {0: fresh}) == []
