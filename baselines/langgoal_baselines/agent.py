@@ -1,0 +1,141 @@
+"""Trained Q-agents for evaluation: ``act(observation) -> action``, greedy.
+
+An agent is built from a saved network (:func:`load_agent`) or from the
+reference checkpoints shipped in ``langgoal_baselines/checkpoints/``. The
+factories :func:`actrce_dqn` and :func:`dqn` are registered in the
+``langgoal.agents`` entry-point group, so::
+
+    langgoal evaluate --agent actrce-dqn --env LangGoal/KGW-Single-v0 ...
+
+loads the shipped ACTRCE-DQN checkpoint of that env.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from torch import nn
+
+import langgoal_envs  # noqa: F401  (registers the envs)
+from langgoal_baselines.encoders import InstructionTable
+from langgoal_baselines.networks import make_network
+
+
+def env_kind(observation_space: gym.spaces.Dict) -> str:
+    """Which appendix-C net fits an env's (single) observation space."""
+    spaces = observation_space.spaces
+    image = spaces["image"].shape
+    if image[-1] == 3:
+        return "doom"
+    return "kgw-compose" if "history" in spaces else "kgw-single"
+
+
+def env_info(env_id: str) -> tuple[Any, str, int]:
+    """``(language, net kind, n_actions)`` of a registered env, read through its public attributes."""
+    env = gym.make(env_id)
+    try:
+        return env.unwrapped.language, env_kind(env.observation_space), int(env.action_space.n)
+    finally:
+        env.close()
+
+
+def build_network(env_id: str, encoder: str, instructions: Sequence[str] | None = None) -> tuple[nn.Module, InstructionTable]:
+    """A fresh Q-net for ``env_id`` with goal encoder ``encoder``, and its instruction table."""
+    language, kind, n_actions = env_info(env_id)
+    table = InstructionTable(language, instructions)
+    return make_network(kind, encoder, table, n_actions), table
+
+
+def obs_tensors(obs: Mapping[str, Any]) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """``(image, history)`` tensors of a batched observation (history is None when absent)."""
+    image = torch.as_tensor(np.asarray(obs["image"]))
+    history = obs.get("history")
+    return image, (None if history is None else torch.as_tensor(np.asarray(history)))
+
+
+def q_values(net: nn.Module, table: InstructionTable, obs: Mapping[str, Any]) -> torch.Tensor:
+    """Q-values of a batched observation whose ``"mission"`` is a sequence of strings."""
+    ids = torch.as_tensor(table.ids(list(obs["mission"])))
+    image, history = obs_tensors(obs)
+    return net(image, net.encoder(ids), history)
+
+
+class QAgent:
+    """Greedy agent over a trained Q-network; ``act`` takes one observation of ``gymnasium.make(env_id)``.
+
+    Recurrent nets (ViZDoom) keep their LSTM state between ``act`` calls;
+    ``reset()`` clears it at the start of each episode.
+    """
+
+    def __init__(self, net: nn.Module, table: InstructionTable, name: str = "q-agent", metadata: dict | None = None) -> None:
+        self.net = net.eval()
+        self.table = table
+        self.name = name
+        self.metadata = dict(metadata or {})
+        self._state = None
+
+    def reset(self) -> None:
+        """Forget the recurrent state (call at each new episode)."""
+        self._state = None
+
+    @torch.no_grad()
+    def act(self, observation: Mapping[str, Any]) -> int:
+        """Greedy action for one observation (``"mission"`` a string)."""
+        batched = {k: (np.asarray(v)[None] if k != "mission" else [v]) for k, v in observation.items()}
+        return int(self.act_batch(batched)[0])
+
+    @torch.no_grad()
+    def act_batch(self, obs: Mapping[str, Any]) -> np.ndarray:
+        """Greedy actions for a batched observation (``"mission"`` a sequence of strings)."""
+        if getattr(self.net, "recurrent", False):
+            ids = torch.as_tensor(self.table.ids(list(obs["mission"])))
+            image, _ = obs_tensors(obs)
+            q, self._state = self.net(image, self.net.encoder(ids), self._state)
+        else:
+            q = q_values(self.net, self.table, obs)
+        return q.argmax(1).numpy()
+
+
+def save_agent(path: str | Path, net: nn.Module, table: InstructionTable, metadata: dict) -> None:
+    """Save what an agent needs (weights, instruction table, metadata with ``env_id`` and ``encoder``)."""
+    torch.save({"metadata": dict(metadata), "instructions": list(table.strings), "model": net.state_dict()}, path)
+
+
+def load_agent(path: str | Path, name: str | None = None) -> QAgent:
+    """Load an agent saved by :func:`save_agent` or a training checkpoint."""
+    data = torch.load(path, map_location="cpu", weights_only=False)
+    meta = data["metadata"]
+    net, table = build_network(meta["env_id"], meta["encoder"], data["instructions"])
+    net.load_state_dict(data["model"])
+    return QAgent(net, table, name or meta.get("name", Path(path).stem), meta)
+
+
+def checkpoint_name(env_id: str, algo: str, encoder: str = "gru") -> str:
+    """File name of a shipped reference checkpoint."""
+    return f"{env_id.split('/')[-1]}_{algo}_{encoder}.pt"
+
+
+def shipped_checkpoint(env_id: str, algo: str, encoder: str = "gru") -> Path:
+    """Path of the reference checkpoint shipped for ``env_id``; a clear error when there is none."""
+    folder = resources.files("langgoal_baselines") / "checkpoints"
+    path = Path(str(folder / checkpoint_name(env_id, algo, encoder)))
+    if not path.exists():
+        have = sorted(p.name for p in Path(str(folder)).glob("*.pt"))
+        raise FileNotFoundError(f"no shipped {algo}/{encoder} checkpoint for {env_id!r}; shipped: {have}")
+    return path
+
+
+def actrce_dqn(env_id: str) -> QAgent:
+    """Entry point ``actrce-dqn``: the shipped ACTRCE-DQN (GRU) agent of ``env_id``."""
+    return load_agent(shipped_checkpoint(env_id, "actrce"), name="actrce-dqn")
+
+
+def dqn(env_id: str) -> QAgent:
+    """Entry point ``dqn``: the shipped DQN (GRU, no advice) agent of ``env_id``."""
+    return load_agent(shipped_checkpoint(env_id, "dqn"), name="dqn")

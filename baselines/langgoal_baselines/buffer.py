@@ -1,0 +1,140 @@
+"""A cyclic numpy replay buffer of whole episodes, missions stored as instruction ids.
+
+Episodes are written in one piece when they end (the original mission and
+every teacher relabelling, Algorithm 1), so consecutive slots hold
+consecutive frames of one episode: :meth:`ReplayBuffer.sample` draws
+independent transitions (KGW), :meth:`ReplayBuffer.sample_sequences` draws
+runs of consecutive frames with episode-start flags (the recurrent ViZDoom
+net, appendix E).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+class ReplayBuffer:
+    """``capacity`` transitions ``(obs, action, reward, next_obs, terminated, mission id)``.
+
+    ``obs_shapes`` maps observation keys (e.g. ``"image"``, ``"history"``) to
+    ``(shape, dtype)``; both ``obs`` and ``next_obs`` are stored per key.
+    The oldest transitions are overwritten once full (cyclic, as in the paper).
+    """
+
+    def __init__(self, capacity: int, obs_shapes: dict[str, tuple[tuple[int, ...], Any]]) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity={capacity!r}; it must be positive")
+        self.capacity = int(capacity)
+        self.obs = {k: np.zeros((capacity, *s), dtype=d) for k, (s, d) in obs_shapes.items()}
+        self.next_obs = {k: np.zeros((capacity, *s), dtype=d) for k, (s, d) in obs_shapes.items()}
+        self.action = np.zeros(capacity, dtype=np.int64)
+        self.reward = np.zeros(capacity, dtype=np.float32)
+        self.terminated = np.zeros(capacity, dtype=bool)
+        self.mission = np.zeros(capacity, dtype=np.int64)
+        self.start = np.zeros(capacity, dtype=bool)  # first step of an episode
+        self.pos = 0
+        self.size = 0
+        self.added = 0  # transitions ever written
+
+    def __len__(self) -> int:
+        return self.size
+
+    def add_episode(
+        self,
+        obs: dict[str, np.ndarray],
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        terminated: np.ndarray,
+        mission: int,
+    ) -> None:
+        """Write one episode: ``obs[k]`` holds ``T + 1`` observations, the rest ``T`` entries."""
+        steps = len(actions)
+        if steps == 0:
+            return
+        if steps > self.capacity:
+            raise ValueError(f"an episode of {steps} steps does not fit a buffer of {self.capacity}")
+        idx = (self.pos + np.arange(steps)) % self.capacity
+        for k in self.obs:
+            self.obs[k][idx] = obs[k][:-1]
+            self.next_obs[k][idx] = obs[k][1:]
+        self.action[idx] = actions
+        self.reward[idx] = rewards
+        self.terminated[idx] = terminated
+        self.mission[idx] = mission
+        self.start[idx] = False
+        self.start[idx[0]] = True
+        self.pos = int((self.pos + steps) % self.capacity)
+        self.size = min(self.size + steps, self.capacity)
+        self.added += steps
+
+    def sample(self, batch: int, rng: np.random.Generator) -> dict[str, Any]:
+        """``batch`` transitions drawn uniformly with replacement."""
+        if self.size == 0:
+            raise ValueError("cannot sample from an empty replay buffer")
+        idx = rng.integers(0, self.size, size=batch)
+        return self._gather(idx)
+
+    def sample_sequences(self, batch: int, length: int, rng: np.random.Generator) -> dict[str, Any]:
+        """``batch`` runs of ``length`` consecutive slots, fields shaped ``(length, batch, ...)``.
+
+        Each run starts at the first step of a random stored episode (as
+        appendix E samples "the start of a random episode") and may continue
+        into the episodes written after it; ``start`` marks where the
+        recurrent state must be reset. Runs never cross the write position.
+        """
+        if self.size < length:
+            raise ValueError(f"the buffer holds {self.size} transitions, fewer than a sequence of {length}")
+        # valid first slots: episode starts whose run of `length` stays behind the write head
+        oldest = self.pos if self.size == self.capacity else 0
+        offset = (np.arange(self.size) + oldest) % self.capacity  # slot of the i-th oldest transition
+        age_ok = np.arange(self.size) <= self.size - length
+        candidates = offset[age_ok & self.start[offset]]
+        if len(candidates) == 0:
+            candidates = offset[age_ok]
+        first = rng.choice(candidates, size=batch)
+        idx = (first[None, :] + np.arange(length)[:, None]) % self.capacity
+        out = self._gather(idx)
+        out["start"] = self.start[idx].copy()
+        out["start"][0] = True
+        return out
+
+    def _gather(self, idx: np.ndarray) -> dict[str, Any]:
+        return {
+            "obs": {k: v[idx] for k, v in self.obs.items()},
+            "next_obs": {k: v[idx] for k, v in self.next_obs.items()},
+            "action": self.action[idx],
+            "reward": self.reward[idx],
+            "terminated": self.terminated[idx],
+            "mission": self.mission[idx],
+        }
+
+    # ------------------------------------------------------------ checkpoint
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to restore the buffer (only the filled part of the arrays)."""
+        n = self.size
+        return {
+            "capacity": self.capacity,
+            "obs": {k: v[:n].copy() for k, v in self.obs.items()},
+            "next_obs": {k: v[:n].copy() for k, v in self.next_obs.items()},
+            "action": self.action[:n].copy(),
+            "reward": self.reward[:n].copy(),
+            "terminated": self.terminated[:n].copy(),
+            "mission": self.mission[:n].copy(),
+            "start": self.start[:n].copy(),
+            "pos": self.pos,
+            "size": self.size,
+            "added": self.added,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if state["capacity"] != self.capacity:
+            raise ValueError(f"checkpoint buffer capacity {state['capacity']} != configured {self.capacity}")
+        n = state["size"]
+        for k in self.obs:
+            self.obs[k][:n] = state["obs"][k]
+            self.next_obs[k][:n] = state["next_obs"][k]
+        for name in ("action", "reward", "terminated", "mission", "start"):
+            getattr(self, name)[:n] = state[name]
+        self.pos, self.size, self.added = int(state["pos"]), int(n), int(state["added"])

@@ -1,0 +1,437 @@
+"""ACTRCE-DQN and DQN on LangGoal envs, in one file (CleanRL style).
+
+Double DQN with Huber loss (delta 1) and Adam (paper appendix E); data from
+16 parallel sub-envs of the env's native batched implementation
+(``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``);
+epsilon-greedy from 1.0 to 0.01 linearly over 10k frames; one gradient step
+every ``train_every`` frames; the target net copied every
+``target_sync_frames`` frames.
+
+ACTRCE (Algorithm 1): every finished episode of every sub-env is written to
+the replay buffer under its own mission and, while the advice budget lasts,
+once more per piece of advice from the teacher group, with the mission
+replaced by the advice and every step's reward recomputed by the env's reward
+rule (``langgoal_envs.relabel.relabel``). Keeping the original-mission copy
+as well (Algorithm 1 lists only the advice copies) is our choice: it makes
+DQN exactly ACTRCE without teachers. Groups: ``actrce`` (knowledgeable +
+discouraging), ``actrce-minus`` (optimistic + discouraging), ``pessimistic``
+(pre-training, appendix F).
+
+A "frame" is one env step of one sub-env in which the agent acted (the
+ignored autoreset steps of the batched env are not counted).
+
+Checkpoints hold everything the run needs to go on (networks, optimizer,
+replay buffer, RNG states, counters); ``resume`` restarts from the last one.
+Episodes in progress at the checkpoint are not in it: after a resume the
+sub-envs start fresh episodes (reset seed derived from the run seed and the
+frame), so at most the unfinished episodes' frames are played again.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+from collections import deque
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+import langgoal_envs  # noqa: F401  (registers the envs)
+from langgoal_envs.relabel import AdviceBudget, Episode, relabel
+from langgoal_envs.teachers import teacher_group
+
+from langgoal_baselines.agent import QAgent, build_network, env_kind, obs_tensors, save_agent
+from langgoal_baselines.buffer import ReplayBuffer
+from langgoal_baselines.evaluate import evaluate_split
+
+ALGOS: dict[str, str | None] = {"actrce": "actrce", "actrce-minus": "actrce-minus", "pessimistic": "pessimistic", "dqn": None}
+
+
+@dataclass
+class Config:
+    """Hyperparameters of one run (defaults: KrazyGrid, chosen within appendix E's ranges where it gives them)."""
+
+    env_id: str = "LangGoal/KGW-Single-v0"
+    algo: str = "actrce"  # actrce | actrce-minus | pessimistic | dqn
+    encoder: str = "gru"  # gru | onehot | pretrained
+    total_frames: int = 2_000_000
+    seed: int = 0
+    num_envs: int = 16
+    learning_rate: float = 1e-3  # appendix E range {3e-4, 1e-3, 3e-3}
+    buffer_size: int = 100_000  # transitions, advice copies included
+    batch_size: int = 64
+    gamma: float = 0.99
+    train_every: int = 32  # frames per gradient step (one step every second batched env step)
+    target_sync_frames: int = 8_000
+    learning_starts: int = 1_000  # frames before the first gradient step (appendix E)
+    eps_start: float = 1.0
+    eps_end: float = 0.01
+    eps_frames: int = 10_000
+    advice_fraction: float = 1.0  # advice only in the first fraction of frames (1.0, 0.1, 0.01)
+    teacher_k: int = 1  # pieces of advice per teacher and episode
+    eval_every: int = 100_000  # frames between MT evaluations
+    eval_episodes: int = 240
+    log_every: int = 10_000
+    checkpoint_every: int = 100_000
+    threads: int = 1  # torch threads (1 measured fastest for these small nets)
+    init_from: str = ""  # optional agent/checkpoint file whose weights start the run (pre-training)
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo={self.algo!r}; choose one of {tuple(ALGOS)}")
+        if self.total_frames < 1 or self.num_envs < 1 or self.train_every < 1:
+            raise ValueError("total_frames, num_envs and train_every must be positive")
+        if not 0.0 <= self.advice_fraction <= 1.0:
+            raise ValueError(f"advice_fraction={self.advice_fraction!r}; it must be in [0, 1]")
+
+
+def epsilon(cfg: Config, frame: int) -> float:
+    """Linear decay from ``eps_start`` to ``eps_end`` over ``eps_frames`` frames, then constant."""
+    return cfg.eps_end + (cfg.eps_start - cfg.eps_end) * max(0.0, 1.0 - frame / cfg.eps_frames)
+
+
+def obs_layout(space: gym.spaces.Dict) -> dict[str, tuple[tuple[int, ...], Any]]:
+    """Replay-buffer arrays for the array parts of an observation (the mission is stored as an id)."""
+    out = {"image": (space["image"].shape, np.uint8)}
+    if "history" in space.spaces:
+        out["history"] = (space["history"].shape, np.int8)
+    return out
+
+
+def dqn_loss(net, target, batch: dict[str, Any], gamma: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Double-DQN Huber loss of a minibatch of independent transitions; returns (loss, mean Q)."""
+    ids = torch.as_tensor(batch["mission"])
+    image, history = obs_tensors(batch["obs"])
+    next_image, next_history = obs_tensors(batch["next_obs"])
+    q = net(image, net.encoder(ids), history).gather(1, torch.as_tensor(batch["action"])[:, None]).squeeze(1)
+    with torch.no_grad():
+        # Double DQN: the online net picks the next action, the target net values it
+        next_action = net(next_image, net.encoder(ids), next_history).argmax(1, keepdim=True)
+        next_q = target(next_image, target.encoder(ids), next_history).gather(1, next_action).squeeze(1)
+        done = torch.as_tensor(batch["terminated"]).float()
+        y = torch.as_tensor(batch["reward"]) + gamma * (1.0 - done) * next_q
+    return F.smooth_l1_loss(q, y, beta=1.0), q.detach().mean()
+
+
+def recurrent_dqn_loss(net, target, batch: dict[str, Any], gamma: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Double-DQN Huber loss over sequential minibatches ``(T, B)`` for a recurrent net (ViZDoom, appendix E).
+
+    Both nets are unrolled over the T frames from a zero state (reset at each
+    episode start); the value of step t's next state is read at step t + 1
+    of the same unroll, so the last step of each sequence is not trained on.
+    """
+    ids = torch.as_tensor(batch["mission"]).reshape(-1)  # time-major, one mission per frame
+    images = torch.as_tensor(batch["obs"]["image"])
+    starts = torch.as_tensor(batch["start"])
+    q_seq = net.unroll(images, net.encoder(ids), starts)
+    actions = torch.as_tensor(batch["action"])
+    q = q_seq.gather(2, actions[..., None]).squeeze(2)[:-1]
+    with torch.no_grad():
+        tq_seq = target.unroll(images, target.encoder(ids), starts)
+        next_action = q_seq[1:].argmax(2, keepdim=True)
+        next_q = tq_seq[1:].gather(2, next_action).squeeze(2)
+        done = torch.as_tensor(batch["terminated"][:-1]).float()
+        boundary = starts[1:].float()  # the next slot begins another episode: no bootstrap across it
+        y = torch.as_tensor(batch["reward"][:-1]) + gamma * (1.0 - done) * (1.0 - boundary) * next_q
+    valid = 1.0 - boundary * (1.0 - done)  # a truncated episode's last step has no next value here
+    loss = (F.smooth_l1_loss(q, y, beta=1.0, reduction="none") * valid).sum() / valid.sum().clamp(min=1.0)
+    return loss, q.detach().mean()
+
+
+class EpisodeRecorder:
+    """Per-sub-env episodes in progress: observations, actions, rewards, flags and step infos."""
+
+    def __init__(self, num_envs: int, keys: tuple[str, ...]) -> None:
+        self.keys = keys
+        self.obs: list[dict[str, list]] = [{k: [] for k in keys} for _ in range(num_envs)]
+        self.mission = [""] * num_envs
+        self.actions: list[list[int]] = [[] for _ in range(num_envs)]
+        self.rewards: list[list[float]] = [[] for _ in range(num_envs)]
+        self.terminated: list[list[bool]] = [[] for _ in range(num_envs)]
+        self.truncated: list[list[bool]] = [[] for _ in range(num_envs)]
+        self.infos: list[list[dict]] = [[] for _ in range(num_envs)]
+
+    def start(self, i: int, obs: dict[str, Any]) -> None:
+        for k in self.keys:
+            self.obs[i][k] = [obs[k][i]]
+        self.mission[i] = obs["mission"][i]
+        self.actions[i], self.rewards[i], self.terminated[i], self.truncated[i], self.infos[i] = [], [], [], [], []
+
+    def step(self, i: int, action: int, obs: dict[str, Any], reward: float, term: bool, trunc: bool, info: dict) -> None:
+        for k in self.keys:
+            self.obs[i][k].append(obs[k][i])
+        self.actions[i].append(action)
+        self.rewards[i].append(reward)
+        self.terminated[i].append(term)
+        self.truncated[i].append(trunc)
+        self.infos[i].append(info)
+
+    def episode(self, i: int) -> tuple[dict[str, np.ndarray], Episode]:
+        """Stacked observation arrays and the ``relabel`` view of sub-env ``i``'s finished episode."""
+        arrays = {k: np.stack(v) for k, v in self.obs[i].items()}
+        m = self.mission[i]
+        episode = Episode(
+            observations=[{"mission": m, **{k: arrays[k][t] for k in self.keys}} for t in range(len(self.actions[i]) + 1)],
+            actions=self.actions[i],
+            rewards=self.rewards[i],
+            terminated=self.terminated[i],
+            truncated=self.truncated[i],
+            infos=self.infos[i],
+        )
+        return arrays, episode
+
+
+class CSVLog:
+    """Append-only CSV whose rows after a resume point can be dropped (no duplicated frames)."""
+
+    def __init__(self, path: Path, columns: list[str], resume_frame: int | None) -> None:
+        self.path, self.columns = path, columns
+        rows = []
+        if resume_frame is not None and path.exists():
+            with path.open() as f:
+                rows = [r for r in csv.DictReader(f) if int(float(r["frame"])) <= resume_frame]
+        with path.open("w", newline="") as f:
+            w = csv.DictWriter(f, columns)
+            w.writeheader()
+            w.writerows(rows)
+
+    def write(self, row: dict[str, Any]) -> None:
+        with self.path.open("a", newline="") as f:
+            csv.DictWriter(f, self.columns).writerow({k: row.get(k, "") for k in self.columns})
+
+
+def _atomic_save(obj: Any, path: Path) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool = True) -> dict[str, Any]:
+    """Train one agent; logs, checkpoints, curves and the final agent go to ``run_dir``.
+
+    Returns a summary dict (frames, wall time, frames/s, last MT evaluation).
+    """
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    ckpt_path = run_dir / "checkpoint.pt"
+    state = None
+    if resume:
+        if not ckpt_path.exists():
+            raise FileNotFoundError(f"--resume: no checkpoint at {ckpt_path}")
+        state = torch.load(ckpt_path, map_location="cpu", weights_only=False)
+        saved = Config(**state["config"])
+        # only the frame budget may change on resume; everything else comes from the checkpoint
+        saved.total_frames = cfg.total_frames
+        cfg = saved
+    (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
+    torch.set_num_threads(cfg.threads)
+
+    envs = gym.make_vec(cfg.env_id, num_envs=cfg.num_envs, vectorization_mode="vector_entry_point")
+    language = envs.unwrapped.language if hasattr(envs.unwrapped, "language") else gym.make(cfg.env_id).unwrapped.language
+    kind = env_kind(envs.single_observation_space)
+    layout = obs_layout(envs.single_observation_space)
+    net, table = build_network(cfg.env_id, cfg.encoder, state["instructions"] if state else None)
+    target, _ = build_network(cfg.env_id, cfg.encoder, table.strings)
+    target.encoder.table = table
+    optimizer = torch.optim.Adam(net.parameters(), lr=cfg.learning_rate, foreach=True)
+    buffer = ReplayBuffer(cfg.buffer_size, layout)
+    group = teacher_group(ALGOS[cfg.algo]) if ALGOS[cfg.algo] else ()
+    if group and cfg.teacher_k != 1:
+        group = tuple(type(t)(k=cfg.teacher_k) for t in group)
+    budget = AdviceBudget(cfg.advice_fraction, cfg.total_frames)
+    rng = np.random.default_rng(cfg.seed)  # actions, minibatches
+    advice_rng = np.random.default_rng([cfg.seed, 1])  # teachers' sampling
+    torch.manual_seed(cfg.seed)
+    c = {"frame": 0, "updates": 0, "episodes": 0, "advice": 0, "wall": 0.0, "last_eval": None}
+    if state:
+        net.load_state_dict(state["model"])
+        target.load_state_dict(state["target"])
+        optimizer.load_state_dict(state["optimizer"])
+        buffer.load_state_dict(state["buffer"])
+        rng.bit_generator.state = state["rng"]
+        advice_rng.bit_generator.state = state["advice_rng"]
+        torch.set_rng_state(state["torch_rng"])
+        c.update(state["counters"])
+    else:
+        if cfg.init_from:
+            net.load_state_dict(torch.load(cfg.init_from, map_location="cpu", weights_only=False)["model"])
+        target.load_state_dict(net.state_dict())
+    recurrent = getattr(net, "recurrent", False)
+    loss_fn = recurrent_dqn_loss if recurrent else dqn_loss
+
+    resume_frame = c["frame"] if state else None
+    progress_log = CSVLog(run_dir / "progress.csv", ["frame", "wall", "fps", "episodes", "train_success", "epsilon", "loss", "q", "advice", "buffer", "updates"], resume_frame)
+    eval_log = CSVLog(run_dir / "eval.csv", ["frame", "wall", "split", "episodes", "success", "mean_length"], resume_frame)
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(str(run_dir / "tb"), purge_step=resume_frame)
+    meta = {"env_id": cfg.env_id, "encoder": cfg.encoder, "algo": cfg.algo, "kind": kind, "seed": cfg.seed}
+
+    def checkpoint() -> None:
+        _atomic_save(
+            {
+                "config": asdict(cfg),
+                "metadata": {**meta, "frames": c["frame"]},
+                "instructions": list(table.strings),
+                "model": net.state_dict(),
+                "target": target.state_dict(),
+                "optimizer": optimizer.state_dict(),
+                "buffer": buffer.state_dict(),
+                "rng": rng.bit_generator.state,
+                "advice_rng": advice_rng.bit_generator.state,
+                "torch_rng": torch.get_rng_state(),
+                "counters": dict(c),
+            },
+            ckpt_path,
+        )
+
+    def run_eval() -> None:
+        agent = QAgent(net, table)
+        result = evaluate_split(agent, cfg.env_id, "train", cfg.eval_episodes)
+        net.train()
+        c["last_eval"], c["last_eval_frame"] = result.success, c["frame"]
+        eval_log.write({"frame": c["frame"], "wall": round(c["wall"], 1), **asdict(result)})
+        writer.add_scalar("eval/mt_success", result.success, c["frame"])
+        writer.add_scalar("eval/mt_length", result.mean_length, c["frame"])
+
+    keys = tuple(layout)
+    recorder = EpisodeRecorder(cfg.num_envs, keys)
+    # a fresh reset seed per (run, resume point): never the layouts of an earlier segment
+    obs, _ = envs.reset(seed=int(cfg.seed) * 1_000_003 + c["frame"])
+    for i in range(cfg.num_envs):
+        recorder.start(i, obs)
+    autoreset = np.zeros(cfg.num_envs, dtype=bool)
+    recent = deque(maxlen=10 * cfg.num_envs)
+    losses, qs = deque(maxlen=100), deque(maxlen=100)
+    n_actions = int(envs.single_action_space.n)
+    next_log = (c["frame"] // cfg.log_every + 1) * cfg.log_every
+    next_eval = (c["frame"] // cfg.eval_every + 1) * cfg.eval_every
+    next_ckpt = (c["frame"] // cfg.checkpoint_every + 1) * cfg.checkpoint_every
+    next_sync = c.get("next_sync", cfg.target_sync_frames)
+    train_credit = c.get("train_credit", 0)
+    rnn_state = None
+    if c["frame"] == 0 and c["last_eval"] is None:
+        run_eval()
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg.total_frames, initial=c["frame"], unit="frame", unit_scale=True, dynamic_ncols=True, desc=f"{cfg.algo}/{cfg.encoder}")
+    start_wall, start_frame = time.time() - c["wall"], c["frame"]
+    seg_start = time.time()
+    net.train()
+    while c["frame"] < cfg.total_frames:
+        # ---- act (epsilon-greedy over the 16 sub-envs)
+        eps = epsilon(cfg, c["frame"])
+        ids = torch.as_tensor(table.ids(obs["mission"]))
+        with torch.no_grad():
+            image, history = obs_tensors(obs)
+            if recurrent:
+                if rnn_state is not None:
+                    keep = torch.as_tensor(~autoreset).float()[:, None]
+                    rnn_state = tuple(s * keep for s in rnn_state)
+                q, rnn_state = net(image, net.encoder(ids), rnn_state)
+            else:
+                q = net(image, net.encoder(ids), history)
+        actions = q.argmax(1).numpy()
+        explore = rng.random(cfg.num_envs) < eps
+        actions = np.where(explore, rng.integers(0, n_actions, cfg.num_envs), actions)
+
+        next_obs, reward, term, trunc, info = envs.step(actions)
+        live = ~autoreset
+        info_keys = [k for k in info if not k.startswith("_")]
+        for i in range(cfg.num_envs):
+            if autoreset[i]:  # NEXT_STEP autoreset: this obs starts a new episode, the action was ignored
+                recorder.start(i, next_obs)
+                continue
+            step_info = {k: info[k][i] for k in info_keys}
+            recorder.step(i, int(actions[i]), next_obs, float(reward[i]), bool(term[i]), bool(trunc[i]), step_info)
+            if term[i] or trunc[i]:
+                arrays, episode = recorder.episode(i)
+                acts = np.asarray(episode.actions)
+                flags = np.asarray(episode.terminated)
+                buffer.add_episode(arrays, acts, np.asarray(episode.rewards, dtype=np.float32), flags, table.id(episode.mission))
+                for goal in relabel(episode, language, group, advice_rng, budget, c["frame"]) if group else ():
+                    buffer.add_episode(arrays, acts, goal.rewards, flags, table.id(goal.mission))
+                    c["advice"] += 1
+                recent.append(float(sum(episode.rewards) > 0))
+                c["episodes"] += 1
+        autoreset = term | trunc
+        new_frames = int(live.sum())
+        c["frame"] += new_frames
+
+        # ---- learn
+        if c["frame"] >= cfg.learning_starts and len(buffer) >= cfg.batch_size:
+            train_credit += new_frames
+            while train_credit >= cfg.train_every:
+                train_credit -= cfg.train_every
+                if recurrent:
+                    batch = buffer.sample_sequences(cfg.batch_size, 32, rng)
+                else:
+                    batch = buffer.sample(cfg.batch_size, rng)
+                loss, qmean = loss_fn(net, target, batch, cfg.gamma)
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                optimizer.step()
+                c["updates"] += 1
+                losses.append(float(loss.detach()))
+                qs.append(float(qmean))
+        if c["frame"] >= next_sync:
+            target.load_state_dict(net.state_dict())
+            next_sync += cfg.target_sync_frames
+        c["next_sync"], c["train_credit"] = next_sync, train_credit
+        obs = next_obs
+
+        # ---- report
+        c["wall"] = time.time() - start_wall
+        if bar is not None:
+            bar.update(new_frames)
+        if c["frame"] >= next_log:
+            fps = (c["frame"] - start_frame) / max(time.time() - seg_start, 1e-9)
+            row = {
+                "frame": c["frame"], "wall": round(c["wall"], 1), "fps": round(fps, 1), "episodes": c["episodes"],
+                "train_success": round(float(np.mean(recent)) if recent else 0.0, 4), "epsilon": round(eps, 4),
+                "loss": round(float(np.mean(losses)), 6) if losses else "", "q": round(float(np.mean(qs)), 4) if qs else "",
+                "advice": c["advice"], "buffer": len(buffer), "updates": c["updates"],
+            }
+            progress_log.write(row)
+            for k in ("fps", "train_success", "epsilon", "loss", "q"):
+                if row[k] != "":
+                    writer.add_scalar(f"train/{k}", row[k], c["frame"])
+            if bar is not None:
+                bar.set_postfix(fps=f"{fps:.0f}", success=f"{row['train_success']:.2f}", mt=c["last_eval"], eps=f"{eps:.2f}")
+            next_log += cfg.log_every
+        if c["frame"] >= next_eval:
+            run_eval()
+            next_eval += cfg.eval_every
+        if c["frame"] >= next_ckpt:
+            checkpoint()
+            next_ckpt += cfg.checkpoint_every
+
+    if bar is not None:
+        bar.close()
+    envs.close()
+    if c.get("last_eval_frame") != c["frame"]:
+        run_eval()
+    checkpoint()
+    save_agent(run_dir / "agent.pt", net, table, {**meta, "frames": c["frame"], "name": f"{cfg.algo}-dqn-{cfg.encoder}"})
+    writer.close()
+    summary = {
+        "frames": c["frame"], "wall_s": round(c["wall"], 1), "fps": round(c["frame"] / max(c["wall"], 1e-9), 1),
+        "updates": c["updates"], "episodes": c["episodes"], "advice_episodes": c["advice"], "mt_success": c["last_eval"],
+    }
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+def config_fields() -> list[str]:
+    """Names of the :class:`Config` fields (for the CLI)."""
+    return [f.name for f in fields(Config)]

@@ -1,0 +1,58 @@
+"""Periodic success-rate evaluation during training, on the env's own batched implementation.
+
+This is the training-time monitor (greedy policy, a fixed list of episodes
+from a fixed reset seed, so successive evaluations are comparable). The
+benchmark's official numbers come from the protocol in
+``langgoal_envs.evaluation`` (see :func:`langgoal_baselines.dqn.final_evaluation`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+
+EVAL_SEED = 1_000_003  # far from training seeds, so evaluation layouts are not training layouts
+
+
+@dataclass(frozen=True)
+class EvalResult:
+    """Success rate over ``episodes`` episodes and their mean length."""
+
+    split: str
+    episodes: int
+    success: float
+    mean_length: float
+
+
+def evaluate_split(agent, env_id: str, split: str = "train", episodes: int = 240, seed: int = EVAL_SEED, num_envs: int = 16) -> EvalResult:
+    """Run ``agent.act_batch`` greedily on ``episodes`` episodes of ``split`` (missions drawn by the env).
+
+    Each of the ``num_envs`` sub-envs plays ``ceil(episodes / num_envs)``
+    episodes; exactly ``episodes`` are counted (the first ones to finish per env).
+    """
+    per_env = -(-episodes // num_envs)
+    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", instructions=split)
+    try:
+        obs, _ = envs.reset(seed=seed)
+        done_count = np.zeros(num_envs, dtype=np.int64)
+        successes: list[list[bool]] = [[] for _ in range(num_envs)]
+        lengths: list[list[int]] = [[] for _ in range(num_envs)]
+        autoreset = np.zeros(num_envs, dtype=bool)
+        while (done_count < per_env).any():
+            actions = agent.act_batch(obs)
+            obs, _, term, trunc, info = envs.step(actions)
+            ended = (term | trunc) & ~autoreset
+            for i in np.flatnonzero(ended):
+                if done_count[i] < per_env:
+                    successes[i].append(bool(info["success"][i]))
+                    lengths[i].append(int(info["step"][i]))
+                    done_count[i] += 1
+            autoreset = term | trunc
+    finally:
+        envs.close()
+    # round-robin over envs, then exactly `episodes`, so no env is over-represented
+    flat_s = [successes[i][r] for r in range(per_env) for i in range(num_envs)][:episodes]
+    flat_l = [lengths[i][r] for r in range(per_env) for i in range(num_envs)][:episodes]
+    return EvalResult(split, len(flat_s), float(np.mean(flat_s)), float(np.mean(flat_l)))

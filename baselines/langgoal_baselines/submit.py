@@ -1,0 +1,104 @@
+"""End of a run: score trained agents with the evaluation protocol and write a leaderboard submission.
+
+:func:`submit_runs` takes one run folder per training seed (same env, algo
+and encoder), evaluates each final ``agent.pt`` on every split of the
+protocol (``langgoal_envs.evaluation``) and writes one submission file with
+the runs' learning curves (MT evaluation success against frames).
+
+Splits a one-hot agent cannot read (held-out or synonym instructions) are
+not guessed at: such an agent raises
+:class:`~langgoal_baselines.encoders.UnseenInstructionError`, and
+:func:`submit_runs` then reports those splits as unsupported in
+``final_eval.json`` and writes no submission (the protocol needs every split).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from langgoal_baselines.agent import QAgent, load_agent
+from langgoal_baselines.encoders import UnseenInstructionError
+
+AGENT_NAMES = {"actrce": "ACTRCE-DQN", "actrce-minus": "ACTRCE- DQN", "pessimistic": "Pessimistic-DQN", "dqn": "DQN"}
+
+
+class RunAgents:
+    """Agent factory for the protocol: ``training_seed`` -> that seed's trained agent (picklable)."""
+
+    def __init__(self, paths: dict[int, str]) -> None:
+        self.paths = dict(paths)
+
+    def __call__(self, training_seed: int) -> QAgent:
+        return load_agent(self.paths[int(training_seed)])
+
+
+def learning_curve(run_dir: Path) -> list[tuple[int, float]]:
+    """``[(frames, MT success), ...]`` from a run's ``eval.csv``."""
+    points: dict[int, float] = {}
+    with (run_dir / "eval.csv").open() as f:
+        for r in csv.DictReader(f):
+            if r["split"] == "train":
+                points[int(r["frame"])] = float(r["success"])  # one point per frame count (the latest)
+    return sorted(points.items())
+
+
+def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, workers: int = 1, progress: bool = False,
+                overwrite: bool = False, protocol: Any = None) -> dict[str, Any]:
+    """Evaluate the runs' final agents with the protocol and write a submission; returns ``{"path", "summary"}``.
+
+    ``protocol`` defaults to the official one (``langgoal_envs.evaluation.PROTOCOL``).
+    """
+    from langgoal_envs.evaluation import PROTOCOL, evaluate_submission
+
+    protocol = protocol or PROTOCOL
+    runs = [Path(r) for r in run_dirs]
+    configs = [json.loads((r / "config.json").read_text()) for r in runs]
+    first = configs[0]
+    for cfg in configs[1:]:
+        for key in ("env_id", "algo", "encoder", "advice_fraction"):
+            if cfg[key] != first[key]:
+                raise ValueError(f"runs differ in {key}: {first[key]!r} vs {cfg[key]!r}; one submission holds one agent")
+    seeds = [int(c["seed"]) for c in configs]
+    summaries = [json.loads((r / "summary.json").read_text()) for r in runs]
+    frames = min(s["frames"] for s in summaries)
+    env_id, algo, encoder = first["env_id"], first["algo"], first["encoder"]
+    name = f"{AGENT_NAMES[algo]} ({encoder})"
+    budget = None if algo == "dqn" else float(first["advice_fraction"])
+    meta = {
+        "agent": name,
+        "description": f"langgoal_baselines {algo}/{encoder}, {frames:,} frames, langgoal-train defaults"
+                       + (f", advice in the first {budget:g} of frames" if budget is not None else ""),
+        "authors": ["LangGoal baselines"],
+        "training_frames": int(frames),
+        "advice_budget": budget,
+        "encoder": encoder,
+    }
+    out = Path(out) if out else runs[0] / f"submission-{env_id.split('/')[-1]}-{algo}-{encoder}.json"
+    if overwrite and out.exists():
+        out.unlink()
+    curves = {env_id: {s: learning_curve(r) for s, r in zip(seeds, runs)}}
+    factory = RunAgents({s: str(r / "agent.pt") for s, r in zip(seeds, runs)})
+    try:
+        data = evaluate_submission(factory, out, metadata=meta, training_seeds=seeds, env=[env_id],
+                                   learning_curves=curves, workers=workers, progress=progress, protocol=protocol)
+    except UnseenInstructionError as e:
+        report = {"path": None, "unsupported": str(e)}
+        (runs[0] / "final_eval.json").write_text(json.dumps(report, indent=1))
+        return report
+    summary = {
+        split: {"success_rate": {r["training_seed"]: r["summary"]["success_rate"] for r in block["runs"]},
+                "success_iqm": block["aggregate"]["success_iqm"]}
+        for split, block in data["results"][env_id]["splits"].items()
+    }
+    report = {"path": str(out), "summary": summary}
+    (runs[0] / "final_eval.json").write_text(json.dumps(report, indent=1, default=str))
+    return report
+
+
+def submit_run(run_dir: str | Path) -> dict[str, Any]:
+    """The submission of a single run (one training seed)."""
+    return submit_runs([run_dir], overwrite=True)

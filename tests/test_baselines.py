@@ -1,0 +1,244 @@
+"""Smoke tests of the reference agents (langgoal_baselines): the loop, the relabelling, checkpoint/resume, encoders.
+
+Each training here runs a few thousand frames: it proves the machinery, not
+the learning (the reproduction runs are benchmarks, see baselines/README).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import langgoal_envs  # noqa: F401
+from langgoal_baselines.agent import QAgent, build_network, load_agent
+from langgoal_baselines.buffer import ReplayBuffer
+from langgoal_baselines.dqn import Config, epsilon, recurrent_dqn_loss, train
+from langgoal_baselines.encoders import InstructionTable, UnseenInstructionError, make_encoder, trained_instructions
+from langgoal_baselines.networks import DoomNet, KGWComposeNet
+from langgoal_envs.kgw.language import kgw_language
+
+SINGLE = "LangGoal/KGW-Single-v0"
+COMPOSE = "LangGoal/KGW-Compose-v0"
+TINY = dict(total_frames=3_000, learning_starts=500, buffer_size=20_000, eval_every=10**9, eval_episodes=16,
+            log_every=1_000, checkpoint_every=10**9, batch_size=32)
+
+
+def _read(path: Path) -> list[dict[str, str]]:
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def actrce_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("actrce")
+    summary = train(Config(env_id=SINGLE, algo="actrce", **TINY), run, progress=False)
+    return run, summary
+
+
+def test_training_loop_writes_logs_checkpoint_and_agent(actrce_run):
+    run, summary = actrce_run
+    assert summary["frames"] >= 3_000 and summary["updates"] > 0 and summary["episodes"] > 0
+    rows = _read(run / "progress.csv")
+    assert [int(r["frame"]) for r in rows] == sorted(int(r["frame"]) for r in rows) and len(rows) >= 2
+    assert float(rows[-1]["epsilon"]) < 1.0
+    ev = _read(run / "eval.csv")
+    assert int(ev[0]["frame"]) == 0 and int(ev[-1]["frame"]) == summary["frames"]
+    assert any(p.name.startswith("events.") for p in (run / "tb").iterdir())
+    agent = load_agent(run / "agent.pt")
+    env = gym.make(SINGLE)
+    obs, _ = env.reset(seed=3)
+    assert env.action_space.contains(agent.act(obs))
+
+
+def _final_cell(image: np.ndarray) -> tuple[int, int]:
+    """(function, colour) of the tile under the agent in a KGW image (9, 9, 7)."""
+    r, c = np.argwhere(image[:, :, 6] == 1)[0]
+    cell = image[r, c]
+    function = int(np.argmax(cell[:3]))
+    colour = int(np.argmax(cell[3:6])) if function else -1
+    return function, colour
+
+
+def _expected_last_reward(mission: str, function: int, colour: int, terminated: bool) -> float:
+    """The single-goal reward rule, re-derived from the final observation only (independent of the env's code)."""
+    colours = ("red", "blue", "green")
+    words = mission.split()
+    if words[0] == "Reach":
+        wanted = 1 if words[2] == "goal" else 2
+        return float(function == wanted and colour == colours.index(words[1]))
+    avoided = 2 if words[2] == "lava" else 1
+    return float(function != avoided)  # judged at the episode's end (terminal or truncated)
+
+
+def _episodes(buf: dict) -> list[slice]:
+    starts = list(np.flatnonzero(buf["start"])) + [len(buf["start"])]
+    return [slice(a, b) for a, b in zip(starts[:-1], starts[1:])]
+
+
+def test_relabelled_transitions_carry_advice_and_recomputed_rewards(actrce_run):
+    run, summary = actrce_run
+    state = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=False)
+    buf, strings = state["buffer"], state["instructions"]
+    assert buf["added"] == buf["size"], "the test needs a buffer that never wrapped"
+    episodes = _episodes(buf)
+    # actrce: the episode under its mission + one knowledgeable + one discouraging advice each
+    assert len(episodes) == 3 * summary["episodes"]
+    language = kgw_language("single")
+    missions = {strings[int(buf["mission"][e.start])] for e in episodes}
+    assert missions - set(language.instructions("train")), "no advice beyond the training missions was stored"
+    negative = positive = 0
+    for e in episodes:
+        mission = strings[int(buf["mission"][e.start])]
+        rewards = buf["reward"][e]
+        function, colour = _final_cell(buf["next_obs"]["image"][e.stop - 1])
+        assert rewards[:-1].sum() == 0
+        assert rewards[-1] == _expected_last_reward(mission, function, colour, bool(buf["terminated"][e.stop - 1]))
+        # the copies of one episode share states and actions, only mission and rewards differ
+        negative += rewards.sum() == 0
+        positive += rewards.sum() == 1
+    assert negative >= summary["episodes"]  # every discouraging advice earns 0
+    assert positive >= summary["episodes"]  # every knowledgeable advice earns 1
+
+
+def test_dqn_stores_only_its_own_missions(tmp_path):
+    summary = train(Config(env_id=SINGLE, algo="dqn", **{**TINY, "total_frames": 1_000}), tmp_path, progress=False)
+    state = torch.load(tmp_path / "checkpoint.pt", map_location="cpu", weights_only=False)
+    episodes = _episodes(state["buffer"])
+    assert len(episodes) == summary["episodes"] and summary["advice_episodes"] == 0
+    train_split = set(kgw_language("single").instructions("train"))
+    assert {state["instructions"][int(state["buffer"]["mission"][e.start])] for e in episodes} <= train_split
+
+
+def test_advice_budget_stops_relabelling(tmp_path):
+    summary = train(Config(env_id=SINGLE, algo="actrce", advice_fraction=0.25, **{**TINY, "total_frames": 2_000}), tmp_path, progress=False)
+    assert 0 < summary["advice_episodes"] < 2 * summary["episodes"]
+
+
+def test_resume_after_kill_loses_nothing_before_the_checkpoint(tmp_path):
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "langgoal_baselines.cli", "--env", SINGLE, "--algo", "actrce", "--frames", "8000",
+           "--run-dir", str(run), "--checkpoint-every", "2000", "--log-every", "500", "--eval-every", "100000000",
+           "--eval-episodes", "16", "--learning-starts", "500", "--buffer-size", "20000", "--no-progress", "--no-submission"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    ckpt = run / "checkpoint.pt"
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None:
+        if ckpt.exists():
+            state = torch.load(ckpt, map_location="cpu", weights_only=False)
+            if state["counters"]["frame"] >= 2000:
+                break
+        time.sleep(0.2)
+    assert proc.poll() is None, f"training ended before it could be killed: {proc.stderr.read().decode()[-2000:]}"
+    time.sleep(1.0)  # let it run past the checkpoint, so rows after it exist to be dropped
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    saved = torch.load(ckpt, map_location="cpu", weights_only=False)
+    at = saved["counters"]["frame"]
+    assert at < 8000
+    subprocess.run(cmd + ["--resume"], check=True, stdout=subprocess.DEVNULL, timeout=300)
+    rows = _read(run / "progress.csv")
+    frames = [int(r["frame"]) for r in rows]
+    assert frames == sorted(set(frames)), "progress rows duplicated or out of order after the resume"
+    assert any(f <= at for f in frames) and frames[-1] >= 8000
+    after = [r for r in rows if int(r["frame"]) > at]
+    assert int(after[0]["updates"]) > saved["counters"]["updates"], "the resumed run restarted its counters"
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["frames"] >= 8000 and summary["updates"] > saved["counters"]["updates"]
+    assert (run / "curve.png").stat().st_size > 0
+
+
+def test_epsilon_schedule():
+    cfg = Config()
+    assert epsilon(cfg, 0) == 1.0 and epsilon(cfg, 10_000) == pytest.approx(0.01) and epsilon(cfg, 10**6) == pytest.approx(0.01)
+    assert epsilon(cfg, 5_000) == pytest.approx(0.505)
+
+
+def test_bad_config_names_the_value():
+    with pytest.raises(ValueError, match="algo='a3c'"):
+        Config(algo="a3c")
+    table = InstructionTable(kgw_language("single"))
+    with pytest.raises(ValueError, match="'lstm2'"):
+        make_encoder("lstm2", table, 16)
+
+
+def test_onehot_refuses_unseen_instructions():
+    net, table = build_network(COMPOSE, "onehot")
+    agent = QAgent(net, table)
+    env = gym.make(COMPOSE, instructions="test")
+    obs, _ = env.reset(seed=0)
+    assert obs["mission"] not in trained_instructions(kgw_language("compose"))
+    with pytest.raises(UnseenInstructionError, match="cannot represent"):
+        agent.act(obs)
+    train_obs, _ = gym.make(COMPOSE).reset(seed=0)
+    assert 0 <= agent.act(train_obs) < 5
+    synonym = {**train_obs, "mission": "Approach red goal"}
+    with pytest.raises(UnseenInstructionError):
+        agent.act(synonym)
+
+
+def test_gru_reads_unseen_instructions_and_synonyms():
+    net, table = build_network(COMPOSE, "gru")
+    agent = QAgent(net, table)
+    obs, _ = gym.make(COMPOSE, instructions="test-syn").reset(seed=1)
+    assert 0 <= agent.act(obs) < 5
+    assert obs["mission"] in table.strings  # added to the table on the fly
+
+
+def test_pretrained_encoder_loads_offline_and_caches():
+    assert os.environ.get("HF_HUB_OFFLINE") == "1"
+    table = InstructionTable(kgw_language("single"))
+    enc = make_encoder("pretrained", table, 128)
+    assert enc.cache.shape == (len(table), 384)
+    frozen = [p for p in enc.parameters() if p.requires_grad]
+    assert {id(p) for p in frozen} == {id(p) for p in enc.projection.parameters()}, "only the projection learns"
+    cache = enc.cache.clone()
+    ids = torch.as_tensor(table.ids(["Reach red goal", "Reach crimson goal", "Reach blue lava"]))
+    assert len(table) == cache.shape[0] + 1 and torch.equal(enc.cache[: len(cache)], cache)  # new one appended, old kept
+    e = enc.cache[ids]
+    cos = torch.nn.functional.cosine_similarity
+    assert cos(e[0], e[1], dim=0) > cos(e[0], e[2], dim=0), "a synonym should sit closer than another instruction"
+    out = enc(ids)
+    assert out.summary.shape == (3, 128)
+
+
+def test_compose_net_attends_over_words():
+    net, table = build_network(COMPOSE, "gru")
+    assert isinstance(net, KGWComposeNet) and net.encoder.rnn.bidirectional
+    env = gym.make_vec(COMPOSE, num_envs=4, vectorization_mode="vector_entry_point")
+    obs, _ = env.reset(seed=0)
+    ids = torch.as_tensor(table.ids(obs["mission"]))
+    goal = net.encoder(ids)
+    q = net(torch.as_tensor(obs["image"]), goal, torch.as_tensor(obs["history"]))
+    assert q.shape == (4, 5) and torch.isfinite(q).all()
+    with pytest.raises(ValueError, match="history"):
+        net(torch.as_tensor(obs["image"]), goal)
+
+
+def test_doom_net_sequential_minibatch_loss_trains():
+    table = InstructionTable(kgw_language("single"), ["Reach red goal", "Reach blue lava"])
+    net, target = (DoomNet(make_encoder("gru", table, 256), 3, height=60, width=108) for _ in range(2))
+    rng = np.random.default_rng(0)
+    buf = ReplayBuffer(200, {"image": ((60, 108, 3), np.uint8)})
+    for mission, steps in [(0, 7), (1, 5), (0, 9), (1, 6)]:
+        frames = rng.integers(0, 255, (steps + 1, 60, 108, 3), dtype=np.uint8)
+        rewards = np.zeros(steps, np.float32)
+        rewards[-1] = mission
+        buf.add_episode({"image": frames}, rng.integers(0, 3, steps), rewards, np.eye(steps, dtype=bool)[-1], mission)
+    batch = buf.sample_sequences(4, 8, rng)
+    assert batch["obs"]["image"].shape == (8, 4, 60, 108, 3) and batch["start"][0].all()
+    q, state = net(torch.as_tensor(batch["obs"]["image"][0]), net.encoder(torch.as_tensor(batch["mission"][0])))
+    assert q.shape == (4, 3) and state[0].shape == (4, 256)
+    loss, _ = recurrent_dqn_loss(net, target, batch, 0.99)
+    loss.backward()
+    assert torch.isfinite(loss) and net.lstm.weight_hh.grad.abs().sum() > 0
