@@ -5,7 +5,7 @@
     langgoal leaderboard submit FILE                 # validate, store under leaderboard/submissions/
     langgoal leaderboard verify FILE --agent SPEC    # re-run the agent, mark the entry verified if it matches
     langgoal leaderboard build                       # write leaderboard/index.html and its pictures
-    langgoal leaderboard reproduce                   # random + oracle on the KGW suite, submit, verify, build
+    langgoal leaderboard reproduce [--env kgw]       # random + oracle on a suite, submit, verify, build
 
 ``--root DIR`` (default ``leaderboard``) picks the board's folder.
 """
@@ -39,6 +39,7 @@ def _parser() -> argparse.ArgumentParser:
     q = sub.add_parser("build", help="write the static page from the submissions")
     common(q)
     q = sub.add_parser("reproduce", help="evaluate random and oracle on the KGW suite, submit, verify and build")
+    q.add_argument("--env", default="kgw", help="suite or env ids to reproduce on (default: %(default)s)")
     q.add_argument("--workers", type=int, default=None, help="processes (default: every CPU)")
     q.add_argument("--no-progress", action="store_true")
     common(q)
@@ -69,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "build":
             print(f"wrote {site.build(args.root)}")
         elif args.command == "reproduce":
-            board.reproduce(args.root, workers=args.workers, progress=not args.no_progress)
+            board.reproduce(args.root, env=args.env, workers=args.workers, progress=not args.no_progress)
     except (SubmissionError, board.BoardError, FileExistsError, FileNotFoundError, ValueError, RuntimeError) as err:
         print(f"langgoal leaderboard {args.command}: {err}", file=sys.stderr)
         return 1

@@ -145,5 +145,11 @@ def test_oracle_dispatch():
     else:
         bot = agents.oracle("LangGoal/Doom-Easy-v0")
         assert callable(bot.act) and callable(bot.bind)
+        # End to end through the runner (bind, reset, act) on a few protocol episodes.
+        from langgoal_envs.evaluation import Protocol, evaluate
+
+        rows = evaluate("oracle", "LangGoal/Doom-Easy-v0", "train", protocol=Protocol(episodes_per_split={"doom": 8}),
+                        progress=False)["LangGoal/Doom-Easy-v0"]["train"]
+        assert np.mean([r["success"] for r in rows]) >= 0.75
     with pytest.raises(ValueError, match="not a LangGoal env"):
         agents.oracle("CartPole-v1")

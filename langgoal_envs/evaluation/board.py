@@ -158,6 +158,8 @@ def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: P
 
     root = Path(root)
     for spec, meta in REFERENCE_AGENTS.items():
+        # One entry per agent and suite: "random" is the KGW suite's, "random (doom)" the Doom suite's.
+        meta = dict(meta, agent=spec if env == "kgw" else f"{spec} ({env})")
         runs = {0: evaluate(spec, env, "all", training_seed=0, protocol=protocol, workers=workers, progress=progress)}
         data = submission.build(meta, runs, protocol=protocol)
         stored = root / "submissions" / f"{entry_name(data)}.json"
