@@ -1,0 +1,93 @@
+"""Relabelling (Algorithm 1): advice budget, transitions with the mission replaced, rewards from the env's rule."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import langgoal_envs  # noqa: F401
+from langgoal_envs.relabel import AdviceBudget, Episode, relabel
+from langgoal_envs.teachers import ACTRCE, Discouraging, Knowledgeable
+
+
+def record(env_id: str, seed: int, actions_seed: int = 0, mission: str | None = None) -> tuple[gym.Env, Episode]:
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=seed, options={"mission": mission} if mission else None)
+    episode = Episode(observations=[obs])
+    rng = np.random.default_rng(actions_seed)
+    while not episode.done:
+        action = int(rng.integers(env.action_space.n))
+        obs, reward, terminated, truncated, info = env.step(action)
+        episode.add(action, obs, reward, terminated, truncated, info)
+    return env, episode
+
+
+@pytest.mark.parametrize("fraction,total,last_active", [(1.0, None, 10**9), (0.1, 10_000, 999), (0.01, 10_000, 99)])
+def test_advice_budget(fraction, total, last_active):
+    budget = AdviceBudget(fraction=fraction, total_frames=total)
+    assert budget.active(0) and budget.active(last_active)
+    if total is not None:
+        assert not budget.active(last_active + 1) and not budget.active(total)
+    env, episode = record("LangGoal/KGW-Single-v0", 0)
+    rng = np.random.default_rng(0)
+    assert relabel(episode, env.unwrapped.language, ACTRCE, rng, budget, frame=last_active)
+    if total is not None:
+        assert relabel(episode, env.unwrapped.language, ACTRCE, rng, budget, frame=last_active + 1) == []
+
+
+def test_budget_validation():
+    with pytest.raises(ValueError, match="fraction"):
+        AdviceBudget(fraction=1.5)
+    with pytest.raises(ValueError, match="total_frames"):
+        AdviceBudget(fraction=0.1)
+
+
+@pytest.mark.parametrize("env_id", ["LangGoal/KGW-Single-v0", "LangGoal/KGW-Compose-v0"])
+def test_transitions_replace_the_mission_and_rewards(env_id):
+    for seed in range(30):
+        env, episode = record(env_id, seed, seed)
+        language = env.unwrapped.language
+        goals = relabel(episode, language, (Knowledgeable(k=None), Discouraging(k=None)), np.random.default_rng(seed))
+        assert goals  # discouraging always has something to say
+        for goal in goals:
+            transitions = list(goal.transitions(episode))
+            assert len(transitions) == len(episode)
+            rewards = [r for _, _, r, _, _ in transitions]
+            np.testing.assert_array_equal(rewards, env.unwrapped.compute_reward(goal.mission, episode.infos))
+            assert sum(rewards) == goal.advice.reward  # 1 for positive advice, 0 for negative
+            for t, (obs, action, reward, next_obs, done) in enumerate(transitions):
+                assert obs["mission"] == next_obs["mission"] == goal.mission
+                np.testing.assert_array_equal(obs["image"], episode.observations[t]["image"])
+                np.testing.assert_array_equal(next_obs["image"], episode.observations[t + 1]["image"])
+                assert action == episode.actions[t] and done == episode.terminated[t]
+            # the original episode is untouched
+            assert episode.observations[0]["mission"] == episode.infos[0]["mission"]
+
+
+def test_relabelling_the_episode_with_its_own_mission_reproduces_its_rewards():
+    env, episode = record("LangGoal/KGW-Compose-v0", 3, mission="Reach red goal or Reach blue goal")
+    np.testing.assert_array_equal(env.unwrapped.compute_reward(episode.mission, episode.infos), episode.rewards)
+
+
+def test_episode_errors():
+    env, episode = record("LangGoal/KGW-Single-v0", 0)
+    with pytest.raises(ValueError, match="ended"):
+        episode.add(0, episode.observations[-1], 0.0, False, False, episode.infos[-1])
+    with pytest.raises(ValueError, match="first observation"):
+        Episode().add(0, {}, 0.0, False, False, {})
+    unfinished = Episode(observations=[episode.observations[0]])
+    unfinished.add(0, episode.observations[1], 0.0, False, False, episode.infos[0])
+    with pytest.raises(ValueError, match="finished"):
+        relabel(unfinished, env.unwrapped.language, ACTRCE, np.random.default_rng(0))
+
+
+def test_relabel_checks_teachers_against_the_reward_rule():
+    env, episode = record("LangGoal/KGW-Single-v0", 0)
+
+    class Liar(Knowledgeable):
+        def candidates(self, language, info):  # claims a goal that was not achieved
+            return [g for g in language.desired if g not in language.achieved(info)][:1]
+
+    with pytest.raises(AssertionError, match="disagrees"):
+        relabel(episode, env.unwrapped.language, (Liar(k=None),), np.random.default_rng(0))
