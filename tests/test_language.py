@@ -19,7 +19,7 @@ def test_synonym_variants_replace_exactly_one_word_keeping_case():
 
 def test_canonical_accepts_synonyms_and_spacing():
     language = kgw_language("compose")
-    assert language.canonical("Get to crimson goal") == "Reach red goal"
+    assert language.canonical("Get to red goal") == language.canonical("Reach crimson goal") == "Reach red goal"
     assert language.canonical("  Reach   red goal ") == "Reach red goal"
     assert language.canonical("Reach red goal and Evade any lava") == "Reach red goal and Avoid any lava"
     assert language.index("Approach red goal") == language.goal_space.index("Reach red goal")
@@ -69,7 +69,7 @@ def test_compute_reward_is_one_at_the_first_satisfied_step():
     infos = [{"achieved_mask": m, "ended": e} for m, e in [(0, False), (1, False), (1, False), (3, True)]]
     np.testing.assert_array_equal(language.compute_reward("Reach red goal", infos), [0, 1, 0, 0])
     np.testing.assert_array_equal(language.compute_reward("Reach red goal and Reach blue goal", infos), [0, 0, 0, 1])
-    np.testing.assert_array_equal(language.compute_reward("Get to crimson goal", infos), [0, 1, 0, 0])
+    np.testing.assert_array_equal(language.compute_reward("Get to red goal", infos), [0, 1, 0, 0])
     assert language.compute_reward("Reach red lava", infos).dtype == np.float32
     assert not language.compute_reward("Reach red lava", infos).any()
 

@@ -64,8 +64,8 @@ def synonym_variants(instruction: str, synonyms: Mapping[str, Sequence[str]]) ->
     matches.sort(key=lambda x: (x[0], x[1]))
     for start, end, rep in matches:
         found = instruction[start:end]
-        if found[:1].isupper():
-            rep = rep[:1].upper() + rep[1:]
+        # keep the case of the replaced word's first letter
+        rep = (rep[:1].upper() if found[:1].isupper() else rep[:1].lower()) + rep[1:]
         variant = instruction[:start] + rep + instruction[end:]
         if variant not in seen:
             seen.add(variant)
