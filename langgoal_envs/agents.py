@@ -124,14 +124,21 @@ def is_privileged(spec: Any) -> bool:
 
 
 def make_agent(
-    spec: "str | Callable[..., Any]",
+    spec: Any,
     env: gym.Env,
     *,
     env_id: str,
     training_seed: int | None = None,
     agent_kwargs: Mapping[str, Any] | None = None,
 ) -> Any:
-    """Build an agent for ``env`` from a spec or a factory, bind it if it can be bound, and check it."""
+    """Build an agent for ``env`` from a spec, a factory or a ready agent; bind it if it can be bound; check it.
+
+    A ready agent (an object, not a class, with ``act``) is used as it is.
+    """
+    if not isinstance(spec, str) and not inspect.isclass(spec) and callable(getattr(spec, "act", None)):
+        if callable(getattr(spec, "bind", None)):
+            spec.bind(env)
+        return spec
     factory = resolve_factory(spec) if isinstance(spec, str) else spec
     offered = {
         "env_id": env_id,

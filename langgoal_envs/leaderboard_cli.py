@@ -71,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"wrote {site.build(args.root)}")
         elif args.command == "reproduce":
             board.reproduce(args.root, env=args.env, workers=args.workers, progress=not args.no_progress)
-    except (SubmissionError, board.BoardError, FileExistsError, FileNotFoundError, ValueError, RuntimeError) as err:
+    except (SubmissionError, board.BoardError, OSError, ValueError, TypeError, RuntimeError) as err:
         print(f"langgoal leaderboard {args.command}: {err}", file=sys.stderr)
         return 1
     return 0

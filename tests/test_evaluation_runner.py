@@ -98,3 +98,10 @@ def test_parse_agent_args():
     assert parse_agent_args(["n=3", "path=run/x.pt", "flag=true"]) == {"n": 3, "path": "run/x.pt", "flag": True}
     with pytest.raises(ValueError, match="KEY=VALUE"):
         parse_agent_args(["oops"])
+
+
+def test_ready_agent_object():
+    from langgoal_envs.kgw.expert import KGWExpert
+
+    by_object = evaluate(KGWExpert(), "LangGoal/KGW-Compose-v0", "test", protocol=SMALL, progress=False)
+    assert by_object == evaluate("oracle", "LangGoal/KGW-Compose-v0", "test", protocol=SMALL, progress=False)

@@ -105,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
                 meta["code_commit"] = args.code_commit
             data = submission.build(meta, runs)
             print(f"wrote {submission.write(args.out, data)}")
-    except (ValueError, TypeError, RuntimeError, FileExistsError) as err:
+    except (ValueError, TypeError, RuntimeError, OSError) as err:
         print(f"langgoal evaluate: {err}", file=sys.stderr)
         return 1
     return 0

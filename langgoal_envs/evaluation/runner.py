@@ -78,8 +78,10 @@ def evaluate(
 ) -> Outcomes:
     """Play ``agent`` on the protocol's episodes of ``env`` (id, suite or list) and ``splits``.
 
-    ``agent`` is a spec (registered name or ``module:factory``) or a factory;
-    a fresh agent is built per env (and per chunk with ``workers > 1``), with
+    ``agent`` is a spec (registered name or ``module:factory``), a factory, or
+    a ready agent object (used for every env; pickled per chunk with
+    ``workers > 1``). From a spec or factory a fresh agent is built per env
+    (and per chunk with ``workers > 1``), with
     ``training_seed`` and ``agent_kwargs`` passed on to the factory (see
     :mod:`langgoal_envs.agents`). ``workers=None`` uses every CPU. A tqdm bar
     counts episodes unless ``progress=False``.

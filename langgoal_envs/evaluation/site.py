@@ -241,6 +241,11 @@ def _label(text: str) -> str:
     return text.replace("$", r"\$")
 
 
+def _colours(entries: Sequence[Entry]) -> dict[str, str]:
+    """One colour per entry, the same in every picture."""
+    return {e.name: f"C{i % 10}" for i, e in enumerate(sorted(entries, key=lambda e: e.name))}
+
+
 def _plots(entries: Sequence[Entry], env_id: str, assets: Path) -> list[tuple[str, str]]:
     """Write this env's CSR (and learning-curve) pictures; returns ``[(file name, caption)]``."""
     import matplotlib
@@ -249,6 +254,7 @@ def _plots(entries: Sequence[Entry], env_id: str, assets: Path) -> list[tuple[st
     import matplotlib.pyplot as plt
 
     out = []
+    colour = _colours(entries)
     ranked = _ranked(entries, env_id, "train")
     fig, axes = plt.subplots(1, len(SPLIT_NAMES), figsize=(4 * len(SPLIT_NAMES), 3.3), sharey=True, constrained_layout=True)
     steps = None
@@ -258,7 +264,8 @@ def _plots(entries: Sequence[Entry], env_id: str, assets: Path) -> list[tuple[st
             steps = res["max_steps"]
             curves = [metrics.csr_curve([r["success"] for r in run["episodes"]], [r["length"] for r in run["episodes"]], steps)
                       for run in res["splits"][split]["runs"]]
-            ax.step(np.arange(steps + 1), np.mean(curves, axis=0), where="post", label=_label(entry.data["metadata"]["agent"]))
+            ax.step(np.arange(steps + 1), np.mean(curves, axis=0), where="post", color=colour[entry.name],
+                    label=_label(entry.data["metadata"]["agent"]))
         ax.set_title(split)
         ax.set_xlabel("episode length x")
         ax.set_xlim(0, steps)
@@ -275,11 +282,10 @@ def _plots(entries: Sequence[Entry], env_id: str, assets: Path) -> list[tuple[st
     with_curves = [e for e in ranked if env_id in e.data.get("learning_curves", {})]
     if with_curves:
         fig, ax = plt.subplots(figsize=(6.5, 3.6), constrained_layout=True)
-        for i, entry in enumerate(with_curves):
-            colour = f"C{i % 10}"
+        for entry in with_curves:
             for j, curve in enumerate(entry.data["learning_curves"][env_id]):
                 pts = np.array(curve["points"], dtype=float)
-                ax.plot(pts[:, 0], pts[:, 1], color=colour, alpha=0.8,
+                ax.plot(pts[:, 0], pts[:, 1], color=colour[entry.name], alpha=0.8,
                         label=_label(entry.data["metadata"]["agent"]) if j == 0 else None)
         ax.set_xlabel("training frames")
         ax.set_ylabel("success rate")
