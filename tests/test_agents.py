@@ -100,9 +100,10 @@ def _shortest_to_goal(image: np.ndarray, colour: int) -> int | None:
 def test_oracle_is_optimal_on_single(env_id):
     env = gym.make(env_id)
     bot = agents.make_agent("oracle", env, env_id=env_id)
-    for ep in PROTOCOL.episodes(env_id, "train")[:300]:
+    language = env.unwrapped.language
+    for ep in PROTOCOL.episodes(env_id, "train") + PROTOCOL.episodes(env_id, "test-syn"):
         obs, _ = env.reset(seed=ep.seed, options={"mission": ep.instruction})
-        best = _shortest_to_goal(obs["image"], rules.COLOURS.index(ep.instruction.split()[1]))
+        best = _shortest_to_goal(obs["image"], rules.COLOURS.index(language.canonical(ep.instruction).split()[1]))
         row = run_episode(bot, env, ep, 25)
         if best is None or best > 25:
             assert not row["success"]
