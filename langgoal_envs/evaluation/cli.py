@@ -50,7 +50,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--split", default="all", help=f"all or from {', '.join(SPLIT_NAMES)} (default: %(default)s)")
     p.add_argument("--out", help="write a leaderboard submission here (refuses to overwrite)")
     p.add_argument("--training-seed", type=int, action="append", help="training seed(s); one run each (default: 0)")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: every CPU)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: 1 for KGW only, else every CPU)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     g = p.add_argument_group("submission metadata")
     g.add_argument("--name", help="agent name on the page (default: the spec)")

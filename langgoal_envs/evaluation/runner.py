@@ -24,7 +24,7 @@ from typing import Any
 import gymnasium as gym
 
 from langgoal_envs.agents import as_action, is_privileged, make_agent, reset_agent
-from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, ProtocolEpisode, env_facts, split_list, suite
+from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, ProtocolEpisode, env_facts, family, split_list, suite
 
 #: Episodes per work unit of a parallel evaluation.
 CHUNK = 100
@@ -83,7 +83,9 @@ def evaluate(
     ``workers > 1``). From a spec or factory a fresh agent is built per env
     (and per chunk with ``workers > 1``), with
     ``training_seed`` and ``agent_kwargs`` passed on to the factory (see
-    :mod:`langgoal_envs.agents`). ``workers=None`` uses every CPU. A tqdm bar
+    :mod:`langgoal_envs.agents`). ``workers=None`` picks: 1 for KGW-only
+    evaluations (process start-up outweighs microsecond episodes), every CPU
+    otherwise. A tqdm bar
     counts episodes unless ``progress=False``.
     """
     env_ids = suite(env) if isinstance(env, str) else tuple(e for item in env for e in suite(item))
@@ -91,9 +93,12 @@ def evaluate(
     units = [(e, s, i, min(i + CHUNK, protocol.n_episodes(e))) for e in env_ids for s in split_names
              for i in range(0, protocol.n_episodes(e), CHUNK)]
     total = sum(stop - start for _, _, start, stop in units)
-    workers = os.cpu_count() or 1 if workers is None else int(workers)
+    if workers is None:
+        # KGW episodes take microseconds: spawning workers costs more than it saves (measured).
+        workers = 1 if all(family(e) == "kgw" for e in env_ids) else os.cpu_count() or 1
+    workers = int(workers)
     if workers < 1:
-        raise ValueError(f"workers={workers!r}; it must be >= 1 (or None for every CPU)")
+        raise ValueError(f"workers={workers!r}; it must be >= 1 (or None to choose)")
     from tqdm.auto import tqdm
 
     bar = tqdm(total=total, desc=f"evaluate {agent if isinstance(agent, str) else getattr(agent, '__name__', 'agent')}",
