@@ -32,11 +32,17 @@ class KrazyGridVectorEnv(gym.vector.VectorEnv):
     """``num_envs`` KrazyGrid envs stepped together; arguments as :class:`KrazyGridEnv`.
 
     Observations are batched: ``image (N, 9, 9, 7) uint8``, ``mission`` a tuple
-    of N strings, ``history (N, 6)`` for compose. ``info`` holds arrays
-    ``success``, ``achieved_mask``, ``ended``, ``step`` and ``mission_index``
-    (position of each mission in ``self.missions``, or -1 for a mission given
-    through ``options``), each with its ``_key`` mask. ``copy=False`` returns
-    the internal image buffer instead of a copy (faster, but it changes under you).
+    of N strings, ``history (N, 6) int8`` for compose. ``info`` holds arrays
+    ``success`` (bool), ``achieved_mask`` (uint8), ``ended`` (bool), ``step``
+    (int32) and ``mission_index`` (position of each mission in
+    ``self.missions``, or -1 for a mission given through ``options``), each
+    with its ``_key`` mask. Returned arrays are never changed by later steps.
+    ``copy=False`` returns the internal image buffer instead of a copy
+    (faster, but it changes under you).
+
+    Internally every rule is a gather over flat arrays of all sub-envs; the
+    sub-envs that ended last step are stepped with the rest and then reset, so
+    a step costs the same number of numpy calls whatever the batch size.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 8, "autoreset_mode": AutoresetMode.NEXT_STEP}
