@@ -48,3 +48,26 @@ def test_batched_reset_4096(benchmark, env_id):
     envs = gym.make_vec(env_id, num_envs=4096, vectorization_mode="vector_entry_point")
     obs, _ = benchmark(envs.reset, seed=0)
     assert obs["image"].shape == (4096, 9, 9, 7)
+
+
+def test_langgoal_bench_kgw_prints_rates_next_to_the_reference(capsys):
+    from langgoal_envs.cli import main
+
+    assert main(["bench", "kgw", "--seconds", "0.06", "--batch", "1,8", "--env", "LangGoal/KGW-Single-v0"]) == 0
+    out = capsys.readouterr().out
+    rows = out.splitlines()
+    assert rows[2].startswith("reference: MiniGrid-LavaGapS7-v0") or rows[2].startswith("reference: FrozenLake-v1")
+    assert "1.0x" in rows[2]
+    for label in ("single (gym.make)", "batched B=1", "batched B=8", "reset, single", "reset(seed=...), batched B=8"):
+        assert any(label in r for r in rows), label
+    assert len(rows) == 2 + 1 + 3 + 2
+
+
+def test_langgoal_bench_dispatch_and_errors(capsys):
+    from langgoal_envs import bench
+
+    assert bench.FAMILIES["doom"] == "langgoal_envs.doom.bench:main"
+    assert bench.main(["maze"]) == 2 and "unknown family 'maze'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        bench.main(["kgw", "--batch", "0"])
+    assert "--batch" in capsys.readouterr().err
