@@ -127,8 +127,8 @@ def test_advice_budget_stops_relabelling(tmp_path):
 
 def test_resume_after_kill_loses_nothing_before_the_checkpoint(tmp_path):
     run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "langgoal_baselines.cli", "--env", SINGLE, "--algo", "actrce", "--frames", "8000",
-           "--run-dir", str(run), "--checkpoint-every", "2000", "--log-every", "500", "--eval-every", "100000000",
+    cmd = [sys.executable, "-m", "langgoal_baselines.cli", "--env", SINGLE, "--algo", "actrce", "--frames", "5000",
+           "--run-dir", str(run), "--checkpoint-every", "1500", "--log-every", "500", "--eval-every", "100000000",
            "--eval-episodes", "16", "--learning-starts", "500", "--buffer-size", "20000", "--no-progress", "--no-submission"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     ckpt = run / "checkpoint.pt"
@@ -136,7 +136,7 @@ def test_resume_after_kill_loses_nothing_before_the_checkpoint(tmp_path):
     while time.time() < deadline and proc.poll() is None:
         if ckpt.exists():
             state = torch.load(ckpt, map_location="cpu", weights_only=False)
-            if state["counters"]["frame"] >= 2000:
+            if state["counters"]["frame"] >= 1500:
                 break
         time.sleep(0.2)
     assert proc.poll() is None, f"training ended before it could be killed: {proc.stderr.read().decode()[-2000:]}"
@@ -145,16 +145,16 @@ def test_resume_after_kill_loses_nothing_before_the_checkpoint(tmp_path):
     proc.wait()
     saved = torch.load(ckpt, map_location="cpu", weights_only=False)
     at = saved["counters"]["frame"]
-    assert at < 8000
+    assert at < 5000
     subprocess.run(cmd + ["--resume"], check=True, stdout=subprocess.DEVNULL, timeout=300)
     rows = _read(run / "progress.csv")
     frames = [int(r["frame"]) for r in rows]
     assert frames == sorted(set(frames)), "progress rows duplicated or out of order after the resume"
-    assert any(f <= at for f in frames) and frames[-1] >= 8000
+    assert any(f <= at for f in frames) and frames[-1] >= 5000
     after = [r for r in rows if int(r["frame"]) > at]
     assert int(after[0]["updates"]) > saved["counters"]["updates"], "the resumed run restarted its counters"
     summary = json.loads((run / "summary.json").read_text())
-    assert summary["frames"] >= 8000 and summary["updates"] > saved["counters"]["updates"]
+    assert summary["frames"] >= 5000 and summary["updates"] > saved["counters"]["updates"]
     assert (run / "curve.png").stat().st_size > 0
 
 
@@ -242,3 +242,41 @@ def test_doom_net_sequential_minibatch_loss_trains():
     loss, _ = recurrent_dqn_loss(net, target, batch, 0.99)
     loss.backward()
     assert torch.isfinite(loss) and net.lstm.weight_hh.grad.abs().sum() > 0
+
+
+def test_entry_points_load_the_shipped_agents():
+    from importlib.metadata import entry_points
+
+    from langgoal_envs.agents import make_agent
+    from langgoal_envs.evaluation import Protocol, evaluate
+
+    names = {ep.name for ep in entry_points(group="langgoal.agents")}
+    assert {"actrce-dqn", "dqn"} <= names
+    env = gym.make(SINGLE)
+    agent = make_agent("actrce-dqn", env, env_id=SINGLE)
+    obs, _ = env.reset(seed=0)
+    assert env.action_space.contains(agent.act(obs))
+    # the shipped agent is trained: it beats random actions on the same protocol episodes
+    small = Protocol(episodes_per_split={"kgw": 60, "doom": 10})
+    rate = {}
+    for name in ("actrce-dqn", "random"):
+        rows = evaluate(name, [SINGLE], "train", protocol=small, progress=False)[SINGLE]["train"]
+        rate[name] = np.mean([r["success"] for r in rows])
+    assert rate["actrce-dqn"] > rate["random"] + 0.1, rate
+    with pytest.raises(FileNotFoundError, match="shipped"):
+        from langgoal_baselines.agent import shipped_checkpoint
+
+        shipped_checkpoint(SINGLE, "actrce", "pretrained")
+
+
+def test_ship_stores_half_precision_that_acts_alike(actrce_run, tmp_path):
+    from langgoal_baselines.agent import q_values, ship
+
+    run, _ = actrce_run
+    path = ship(run, tmp_path)
+    assert path.stat().st_size < (run / "agent.pt").stat().st_size * 0.7
+    full, half = load_agent(run / "agent.pt"), load_agent(path)
+    envs = gym.make_vec(SINGLE, num_envs=8, vectorization_mode="vector_entry_point")
+    obs, _ = envs.reset(seed=0)
+    with torch.no_grad():
+        assert torch.allclose(q_values(full.net, full.table, obs), q_values(half.net, half.table, obs), atol=2e-2)

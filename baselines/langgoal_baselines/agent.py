@@ -102,9 +102,16 @@ class QAgent:
         return q.argmax(1).numpy()
 
 
-def save_agent(path: str | Path, net: nn.Module, table: InstructionTable, metadata: dict) -> None:
-    """Save what an agent needs (weights, instruction table, metadata with ``env_id`` and ``encoder``)."""
-    torch.save({"metadata": dict(metadata), "instructions": list(table.strings), "model": net.state_dict()}, path)
+def save_agent(path: str | Path, net: nn.Module, table: InstructionTable, metadata: dict, half: bool = False) -> None:
+    """Save what an agent needs (weights, instruction table, metadata with ``env_id`` and ``encoder``).
+
+    ``half`` stores float weights as float16 (half the size; the shipped
+    checkpoints use it and are evaluated as shipped).
+    """
+    state = net.state_dict()
+    if half:
+        state = {k: (v.half() if v.is_floating_point() else v) for k, v in state.items()}
+    torch.save({"metadata": dict(metadata), "instructions": list(table.strings), "model": state}, path)
 
 
 def load_agent(path: str | Path, name: str | None = None) -> QAgent:
@@ -112,7 +119,7 @@ def load_agent(path: str | Path, name: str | None = None) -> QAgent:
     data = torch.load(path, map_location="cpu", weights_only=False)
     meta = data["metadata"]
     net, table = build_network(meta["env_id"], meta["encoder"], data["instructions"])
-    net.load_state_dict(data["model"])
+    net.load_state_dict({k: (v.float() if v.is_floating_point() else v) for k, v in data["model"].items()})
     return QAgent(net, table, name or meta.get("name", Path(path).stem), meta)
 
 
@@ -129,6 +136,17 @@ def shipped_checkpoint(env_id: str, algo: str, encoder: str = "gru") -> Path:
         have = sorted(p.name for p in Path(str(folder)).glob("*.pt"))
         raise FileNotFoundError(f"no shipped {algo}/{encoder} checkpoint for {env_id!r}; shipped: {have}")
     return path
+
+
+def ship(source: str | Path, folder: str | Path | None = None) -> Path:
+    """Copy an agent (a run folder's ``agent.pt``, or any agent/checkpoint file) as float16 into the shipped checkpoints."""
+    source = Path(source)
+    agent = load_agent(source / "agent.pt" if source.is_dir() else source)
+    meta = agent.metadata
+    folder = Path(folder) if folder else Path(str(resources.files("langgoal_baselines") / "checkpoints"))
+    out = folder / checkpoint_name(meta["env_id"], meta["algo"], meta["encoder"])
+    save_agent(out, agent.net, agent.table, meta, half=True)
+    return out
 
 
 def actrce_dqn(env_id: str) -> QAgent:

@@ -1,0 +1,60 @@
+"""Training-speed benchmark: frames/s of the whole ACTRCE-DQN loop, next to references measured in the same run.
+
+    python -m langgoal_baselines.bench --frames 30000 --threads 1
+
+Prints, for the same machine and moment: the batched env alone (random
+actions), the loop without gradient steps (acting, recording, relabelling,
+buffer writes), and the full training loop (everything: acting, relabelling,
+learning, logging, evaluation off), each in frames/s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+
+import gymnasium as gym
+import numpy as np
+
+from langgoal_baselines.dqn import Config, train
+
+
+def env_only(env_id: str, frames: int, num_envs: int = 16) -> float:
+    """Frames/s of the batched env with random actions."""
+    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    envs.reset(seed=0)
+    rng = np.random.default_rng(0)
+    n = int(envs.single_action_space.n)
+    start = time.perf_counter()
+    for _ in range(frames // num_envs):
+        envs.step(rng.integers(0, n, num_envs))
+    return frames / (time.perf_counter() - start)
+
+
+def loop(env_id: str, frames: int, threads: int, learn: bool, **overrides) -> float:
+    """Frames/s of :func:`langgoal_baselines.dqn.train` (with or without gradient steps)."""
+    cfg = Config(env_id=env_id, total_frames=frames, eval_every=10**12, checkpoint_every=10**12, log_every=10**12,
+                 threads=threads, learning_starts=0 if learn else 10**12, **overrides)
+    with tempfile.TemporaryDirectory() as d:
+        start = time.perf_counter()
+        summary = train(cfg, d, progress=False)
+        return summary["frames"] / (time.perf_counter() - start)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--env", default="LangGoal/KGW-Single-v0")
+    p.add_argument("--frames", type=int, default=30_000)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--train-every", type=int, default=Config.train_every)
+    args = p.parse_args(argv)
+    print(f"{args.env}, {args.frames} frames, torch threads {args.threads}, train every {args.train_every} frames")
+    print(f"batched env alone (random actions): {env_only(args.env, args.frames):>10,.0f} frames/s")
+    print(f"loop without learning:              {loop(args.env, args.frames, args.threads, False):>10,.0f} frames/s")
+    print(f"full ACTRCE-DQN training loop:      {loop(args.env, args.frames, args.threads, True, train_every=args.train_every):>10,.0f} frames/s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
