@@ -166,19 +166,28 @@ def test_vector_envs(env_id, mode):
     kwargs = {"shared_memory": True} if mode == "async" else {}
     envs = gym.make_vec(env_id, num_envs=2, vectorization_mode=mode, vector_kwargs=kwargs)
     single = gym.make(env_id)
-    obs, _ = envs.reset(seed=4)
-    first, _ = single.reset(seed=4)  # sub-env 0 is seeded with the seed itself
-    assert envs.observation_space.contains(obs)
-    assert _same(obs["mission"][0], first["mission"])
-    for key, space in first.items():
-        if isinstance(space, np.ndarray):
-            np.testing.assert_array_equal(obs[key][0], space)
-    for _ in range(40):
-        obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
-        assert reward.shape == terminated.shape == truncated.shape == (2,)
-        assert "success" in info
-    envs.close()
-    single.close()
+    try:  # worker processes must be closed even when an assertion fails
+        obs, _ = envs.reset(seed=4)
+        single_run = [single.reset(seed=4)[0]]  # sub-env 0 is seeded with the seed itself
+        vector_run = [obs]
+        actions = np.random.default_rng(0).integers(envs.single_action_space.n, size=(40, 2))
+        autoreset = False
+        for a in actions:
+            obs, reward, terminated, truncated, info = envs.step(a)
+            assert envs.observation_space.contains(obs)
+            assert reward.shape == terminated.shape == truncated.shape == (2,) and "success" in info
+            vector_run.append(obs)
+            # NEXT_STEP autoreset: the step after an end resets sub-env 0 instead of stepping it
+            single_run.append(single.reset()[0] if autoreset else single.step(int(a[0]))[0])
+            autoreset = bool(terminated[0] or truncated[0]) if not autoreset else False
+        for v, s in zip(vector_run, single_run):
+            assert v["mission"][0] == s["mission"]  # strings too stay current in shared memory
+            for key, value in s.items():
+                if isinstance(value, np.ndarray):
+                    np.testing.assert_array_equal(v[key][0], value)
+    finally:
+        envs.close()
+        single.close()
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
