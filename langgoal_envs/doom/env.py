@@ -15,6 +15,7 @@ from langgoal_envs.doom.hud import Hud, resize_nearest
 from langgoal_envs.doom.language import PHRASES, doom_language
 from langgoal_envs.doom.objects import OBJECTS, reach_distance
 from langgoal_envs.doom.rooms import MODES, Room, sample_room
+from langgoal_envs.language.mission_space import MissionText
 
 MISSION_CHARSET = string.ascii_letters + " "
 ACTION_NAMES: tuple[str, ...] = ("turn_left", "turn_right", "forward")
@@ -84,7 +85,9 @@ class DoomRoomEnv(gym.Env):
       HUD, weapon, crosshair, messages and screen flashes are off.
       Composition env: a black rectangle at the bottom left shows a thumbnail
       of each object reached so far (up to 2; :mod:`langgoal_envs.doom.hud`).
-    - ``"mission"``: ``Text``, e.g. ``"Go to the short red torch"``.
+    - ``"mission"``: ``Text`` (:class:`~langgoal_envs.language.mission_space.MissionText`,
+      which also works in ``AsyncVectorEnv(shared_memory=True)``), e.g.
+      ``"Go to the short red torch"``.
 
     ## Actions
     ``Discrete(3)``, :attr:`action_names` ``("turn_left", "turn_right",
@@ -193,7 +196,7 @@ class DoomRoomEnv(gym.Env):
         self._needed = 2 if variant == "compose" else 1
         self.observation_space = spaces.Dict({
             "image": spaces.Box(0, 255, (*self.frame_shape, 3), np.uint8),
-            "mission": spaces.Text(max_length=max(len(t) for t in self.language.instructions("all")),
+            "mission": MissionText(max_length=max(len(t) for t in self.language.instructions("all")),
                                    min_length=1, charset=MISSION_CHARSET),
         })
         self.action_space = spaces.Discrete(len(ACTION_NAMES))

@@ -86,6 +86,24 @@ def _inside(directory: str):
             os.chdir(here)
 
 
+def _reaped_launcher(directory: str, engine: str) -> str | None:
+    """A launcher that starts the engine with a parent-death signal, or ``None`` where ``setpriv`` is missing.
+
+    ViZDoom's engine outlives a Python process that is killed (SIGKILL,
+    SIGTERM, a crash) and keeps its shared memory. Started through
+    ``setpriv --pdeathsig KILL`` (util-linux), the kernel kills the engine
+    as soon as the thread that launched it, and so its Python process, dies.
+    """
+    setpriv = shutil.which("setpriv")
+    if setpriv is None or not os.path.isfile(engine):
+        return None
+    path = os.path.join(directory, "vizdoom-engine")
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(f'#!/bin/sh\nexec "{setpriv}" --pdeathsig KILL -- "{engine}" "$@"\n')
+    os.chmod(path, 0o700)
+    return path
+
+
 def _close(game: "vzd.DoomGame", tmpdir: str) -> None:
     try:
         game.close()
@@ -111,6 +129,10 @@ class DoomEngine:
         self._finalizer = weakref.finalize(self, _close, game, self.tmpdir)
         try:
             wad = write_room_wad(os.path.join(self.tmpdir, "room.wad"), side)
+            engine = game.get_vizdoom_path() or os.path.join(os.path.dirname(vzd.__file__), "vizdoom")
+            launcher = _reaped_launcher(self.tmpdir, engine)
+            if launcher is not None:
+                game.set_vizdoom_path(launcher)
             game.set_doom_config_path(os.path.join(self.tmpdir, "_vizdoom.ini"))
             game.set_doom_scenario_path(str(wad))
             game.set_doom_map(MAP_NAME.lower())
