@@ -1,0 +1,364 @@
+"""Doom rooms with the engine: rules, motion, HUD, bad input, process handling, teachers, batched env."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from contextlib import contextmanager
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import langgoal_envs
+from langgoal_envs.doom.env import ACTION_NAMES, DoomRoomEnv, screen_plan
+from langgoal_envs.doom.expert import DoomExpert
+from langgoal_envs.doom.game import DoomEngineError
+from langgoal_envs.doom.hud import PAD, thumbnails
+from langgoal_envs.doom.language import PHRASES
+from langgoal_envs.doom.objects import OBJECT_NAMES
+from langgoal_envs.relabel import Episode, relabel
+from langgoal_envs.teachers import ACTRCE
+
+DOOM_IDS = tuple(langgoal_envs.DOOM_ENVS)
+
+
+@contextmanager
+def deadline(seconds: int):
+    """Fail instead of hanging."""
+    def boom(*_):
+        raise TimeoutError(f"no answer within {seconds}s")
+    old = signal.signal(signal.SIGALRM, boom)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+class GoTo(DoomExpert):
+    """The expert, sent to a chosen object instead of the target."""
+
+    def __init__(self, index: int) -> None:
+        super().__init__()
+        self.index = index
+
+    def _pick_goal(self, pos, heading):
+        return self.index
+
+
+def walk(env, agent, limit: int = 60):
+    """Run ``agent`` until the episode ends; the last step's results."""
+    agent.bind(env).reset()
+    obs = None
+    for _ in range(limit):
+        obs, reward, terminated, truncated, info = env.step(agent.act(obs))
+        if terminated or truncated:
+            return obs, reward, terminated, truncated, info
+    raise AssertionError("episode did not end")
+
+
+@pytest.fixture(scope="module")
+def easy():
+    env = gym.make("LangGoal/Doom-Easy-v0")
+    yield env
+    env.close()
+
+
+@pytest.fixture(scope="module")
+def compose():
+    env = gym.make("LangGoal/Doom-Compose-v0")
+    yield env
+    env.close()
+
+
+def test_registration_and_api(easy):
+    assert set(DOOM_IDS) == {f"LangGoal/Doom-{n}-v0" for n in ("Easy", "Medium", "Hard", "Hard7", "Compose")}
+    core = easy.unwrapped
+    assert core.action_names == ACTION_NAMES == ("turn_left", "turn_right", "forward")
+    assert easy.observation_space["image"].shape == (168, 300, 3)
+    assert core.max_steps == 30 and gym.make("LangGoal/Doom-Compose-v0").unwrapped.max_steps == 60
+    obs, info = easy.reset(seed=0)
+    assert set(info) >= {"success", "objects", "reached", "step", "mission"} and info["reached"] == ()
+    assert obs["mission"] in core.missions and len(info["objects"]) == 5
+
+
+@pytest.mark.parametrize("env_id", DOOM_IDS)
+def test_exactly_one_valid_target_in_every_room(env_id):
+    env = gym.make(env_id)
+    language = env.unwrapped.language
+    for seed in range(20):
+        obs, info = env.reset(seed=seed)
+        present = language.present(info)
+        room = env.unwrapped.room
+        assert len(set(info["objects"])) == len(info["objects"]) == env.unwrapped.n_objects
+        for part, target in zip(language.parts(obs["mission"]), room.targets):
+            assert [i for i in range(len(present)) if PHRASES[part].describes(i, present)] == [target]
+    env.close()
+
+
+def test_reward_only_for_the_correct_object(easy):
+    core = easy.unwrapped
+    for seed in range(4):
+        easy.reset(seed=seed)
+        target = core.room.targets[0]
+        wrong = (target + 2) % 5
+        _, reward, terminated, truncated, info = walk(easy, GoTo(wrong))
+        assert terminated and not truncated and reward == 0.0 and not info["success"] and info["reached"] == (wrong,)
+        easy.reset(seed=seed)
+        _, reward, terminated, _, info = walk(easy, GoTo(target))
+        assert terminated and reward == 1.0 and info["success"] and info["reached"] == (target,)
+        with pytest.raises(RuntimeError, match="reset"):
+            easy.unwrapped.step(0)
+
+
+def test_compute_reward_matches_the_env(easy):
+    easy.reset(seed=5)
+    core = easy.unwrapped
+    agent = DoomExpert().bind(easy)
+    agent.reset()
+    infos, rewards = [], []
+    while True:
+        _, r, te, tr, info = easy.step(agent.act(None))
+        infos.append(info)
+        rewards.append(r)
+        if te or tr:
+            break
+    np.testing.assert_array_equal(core.compute_reward(info["mission"], infos), rewards)
+
+
+def test_motion_turns_are_exact_and_forward_builds_up_speed(easy):
+    core = easy.unwrapped
+    easy.reset(seed=0)
+    x, y, a = core.agent_pose
+    assert (x, y, a) == (128.0, 192.0, 0.0)
+    per_action = 640 * 360 / 65536 * core.tics  # 17.578125 degrees
+    easy.step(0)
+    assert core.agent_pose[2] == pytest.approx(per_action, abs=0.01)
+    easy.step(0)
+    assert core.agent_pose[2] == pytest.approx(2 * per_action, abs=0.01)
+    easy.step(1)
+    easy.step(1)
+    assert core.agent_pose[2] == pytest.approx(0.0, abs=0.01) and core.agent_pose[:2] == (x, y)  # no drift at rest
+    steps = []
+    for _ in range(3):
+        before = core.agent_pose
+        easy.step(2)
+        after = core.agent_pose
+        steps.append(math.dist(before[:2], after[:2]))
+        assert after[1] == pytest.approx(before[1], abs=1e-3)  # straight east
+    assert steps[0] == pytest.approx(10.3, abs=0.3) and steps[0] < steps[1] < steps[2]  # momentum
+    before = core.agent_pose
+    easy.step(0)
+    assert core.agent_pose[0] > before[0] + 10  # a turn right after walking still drifts
+
+
+def test_the_agent_faces_the_requested_angle_in_hard_mode():
+    env = gym.make("LangGoal/Doom-Hard-v0")
+    for seed in range(5):
+        env.reset(seed=seed)
+        room, pose = env.unwrapped.room, env.unwrapped.agent_pose
+        assert pose[:2] == room.agent[:2]
+        assert (pose[2] - room.agent[2] + 180) % 360 - 180 == pytest.approx(0, abs=0.01)
+    env.close()
+
+
+def test_hud_shows_thumbnails_of_reached_objects(compose):
+    core = compose.unwrapped
+    hud = core.hud
+    size, top = hud.size, 168 - hud.height
+    thumbs = thumbnails(size)
+    agent = DoomExpert().bind(compose)
+    for seed in range(10):  # the first episode the expert completes
+        obs, info = compose.reset(seed=seed)
+        assert not obs["image"][top:, : hud.width].any()  # the empty black rectangle
+        agent.reset()
+        seen = 0
+        for _ in range(core.max_steps):
+            obs, reward, terminated, truncated, info = compose.step(agent.act(obs))
+            for slot, i in enumerate(info["reached"]):
+                x = PAD + slot * (size + PAD)
+                cls = OBJECT_NAMES.index(info["objects"][i])
+                np.testing.assert_array_equal(obs["image"][top + PAD : top + PAD + size, x : x + size], thumbs[cls])
+            if len(info["reached"]) == 1:
+                x = PAD + size + PAD
+                assert not obs["image"][top + PAD : top + PAD + size, x : x + size].any()  # second slot still empty
+            seen = max(seen, len(info["reached"]))
+            if terminated or truncated:
+                break
+        if info["success"]:
+            break
+    assert seen == 2 and terminated and reward == 1.0 and info["success"]
+    assert all(thumbs[c].any() for c in range(len(OBJECT_NAMES)))  # every class has a real picture
+
+
+def test_frame_shape_is_configurable():
+    assert screen_plan(168, 300)[0] == (320, 180)
+    assert screen_plan(120, 160) == ((160, 120), (slice(0, 120), slice(0, 160)))
+    assert screen_plan(84, 84)[1] is None  # resized, not cropped
+    env = DoomRoomEnv(frame_shape=(84, 84))
+    obs, _ = env.reset(seed=0)
+    assert obs["image"].shape == (84, 84, 3) and env.observation_space.contains(obs)
+    env.close()
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"mode": "nightmare"}, "mode"),
+        ({"n_objects": 1}, "n_objects"),
+        ({"room_side": 100}, "room_side"),
+        ({"tics": 0}, "tics"),
+        ({"max_steps": 0}, "max_steps"),
+        ({"frame_shape": (8, 8)}, "frame_shape"),
+        ({"frame_shape": 84}, "frame_shape"),
+        ({"variant": "triple"}, "variant"),
+        ({"render_mode": "ascii"}, "render_mode"),
+        ({"instructions": "validation"}, "split"),
+        ({"instructions": ["Go to the purple torch"]}, "purple"),
+    ],
+)
+def test_bad_arguments_are_clear_errors(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        DoomRoomEnv(**kwargs)
+
+
+def test_bad_reset_and_step_input(easy):
+    with pytest.raises(ValueError, match="options"):
+        easy.reset(seed=0, options={"level": 2})
+    easy.reset(seed=0)
+    for bad in (3, -1, 0.5, "forward", None):
+        with pytest.raises(ValueError, match="action"):
+            easy.unwrapped.step(bad)
+
+
+def _engine_pid(tmpdir: str) -> int:
+    for pid in os.listdir("/proc"):
+        if pid.isdigit():
+            try:
+                with open(f"/proc/{pid}/cmdline", "rb") as f:
+                    if tmpdir.encode() in f.read():
+                        return int(pid)
+            except OSError:
+                pass
+    raise LookupError(tmpdir)
+
+
+def test_close_is_idempotent_and_frees_everything(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    shm_before = set(os.listdir("/dev/shm"))
+    env = gym.make("LangGoal/Doom-Hard-v0")
+    env.reset(seed=0)
+    env.step(2)
+    engine = env.unwrapped.engine
+    tmpdir, pid = engine.tmpdir, _engine_pid(engine.tmpdir)
+    assert not os.path.commonpath([tmpdir, str(tmp_path)]) == str(tmp_path)
+    assert set(os.listdir("/dev/shm")) - shm_before  # the engine's shared memory exists while it runs
+    env.close()
+    env.close()
+    assert not os.path.exists(tmpdir)
+    assert not os.path.exists(f"/proc/{pid}") or open(f"/proc/{pid}/stat").read().split()[2] == "Z"
+    assert not (set(os.listdir("/dev/shm")) - shm_before) & {n for n in os.listdir("/dev/shm") if "ViZDoom" in n}
+    assert os.listdir(tmp_path) == []  # nothing written to the working directory
+    with pytest.raises(DoomEngineError, match="closed"):
+        env.reset(seed=0)
+
+
+def test_a_crashed_engine_is_a_clear_error_not_a_hang():
+    env = gym.make("LangGoal/Doom-Easy-v0")
+    env.reset(seed=0)
+    os.kill(_engine_pid(env.unwrapped.engine.tmpdir), signal.SIGKILL)
+    time.sleep(0.2)
+    with deadline(30), pytest.raises(DoomEngineError, match="stopped"):
+        for _ in range(5):
+            env.step(2)
+    env.close()
+
+
+def test_the_engine_dies_with_its_python_process():
+    code = (
+        "import gymnasium as gym, langgoal_envs, os, time\n"
+        "env = gym.make('LangGoal/Doom-Easy-v0'); env.reset(seed=0)\n"
+        "print(env.unwrapped.engine.tmpdir, flush=True); time.sleep(60)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        tmpdir = proc.stdout.readline().strip()
+        pid = _engine_pid(tmpdir)
+    finally:
+        proc.kill()
+        proc.wait()
+    for _ in range(50):
+        if not os.path.exists(f"/proc/{pid}"):
+            break
+        time.sleep(0.1)
+    assert not os.path.exists(f"/proc/{pid}")
+
+
+def test_without_vizdoom_import_works_and_make_names_the_extra():
+    code = (
+        "import sys; sys.modules['vizdoom'] = None\n"
+        "import gymnasium as gym, langgoal_envs\n"
+        "assert 'LangGoal/Doom-Easy-v0' in langgoal_envs.env_ids()\n"
+        "try:\n    gym.make('LangGoal/Doom-Easy-v0')\n"
+        "except ImportError as e:\n    print(e)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "pip install langgoal-envs[doom]" in out.stdout
+
+
+@pytest.mark.parametrize("env_id", ["LangGoal/Doom-Hard-v0", "LangGoal/Doom-Compose-v0"])
+def test_relabelled_episodes_agree_with_the_teachers(env_id):
+    env = gym.make(env_id)
+    rng = np.random.default_rng(0)
+    expert = DoomExpert().bind(env)
+    given = 0
+    for seed in range(8):
+        obs, _ = env.reset(seed=seed)
+        expert.reset()
+        episode = Episode(observations=[obs])
+        while not episode.done:
+            action = expert.act(obs) if seed % 2 else int(rng.integers(3))
+            obs, r, te, tr, info = env.step(action)
+            episode.add(action, obs, r, te, tr, info)
+        goals = relabel(episode, env.unwrapped.language, ACTRCE, rng)  # raises if advice and rewards disagree
+        given += len(goals)
+        for goal in goals:
+            assert goal.rewards.sum() == goal.advice.reward
+    assert given > 8
+    env.close()
+
+
+def test_batched_env_matches_single_envs():
+    vec = gym.make_vec("LangGoal/Doom-Hard-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    singles = [gym.make("LangGoal/Doom-Hard-v0") for _ in range(2)]
+    obs, _ = vec.reset(seed=10)
+    single_obs = [e.reset(seed=10 + i)[0] for i, e in enumerate(singles)]
+    actions = np.random.default_rng(1).integers(0, 3, size=(70, 2))
+    done = [False, False]
+    for t in range(70):
+        for i in range(2):
+            np.testing.assert_array_equal(obs["image"][i], single_obs[i]["image"])
+            assert obs["mission"][i] == single_obs[i]["mission"]
+        obs, reward, terminated, truncated, info = vec.step(actions[t])
+        for i, env in enumerate(singles):
+            if done[i]:
+                single_obs[i], _ = env.reset()
+                r, te, tr = 0.0, False, False
+            else:
+                single_obs[i], r, te, tr, _ = env.step(int(actions[t, i]))
+            assert (reward[i], terminated[i], truncated[i]) == (r, te, tr)
+            done[i] = te or tr
+    assert set(info) >= {"success", "objects", "reached", "step"}
+    with pytest.raises(ValueError, match="action"):
+        vec.step(np.array([0, 5]))
+    vec.close()
+    vec.close()
+    for e in singles:
+        e.close()
