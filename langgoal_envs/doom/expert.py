@@ -31,6 +31,8 @@ from langgoal_envs.doom.objects import OBJECTS, PLAYER_RADIUS
 
 #: Extra clearance (map units) kept from other objects' reach squares.
 CLEARANCE = 14.0
+#: Clearances tried in turn by the planner (narrower ones only when wider ones find no path).
+PLAN_CLEARANCES = (CLEARANCE, 6.0, 2.0)
 #: Corner nodes sit this much further out than the inflated squares.
 CORNER_OFFSET = 4.0
 #: A leg is replanned once it passes this close to a reach square (hysteresis below CLEARANCE).
@@ -46,7 +48,9 @@ SAFETY = 2.0
 WALK_SPEED = 38.0
 #: Steps of coasting appended to each lookahead (momentum check) and the weight of heading error.
 COAST_STEPS = 2
-HEADING_WEIGHT = 1.5
+#: Longest "turn, then walk" primitive the lookahead tries (10 turns: about 180 degrees).
+MAX_TURNS = 10
+HEADING_WEIGHT = 6
 
 
 class DoomExpert:
@@ -56,6 +60,7 @@ class DoomExpert:
         self.env: Any = None
         self._waypoint: tuple[float, float] | None = None
         self._goal: int | None = None
+        self._history: list[tuple[float, float]] = []
 
     def bind(self, env: gym.Env) -> "DoomExpert":
         """Attach to an env (wrapped or not); the expert reads ``env.unwrapped``'s true positions."""
@@ -69,6 +74,7 @@ class DoomExpert:
     def reset(self) -> None:
         """Forget the plan (call after each ``env.reset``)."""
         self._waypoint, self._goal = None, None
+        self._history: list[tuple[float, float]] = []
 
     # ------------------------------------------------------------- planning
     def _obstacles(self, goal: int, clearance: float = CLEARANCE) -> list[tuple[float, float, float]]:
@@ -89,14 +95,24 @@ class DoomExpert:
         return all(_swept_entry(*a, *b, ox, oy, half) is None for ox, oy, half in obstacles)
 
     def _plan(self, pos: tuple[float, float], goal: int) -> tuple[float, float] | None:
-        """``None`` to go straight to ``goal``, else the next corner of the shortest clear path (visibility graph)."""
+        """``None`` to go straight to ``goal``, else the next corner of the cheapest clear path.
+
+        Tries the full clearance first, then narrower ones when inflated squares close every passage.
+        """
+        for clearance in PLAN_CLEARANCES:
+            found, waypoint = self._plan_with(pos, goal, clearance)
+            if found:
+                return waypoint
+        return None  # boxed in: head straight for it
+
+    def _plan_with(self, pos: tuple[float, float], goal: int, clearance: float) -> tuple[bool, tuple[float, float] | None]:
         core = self.env.unwrapped
         target = self._aim(pos, goal)
         # Squares the agent already stands in (inflated) shrink to the bare reach square so that it can leave.
-        obstacles = [(ox, oy, h if not (abs(pos[0] - ox) <= h and abs(pos[1] - oy) <= h) else h - CLEARANCE)
-                     for ox, oy, h in self._obstacles(goal)]
+        obstacles = [(ox, oy, h if not (abs(pos[0] - ox) <= h and abs(pos[1] - oy) <= h) else h - clearance)
+                     for ox, oy, h in self._obstacles(goal, clearance)]
         if self._clear(pos, target, obstacles):
-            return None
+            return True, None
         side = core.room_side
         nodes = [pos, target]
         for ox, oy, half in obstacles:
@@ -105,8 +121,12 @@ class DoomExpert:
                 c = (ox + dx, oy + dy)
                 if all(WALL_CLEARANCE <= v <= side - WALL_CLEARANCE for v in c):
                     nodes.append(c)
-        # Dijkstra over clear segments, from the agent (node 0) to the target (node 1).
+        # Dijkstra over clear segments from the agent (node 0) to the target (node 1). Costs are in steps:
+        # walking at WALK_SPEED plus turning at the nodes (the heading of each node's best path is kept).
+        x, y, heading = core.agent_pose
+        step_turn = TURN_DEGREES_PER_TIC * core.tics
         dist = {0: 0.0}
+        facing = {0: heading}
         previous: dict[int, int] = {}
         todo = [(0.0, 0)]
         done = set()
@@ -120,21 +140,23 @@ class DoomExpert:
             for v in range(1, len(nodes)):
                 if v in done:
                     continue
-                nd = d + math.dist(nodes[u], nodes[v])
+                bearing = math.degrees(math.atan2(nodes[v][1] - nodes[u][1], nodes[v][0] - nodes[u][0]))
+                turn = max(0.0, abs(_angle_diff(bearing, facing[u])) - step_turn / 2) / step_turn
+                nd = d + math.dist(nodes[u], nodes[v]) / WALK_SPEED + turn
                 if nd < dist.get(v, math.inf) and self._clear(nodes[u], nodes[v], obstacles):
-                    dist[v], previous[v] = nd, u
+                    dist[v], previous[v], facing[v] = nd, u, bearing
                     heapq.heappush(todo, (nd, v))
         if 1 not in previous:
-            return None  # boxed in: head straight for it
+            return False, None
         path = [1]
         while previous[path[-1]] != 0:
             path.append(previous[path[-1]])
         for v in reversed(path):  # the first node not already passed
             if v == 1:
-                return None
+                return True, None
             if math.dist(pos, nodes[v]) >= WAYPOINT_TOLERANCE:
-                return nodes[v]
-        return None
+                return True, nodes[v]
+        return True, None
 
     def _aim(self, pos: tuple[float, float], goal: int) -> tuple[float, float]:
         """The point of the goal's reach square (shrunk by AIM_DEPTH) nearest to ``pos``."""
@@ -207,14 +229,25 @@ class DoomExpert:
                 points.append((x, y))
         return points, (x, y, vx, vy, heading)
 
+    @staticmethod
+    def _candidates(with_turns: bool) -> list[tuple[int, ...]]:
+        """Action sequences the lookahead compares: all pairs, or when stuck (turning on the spot) only
+        "turn k times, then walk", so that the agent leaves the spot."""
+        if not with_turns:
+            return [(a, b) for a in (FORWARD, TURN_LEFT, TURN_RIGHT) for b in (FORWARD, TURN_LEFT, TURN_RIGHT)]
+        return [(FORWARD, FORWARD)] + [(turn,) * k + (FORWARD,) * 2 for turn in (TURN_LEFT, TURN_RIGHT)
+                                       for k in range(1, MAX_TURNS + 1)]
+
     def act(self, observation: Any = None) -> int:
         """The next action (0 turn_left, 1 turn_right, 2 forward); the observation is not needed.
 
-        Two-step lookahead through a model of Doom's walking physics: of the 9
-        action pairs, the first action of the pair whose simulated path enters
-        no other object's reach square and leaves the fewest estimated steps
-        to the current aim point (distance / walking speed + heading error /
-        turn step) or reaches the goal soonest.
+        Lookahead through a model of Doom's walking physics: of every action
+        pair and every "turn k times, then walk" sequence (each followed by
+        coasting, to account for momentum), the first action of the sequence
+        whose simulated path enters no other object's reach square and either
+        reaches the goal soonest or leaves the fewest estimated steps to the
+        current aim point (steps used + distance / walking speed + heading
+        error / turn step).
         """
         if self.env is None:
             raise RuntimeError("DoomExpert.act before bind(env)")
@@ -235,31 +268,31 @@ class DoomExpert:
         self._solids = [(ox, oy, PLAYER_RADIUS + OBJECTS[c].radius) for c, (ox, oy) in zip(core.room.objects, core.room.positions)
                         if OBJECTS[c].solid]
         last = len([t for t in core.room.targets if t not in core._reached]) <= 1
+        stuck = len(self._history) >= 4 and math.dist(self._history[-4], pos) < 1.0
+        self._history.append(pos)
         best, best_cost = FORWARD, math.inf
-        for first in (FORWARD, TURN_LEFT, TURN_RIGHT):
-            for second in (FORWARD, TURN_LEFT, TURN_RIGHT):
-                # The pair, then coasting (turning, no thrust): where momentum would still carry the agent.
-                points, (ex, ey, _, _, eh) = self._rollout(x, y, vx, vy, heading, (first, second, *(TURN_LEFT,) * COAST_STEPS))
-                points_main = 2 * core.tics
-                ex, ey = points[points_main - 1]
-                eh = heading + (first == TURN_LEFT) * step_turn - (first == TURN_RIGHT) * step_turn
-                eh += (second == TURN_LEFT) * step_turn - (second == TURN_RIGHT) * step_turn
-                cost, hit = None, None
-                for k, (px, py) in enumerate(points):
-                    if any(abs(px - ox) <= half + SAFETY and abs(py - oy) <= half + SAFETY for ox, oy, half in others):
-                        cost = 1e6 + k
+        for plan in self._candidates(with_turns=stuck):
+            points, _ = self._rollout(x, y, vx, vy, heading, plan + (TURN_LEFT,) * COAST_STEPS)
+            main = len(plan) * core.tics
+            cost, hit = None, None
+            for k, (px, py) in enumerate(points):
+                if any(abs(px - ox) <= half + SAFETY and abs(py - oy) <= half + SAFETY for ox, oy, half in others):
+                    cost = 1e6 - k  # unavoidable contact: as late as possible
+                    break
+                if hit is None and abs(px - gx) <= ghalf - 2 and abs(py - gy) <= ghalf - 2:
+                    hit = k
+                    if last:
                         break
-                    if hit is None and abs(px - gx) <= ghalf - 2 and abs(py - gy) <= ghalf - 2:
-                        hit = k
-                        if last:
-                            break
-                if cost is None and hit is not None:
-                    cost = -1e3 + hit / core.tics
-                if cost is None:
-                    error = abs(_angle_diff(math.degrees(math.atan2(ty - ey, tx - ex)), eh))
-                    cost = 2 + math.dist((ex, ey), (tx, ty)) / WALK_SPEED + HEADING_WEIGHT * max(0.0, error - step_turn / 2) / step_turn
-                if cost < best_cost:
-                    best, best_cost = first, cost
+            if cost is None and hit is not None:
+                cost = -1e3 + hit / core.tics
+            if cost is None:
+                ex, ey = points[main - 1]
+                eh = heading + step_turn * (plan.count(TURN_LEFT) - plan.count(TURN_RIGHT))
+                error = abs(_angle_diff(math.degrees(math.atan2(ty - ey, tx - ex)), eh))
+                cost = (len(plan) + math.dist((ex, ey), (tx, ty)) / WALK_SPEED
+                        + HEADING_WEIGHT * max(0.0, error - step_turn / 2) / step_turn)
+            if cost < best_cost:
+                best, best_cost = plan[0], cost
         return best
 
 
