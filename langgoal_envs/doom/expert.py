@@ -30,9 +30,11 @@ from langgoal_envs.doom.game import FRICTION, THRUST
 from langgoal_envs.doom.objects import OBJECTS, PLAYER_RADIUS
 
 #: Extra clearance (map units) kept from other objects' reach squares.
-CLEARANCE = 14.0
-#: Clearances tried in turn by the planner (narrower ones only when wider ones find no path).
-PLAN_CLEARANCES = (CLEARANCE, 6.0, 2.0)
+#: Per placement mode: in a row the squares nearly touch and threading between them needs a wide
+#: margin; in random rooms a narrower one saves detours (measured: both >= 95% success).
+CLEARANCE = {"easy": 14.0, "medium": 14.0, "hard": 8.0}
+#: Narrower clearances the planner falls back to when the wide one closes every passage.
+FALLBACK_CLEARANCES = (6.0, 2.0)
 #: Corner nodes sit this much further out than the inflated squares.
 CORNER_OFFSET = 4.0
 #: A leg is replanned once it passes this close to a reach square (hysteresis below CLEARANCE).
@@ -77,9 +79,11 @@ class DoomExpert:
         self._history: list[tuple[float, float]] = []
 
     # ------------------------------------------------------------- planning
-    def _obstacles(self, goal: int, clearance: float = CLEARANCE) -> list[tuple[float, float, float]]:
+    def _obstacles(self, goal: int, clearance: float | None = None) -> list[tuple[float, float, float]]:
         """Squares (x, y, half side) to keep out of: unreached objects' reach squares, reached solid objects."""
         core = self.env.unwrapped
+        if clearance is None:
+            clearance = CLEARANCE[core.mode]
         out = []
         for i, (ox, oy, half) in enumerate(core._boxes):
             if i == goal:
@@ -99,7 +103,7 @@ class DoomExpert:
 
         Tries the full clearance first, then narrower ones when inflated squares close every passage.
         """
-        for clearance in PLAN_CLEARANCES:
+        for clearance in (CLEARANCE[self.env.unwrapped.mode], *FALLBACK_CLEARANCES):
             found, waypoint = self._plan_with(pos, goal, clearance)
             if found:
                 return waypoint
