@@ -132,7 +132,10 @@ class DoomRoomEnv(gym.Env):
       (agent fixed, objects at random depths in front of it) or ``"hard"``
       (agent, facing and objects at random).
     - ``n_objects``: objects per room (5; 7 for ``Doom-Hard7-v0``).
-    - ``room_side``: room side in map units (384; 576 for ``Doom-Hard7-v0``).
+    - ``room_side``: room side in map units (384; 470 for ``Doom-Hard7-v0``,
+      whose room is 50% larger in area: 384 * sqrt(1.5) = 470. A 50% longer
+      side, 576, more than doubles the area, and the longest walks then
+      outlast T = 30: the scripted expert timed out on 7 of 150 episodes).
     - ``variant``: ``"single"`` or ``"compose"`` ("A and B" missions, HUD,
       episode ends at the second object).
     - ``instructions``: a split name (``"train"``, ``"test"``, ``"train-syn"``,
