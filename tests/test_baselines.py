@@ -280,3 +280,23 @@ def test_ship_stores_half_precision_that_acts_alike(actrce_run, tmp_path):
     obs, _ = envs.reset(seed=0)
     with torch.no_grad():
         assert torch.allclose(q_values(full.net, full.table, obs), q_values(half.net, half.table, obs), atol=2e-2)
+
+
+def test_runs_end_in_valid_submissions_and_onehot_reports_unsupported_splits(actrce_run, tmp_path):
+    from langgoal_envs.evaluation import Protocol
+    from langgoal_envs.evaluation.submission import load, validate
+
+    from langgoal_baselines.submit import submit_runs
+
+    small = Protocol(episodes_per_split={"kgw": 12, "doom": 10})
+    run, summary = actrce_run
+    report = submit_runs([run], tmp_path / "sub.json", protocol=small)
+    data = load(report["path"])
+    validate(data, small)
+    assert data["metadata"]["training_frames"] == summary["frames"] and data["metadata"]["advice_budget"] == 1.0
+    assert set(report["summary"]) == {"train", "test", "train-syn", "test-syn"}
+    onehot = tmp_path / "onehot"
+    train(Config(env_id=SINGLE, algo="actrce", encoder="onehot", **{**TINY, "total_frames": 600}), onehot, progress=False)
+    report = submit_runs([onehot], protocol=small)
+    assert report["path"] is None and "cannot represent" in report["unsupported"]
+    assert 0.0 <= report["summary"]["train"]["success_rate"][0] <= 1.0

@@ -71,18 +71,29 @@ class QAgent:
 
     Recurrent nets (ViZDoom) keep their LSTM state between ``act`` calls;
     ``reset()`` clears it at the start of each episode.
+
+    ``epsilon`` > 0 takes a uniformly random action with that probability
+    (the protocol's ``reset(seed=...)`` reseeds it per episode, so results
+    stay reproducible); 0 (the default) is purely greedy.
     """
 
-    def __init__(self, net: nn.Module, table: InstructionTable, name: str = "q-agent", metadata: dict | None = None) -> None:
+    def __init__(self, net: nn.Module, table: InstructionTable, name: str = "q-agent", metadata: dict | None = None,
+                 epsilon: float = 0.0) -> None:
+        if not 0.0 <= epsilon <= 1.0:
+            raise ValueError(f"epsilon={epsilon!r}; it must be in [0, 1]")
         self.net = net.eval()
         self.table = table
         self.name = name
         self.metadata = dict(metadata or {})
+        self.epsilon = float(epsilon)
+        self._rng = np.random.default_rng(0)
         self._state = None
 
-    def reset(self) -> None:
-        """Forget the recurrent state (call at each new episode)."""
+    def reset(self, seed: int | None = None) -> None:
+        """Start an episode: forget the recurrent state; reseed the exploration with ``seed``."""
         self._state = None
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
 
     @torch.no_grad()
     def act(self, observation: Mapping[str, Any]) -> int:
@@ -99,7 +110,11 @@ class QAgent:
             q, self._state = self.net(image, self.net.encoder(ids), self._state)
         else:
             q = q_values(self.net, self.table, obs)
-        return q.argmax(1).numpy()
+        actions = q.argmax(1).numpy()
+        if self.epsilon > 0.0:
+            explore = self._rng.random(len(actions)) < self.epsilon
+            actions = np.where(explore, self._rng.integers(0, q.shape[1], len(actions)), actions)
+        return actions
 
 
 def save_agent(path: str | Path, net: nn.Module, table: InstructionTable, metadata: dict, half: bool = False) -> None:
@@ -114,13 +129,17 @@ def save_agent(path: str | Path, net: nn.Module, table: InstructionTable, metada
     torch.save({"metadata": dict(metadata), "instructions": list(table.strings), "model": state}, path)
 
 
-def load_agent(path: str | Path, name: str | None = None) -> QAgent:
-    """Load an agent saved by :func:`save_agent` or a training checkpoint."""
+def load_agent(path: str | Path, name: str | None = None, epsilon: float | None = None) -> QAgent:
+    """Load an agent saved by :func:`save_agent` or a training checkpoint.
+
+    ``epsilon`` defaults to the one stored with the agent (0: greedy).
+    """
     data = torch.load(path, map_location="cpu", weights_only=False)
     meta = data["metadata"]
     net, table = build_network(meta["env_id"], meta["encoder"], data["instructions"])
     net.load_state_dict({k: (v.float() if v.is_floating_point() else v) for k, v in data["model"].items()})
-    return QAgent(net, table, name or meta.get("name", Path(path).stem), meta)
+    eps = meta.get("eval_epsilon", 0.0) if epsilon is None else epsilon
+    return QAgent(net, table, name or meta.get("name", Path(path).stem), meta, epsilon=eps)
 
 
 def checkpoint_name(env_id: str, algo: str, encoder: str = "gru") -> str:

@@ -86,7 +86,16 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
         data = evaluate_submission(factory, out, metadata=meta, training_seeds=seeds, env=[env_id],
                                    learning_curves=curves, workers=workers, progress=progress, protocol=protocol)
     except UnseenInstructionError as e:
-        report = {"path": None, "unsupported": str(e)}
+        # no guessing: score what the agent can read (the MT split) and name the rest unsupported
+        from langgoal_envs.evaluation import evaluate
+
+        mt = {s: evaluate(factory, [env_id], "train", training_seed=s, protocol=protocol, progress=progress)[env_id]["train"]
+              for s in seeds}
+        report = {
+            "path": None,
+            "unsupported": str(e),
+            "summary": {"train": {"success_rate": {s: sum(r["success"] for r in rows) / len(rows) for s, rows in mt.items()}}},
+        }
         (runs[0] / "final_eval.json").write_text(json.dumps(report, indent=1))
         return report
     summary = {
