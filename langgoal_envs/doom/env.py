@@ -46,7 +46,7 @@ def screen_plan(height: int, width: int) -> tuple[tuple[int, int], tuple[slice, 
     return mode, None
 
 
-def _swept_entry(x0: float, y0: float, x1: float, y1: float, ox: float, oy: float, half: float) -> float | None:
+def swept_entry(x0: float, y0: float, x1: float, y1: float, ox: float, oy: float, half: float) -> float | None:
     """Fraction of the move (x0, y0) -> (x1, y1) at which the player enters the square of half-side ``half``
     around (ox, oy), or ``None`` if it never does (Liang-Barsky clipping)."""
     t0, t1 = 0.0, 1.0
@@ -267,7 +267,7 @@ class DoomRoomEnv(gym.Env):
         hits = []
         for i, (ox, oy, half) in enumerate(self._boxes):
             if i not in self._reached:
-                t = _swept_entry(x0, y0, x1, y1, ox, oy, half)
+                t = swept_entry(x0, y0, x1, y1, ox, oy, half)
                 if t is not None:
                     hits.append((t, i))
         reward = 0.0

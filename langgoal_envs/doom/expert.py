@@ -25,7 +25,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from langgoal_envs.doom.env import FORWARD, TURN_DEGREES_PER_TIC, TURN_LEFT, TURN_RIGHT, _swept_entry
+from langgoal_envs.doom.env import FORWARD, TURN_DEGREES_PER_TIC, TURN_LEFT, TURN_RIGHT, swept_entry
 from langgoal_envs.doom.game import FRICTION, THRUST
 from langgoal_envs.doom.objects import OBJECTS, PLAYER_RADIUS
 
@@ -96,7 +96,7 @@ class DoomExpert:
 
     @staticmethod
     def _clear(a: tuple[float, float], b: tuple[float, float], obstacles: list[tuple[float, float, float]]) -> bool:
-        return all(_swept_entry(*a, *b, ox, oy, half) is None for ox, oy, half in obstacles)
+        return all(swept_entry(*a, *b, ox, oy, half) is None for ox, oy, half in obstacles)
 
     def _plan(self, pos: tuple[float, float], goal: int) -> tuple[float, float] | None:
         """``None`` to go straight to ``goal``, else the next corner of the cheapest clear path.

@@ -35,7 +35,8 @@ class DoomVectorEnv(gym.vector.VectorEnv):
     strings. ``info`` holds arrays ``success`` and ``step`` and object arrays
     ``objects``/``reached``/``mission`` (one tuple or string per sub-env), each
     with its ``_key`` mask, so teachers can read any sub-env's info.
-    ``threads`` sets the worker threads (default: one per sub-env).
+    ``threads`` sets the worker threads (default: one per sub-env but the
+    first, which runs in the calling thread).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 7, "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -62,12 +63,16 @@ class DoomVectorEnv(gym.vector.VectorEnv):
         self.single_action_space = first.action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = gym.spaces.MultiDiscrete(np.full(self.num_envs, self.single_action_space.n))
-        self._pool = ThreadPoolExecutor(max_workers=threads or self.num_envs, thread_name_prefix="langgoal-doom")
+        self._pool = ThreadPoolExecutor(max_workers=threads or max(1, self.num_envs - 1), thread_name_prefix="langgoal-doom")
         self._images = np.zeros((self.num_envs, *first.frame_shape, 3), dtype=np.uint8)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
 
     def _map(self, fn, *args):
-        return list(self._pool.map(fn, *args))
+        """``fn`` over the sub-envs: sub-env 0 in this thread, the others in the pool (one hand-off fewer)."""
+        rows = list(zip(*args))
+        futures = [self._pool.submit(fn, *row) for row in rows[1:]]
+        first = fn(*rows[0])
+        return [first] + [f.result() for f in futures]
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None):
