@@ -158,6 +158,22 @@ def test_motion_turns_are_exact_and_forward_builds_up_speed(easy):
     assert core.agent_pose[0] > before[0] + 10  # a turn right after walking still drifts
 
 
+def test_objects_stand_exactly_where_the_room_says():
+    from langgoal_envs.doom.game import DoomEngine
+    from langgoal_envs.doom.rooms import sample_room
+
+    engine = DoomEngine(470, 320, 180, labels=True)
+    try:
+        for seed in range(5):
+            room = sample_room(np.random.default_rng(seed), ("Go to the torch",), "hard", 7, 470)
+            engine.start([(c, x, y) for c, (x, y) in zip(room.objects, room.positions)], room.agent)
+            found = {(o.name, round(o.position_x, 3), round(o.position_y, 3))
+                     for o in engine.game.get_state().objects if o.name != "DoomPlayer"}
+            assert found == {(OBJECT_NAMES[c], float(x), float(y)) for c, (x, y) in zip(room.objects, room.positions)}
+    finally:
+        engine.close()
+
+
 def test_the_agent_faces_the_requested_angle_in_hard_mode():
     env = gym.make("LangGoal/Doom-Hard-v0")
     for seed in range(5):

@@ -114,8 +114,9 @@ def _close(game: "vzd.DoomGame", tmpdir: str) -> None:
 class DoomEngine:
     """A headless ViZDoom process rendering a square room of ``side`` units at ``width x height``.
 
-    ``labels=True`` also enables the labels buffer (used once to crop object
-    thumbnails for the HUD; it slows rendering, so the envs' engines leave it off).
+    ``labels=True`` also enables the labels buffer and the objects' info (used
+    once to crop object thumbnails for the HUD, and by tests to check
+    placement; they slow rendering, so the envs' engines leave them off).
     """
 
     def __init__(self, side: int, width: int, height: int, labels: bool = False) -> None:
@@ -139,6 +140,7 @@ class DoomEngine:
             game.set_screen_resolution(RESOLUTIONS[(width, height)])
             game.set_screen_format(vzd.ScreenFormat.RGB24)
             game.set_labels_buffer_enabled(labels)
+            game.set_objects_info_enabled(labels)
             for setter in ("hud", "crosshair", "weapon", "decals", "particles", "messages", "screen_flashes", "corpses"):
                 getattr(game, f"set_render_{setter}")(False)
             game.set_window_visible(False)
