@@ -272,7 +272,8 @@ class DoomRoomEnv(gym.Env):
                     hits.append((t, i))
         reward = 0.0
         if hits:
-            self._reached.extend(i for _, i in sorted(hits))
+            # In order of entry; the episode ends at the object that completes it, later ones do not count.
+            self._reached.extend(i for _, i in sorted(hits)[: self._needed - len(self._reached)])
             if not self._success and self._satisfied():
                 self._success, reward = True, 1.0
         terminated = len(self._reached) >= self._needed
