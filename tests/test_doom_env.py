@@ -314,6 +314,12 @@ def test_the_engine_dies_with_its_python_process():
             break
         time.sleep(0.1)
     assert not os.path.exists(f"/proc/{pid}")
+    # what the killed process left (temp dir, shared memory) goes with the next engine's start
+    instance = open(os.path.join(tmpdir, "owner")).read().split()[1]
+    assert os.path.isdir(tmpdir) and any(n.endswith(instance) for n in os.listdir("/dev/shm"))
+    env = gym.make("LangGoal/Doom-Easy-v0")
+    env.close()
+    assert not os.path.exists(tmpdir) and not any(n.endswith(instance) for n in os.listdir("/dev/shm"))
 
 
 def test_without_vizdoom_import_works_and_make_names_the_extra():

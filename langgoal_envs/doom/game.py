@@ -5,6 +5,9 @@ The engine is a separate process talking to Python through shared memory.
 
 * every file it needs (the generated map, ``_vizdoom.ini``) lives in a private
   temporary directory, never in the working directory;
+* the engine process is killed by the kernel if its Python process dies
+  (``setpriv --pdeathsig``), and what a killed process left behind (temp
+  dir, shared memory) is swept by the next engine started (:func:`sweep_stale`);
 * :meth:`DoomEngine.close` is idempotent and frees the engine process, its
   shared memory and the temporary directory; it also runs when the object is
   garbage-collected or the interpreter exits;
@@ -86,6 +89,54 @@ def _inside(directory: str):
             os.chdir(here)
 
 
+TMP_PREFIX = "langgoal-doom-"
+OWNER_FILE = "owner"
+SHM_DIR = "/dev/shm"
+
+
+def _write_owner(directory: str, instance_id: str) -> None:
+    """Record which process owns the engine of ``directory`` and its shared-memory instance id."""
+    with open(os.path.join(directory, OWNER_FILE), "w", encoding="ascii") as f:
+        f.write(f"{os.getpid()} {instance_id}\n")
+
+
+def sweep_stale() -> list[str]:
+    """Remove what engines of dead processes left behind; the removed temp dirs.
+
+    A process killed outright (SIGKILL, a crash) cannot run ``close()``: its
+    engine dies with it (see :func:`_reaped_launcher`) but its temp dir and
+    its 3 shared-memory entries stay. Every new engine removes those of
+    engines whose owner process no longer exists (only directories this
+    module created, identified by their owner file).
+    """
+    removed = []
+    root = tempfile.gettempdir()
+    try:
+        names = os.listdir(root)
+    except OSError:
+        return removed
+    for name in names:
+        directory = os.path.join(root, name)
+        if not name.startswith(TMP_PREFIX):
+            continue
+        try:
+            with open(os.path.join(directory, OWNER_FILE), encoding="ascii") as f:
+                pid_text, instance_id = f.read().split()
+            pid = int(pid_text)
+        except (OSError, ValueError):
+            continue  # starting up right now, or not ours
+        if pid == os.getpid() or os.path.exists(f"/proc/{pid}"):
+            continue
+        if instance_id.isalnum() and os.path.isdir(SHM_DIR):
+            for entry in os.listdir(SHM_DIR):
+                if entry.startswith("ViZDoom") and entry.endswith(instance_id):
+                    with contextlib.suppress(OSError):
+                        os.remove(os.path.join(SHM_DIR, entry))
+        shutil.rmtree(directory, ignore_errors=True)
+        removed.append(directory)
+    return removed
+
+
 def _reaped_launcher(directory: str, engine: str) -> str | None:
     """A launcher that starts the engine with a parent-death signal, or ``None`` where ``setpriv`` is missing.
 
@@ -123,7 +174,8 @@ class DoomEngine:
         if (width, height) not in RESOLUTIONS:
             raise ValueError(f"{width}x{height} is not a ViZDoom screen mode; choose one of {sorted(RESOLUTIONS)}")
         self.side, self.width, self.height = side, width, height
-        self.tmpdir = tempfile.mkdtemp(prefix="langgoal-doom-")
+        sweep_stale()
+        self.tmpdir = tempfile.mkdtemp(prefix=TMP_PREFIX)
         with _inside(self.tmpdir):
             game = vzd.DoomGame()
         self._game = game
@@ -153,6 +205,7 @@ class DoomEngine:
             game.add_game_args("+sv_cheats 1")
             with _inside(self.tmpdir):
                 game.init()
+            _write_owner(self.tmpdir, game.get_instance_id())
         except Exception as error:
             self.close()
             raise DoomEngineError(f"the ViZDoom engine failed to start: {error}") from error
