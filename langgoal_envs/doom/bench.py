@@ -119,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=3000, help="steps per measurement (default 3000)")
     parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds; the best is reported (default 3)")
     parser.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS), help="env ids")
+    parser.add_argument("--plot", metavar="PNG", help="also save a bar chart of raw / env / batched steps/s")
     args = parser.parse_args(argv)
     if args.steps < 30 or args.rounds < 1:
         parser.error(f"--steps must be >= 30 and --rounds >= 1 (got {args.steps}, {args.rounds})")
@@ -135,8 +136,33 @@ def main(argv: list[str] | None = None) -> int:
     for env_id, b in rows:
         print(f"{env_id:<28} {b['raw']:>12.0f} {b['env']:>12.0f} {b['env'] / b['raw']:>8.1%} {b['reset_ms']:>9.2f} "
               f"{b['vec2']:>10.0f} {b['vec2'] / b['env']:>7.2f}x")
-    print(f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    load = f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}"
+    print(load)
+    if args.plot:
+        plot(rows, args.plot, load)
+        print(f"wrote {args.plot}")
     return 0
+
+
+def plot(rows: list[tuple[str, dict[str, float]]], path: str, note: str) -> None:
+    """Bar chart of raw, env and batched (x2) steps/s per env."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = [env_id.split("/")[-1] for env_id, _ in rows]
+    x = np.arange(len(rows))
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for k, (key, name) in enumerate((("raw", "raw ViZDoom loop"), ("env", "env"), ("vec2", "batched env, 2 sub-envs"))):
+        ax.bar(x + (k - 1) * 0.27, [b[key] for _, b in rows], 0.27, label=name)
+    ax.set_xticks(x, labels)
+    ax.set_ylabel("env steps / s")
+    ax.set_title(f"Doom rooms, 168x300 frames, 5 tics per action ({note})", fontsize=9)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -44,9 +44,11 @@ def test_batched_steps(benchmark):
     assert benchmark(bench.vector_loop, "LangGoal/Doom-Hard-v0", 2, STEPS) > 0
 
 
-def test_bench_command_prints_the_table(capsys):
+def test_bench_command_prints_the_table(capsys, tmp_path):
     assert bench.main(["--steps", "60", "--rounds", "1", "--envs", "LangGoal/Doom-Easy-v0"]) == 0
     out = capsys.readouterr().out
     assert "env/raw" in out and "LangGoal/Doom-Easy-v0" in out and "load average" in out
+    assert bench.main(["--steps", "30", "--rounds", "1", "--envs", "LangGoal/Doom-Easy-v0", "--plot", str(tmp_path / "b.png")]) == 0
+    assert (tmp_path / "b.png").stat().st_size > 1000
     with pytest.raises(SystemExit):
         bench.main(["--steps", "5"])
