@@ -15,7 +15,9 @@ shared machine only ever slow a round down):
 * ``reset``: mean milliseconds per ``env.reset()``;
 * ``vec x2``: ``make_vec(id, 2, vectorization_mode="vector_entry_point")``
   total env steps/s and its ratio to the single env.
-The machine's load average (``os.getloadavg``) is printed with the results.
+The machine's load average (``os.getloadavg``) is printed with the results,
+and a parallel reference: the speedup of two busy processes over one, the
+ceiling for the batched env's gain on the machine at that moment.
 """
 
 from __future__ import annotations
@@ -94,6 +96,30 @@ def vector_loop(env_id: str, num_envs: int, steps: int, seed: int = 0) -> float:
         vec.close()
 
 
+def _burn(n: int) -> float:
+    t0 = time.perf_counter()
+    x = 0
+    for i in range(n):
+        x += i * i
+    return time.perf_counter() - t0
+
+
+def parallel_reference(n: int = 3_000_000) -> float:
+    """Speedup of two busy processes over one: what 2-way parallel work can gain on this machine now.
+
+    On an idle 2-core machine it is about 2; on a shared one it shows how much
+    of the second core is really free, the ceiling for ``vec x2 / env``.
+    """
+    import multiprocessing as mp
+
+    one = _burn(n)
+    with mp.get_context("fork").Pool(2) as pool:
+        t0 = time.perf_counter()
+        pool.map(_burn, [n, n])
+        two = time.perf_counter() - t0
+    return 2 * one / two
+
+
 def bench(env_id: str, steps: int, rounds: int) -> dict[str, float]:
     """Best-of-rounds figures for one env id."""
     import langgoal_envs  # noqa: F401  (registers the ids)
@@ -129,6 +155,7 @@ def main(argv: list[str] | None = None) -> int:
         def tqdm(x, **_):
             return x
     print(f"load average before: {' '.join(f'{v:.2f}' for v in os.getloadavg())}  (cores: {os.cpu_count()})")
+    print(f"parallel reference (2 busy processes vs 1): {parallel_reference():.2f}x  (2.00x on an idle 2-core machine)")
     rows = []
     for env_id in tqdm(args.envs, desc="doom bench", unit="env"):
         rows.append((env_id, bench(env_id, args.steps, args.rounds)))
