@@ -42,3 +42,11 @@ def test_expert_refuses_other_envs_and_unbound_use():
 
 def test_the_evaluation_oracle_is_this_expert():
     assert isinstance(oracle("LangGoal/Doom-Hard-v0"), DoomExpert)
+
+
+def test_gallery_picture(tmp_path):
+    from langgoal_envs.doom import gallery
+
+    out = tmp_path / "gallery.png"
+    assert gallery.main([str(out), "--seed", "4"]) == 0
+    assert out.stat().st_size > 10_000
