@@ -239,3 +239,21 @@ def test_actrce_group_gives_one_of_each():
     advice = advise(ACTRCE, SINGLE, info(objects, [0]), np.random.default_rng(0))
     assert [a.reward for a in advice] == [1.0, 0.0]
     assert PHRASES[advice[0].instruction].describes(0, SINGLE.present(info(objects, [0])))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(0, 2))
+def test_teacher_kinds_on_the_composition_language(seed, n_reached):
+    from langgoal_envs.teachers import Optimistic, Pessimistic
+
+    objects = _room(seed, 5)
+    final = info(objects, tuple(range(n_reached)))
+    knowledgeable = set(COMPOSE.achieved(final))
+    optimistic = {a.instruction for a in Optimistic(k=None).advise(COMPOSE, final, np.random.default_rng(0))}
+    pessimistic = {a.instruction for a in Pessimistic(k=None).advise(COMPOSE, final, np.random.default_rng(0))}
+    assert optimistic | pessimistic == knowledgeable and not optimistic & pessimistic
+    assert optimistic <= COMPOSE.desired and not pessimistic & COMPOSE.desired
+    # with two objects reached the positive advice is a train composition (desired); with one, a singleton
+    assert (n_reached == 2) == bool(optimistic) or not knowledgeable
+    one = Knowledgeable(k=1).advise(COMPOSE, final, np.random.default_rng(seed))
+    assert len(one) == min(1, len(knowledgeable))
