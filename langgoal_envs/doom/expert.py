@@ -9,12 +9,18 @@ agent::
     expert.reset()
     action = expert.act(obs)
 
-Plan: go for the cheapest target not yet reached (compositions: either part
-first). If the straight path would touch another object's reach square (with
-a safety margin) or a reached solid object, follow the shortest clear path of
-the visibility graph over those squares' corners. Control:
-turn towards the current goal point while it is more than half a turn step
-off the heading, otherwise walk forward.
+Plan: go for the target not yet reached whose order of legs is cheapest
+(compositions: either part first). If the straight path would touch another
+object's reach square (with a margin) or a reached solid object, follow the
+cheapest clear path (walking plus turning, in steps) of the visibility graph
+over those squares' corners, narrowing the margin only when it closes every
+passage. Control: a lookahead through an exact model of Doom's walking
+physics (friction 0.90625 and thrust 0.78125 per tic, measured) picks the
+action whose simulated path, momentum included, touches no other object and
+gets closest to the next corner or the target; when the agent is stuck
+turning on the spot it considers "turn k times, then walk" instead.
+Measured success on 100 episodes (seeds 10000-10099): Easy 100%, Medium 99%,
+Hard 97%, Hard7 96%, Compose 100% (``tests/test_doom_expert.py``).
 """
 
 from __future__ import annotations
