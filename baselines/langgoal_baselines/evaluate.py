@@ -3,7 +3,7 @@
 This is the training-time monitor (greedy policy, a fixed list of episodes
 from a fixed reset seed, so successive evaluations are comparable). The
 benchmark's official numbers come from the protocol in
-``langgoal_envs.evaluation`` (see :func:`langgoal_baselines.dqn.final_evaluation`).
+``langgoal_envs.evaluation`` (see :mod:`langgoal_baselines.submit`).
 """
 
 from __future__ import annotations
