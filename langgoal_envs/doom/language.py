@@ -255,21 +255,15 @@ class DoomLanguage(Language):
             self._train_singles = TRAIN_INSTRUCTIONS
         self.desired = frozenset(data.splits["train"])
         super().__init__(data)
-        self._check_synonyms_unambiguous()
-        held_out = set(TEST_INSTRUCTIONS) | set(data.splits["test"])
-        self.advice_pool = tuple(g for g in self.goal_space if g not in held_out)
         self._train_set = frozenset(data.splits["train"])
         self._parts = {g: split_composition(g) for g in self.goal_space}
         # Train compositions indexed by their parts, for the teachers.
         self._train_pairs = [(PHRASES[a], PHRASES[b], f"{a} and {b}") for a, b in
                              (split_composition(c) for c in data.splits["train"])] if variant == "compose" else []
 
-    def _check_synonyms_unambiguous(self) -> None:
-        seen: dict[str, str] = {}
-        for g in self.goal_space:
-            for v in [g, *synonym_variants(g, self.synonyms)]:
-                if seen.setdefault(v, g) != g:
-                    raise ValueError(f"synonym variant {v!r} reads as both {seen[v]!r} and {g!r}")
+    def held_out(self) -> set[str]:
+        """The 15 zero-shot singletons and every test composition: teachers never speak them."""
+        return set(TEST_INSTRUCTIONS) | set(self.split_data.splits["test"])
 
     # ------------------------------------------------------------ predicates
     @staticmethod

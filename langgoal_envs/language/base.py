@@ -120,7 +120,8 @@ class Language(ABC):
         self._canonical: dict[str, str] = {g: g for g in self.goal_space}
         for g in self.goal_space:
             for v in synonym_variants(g, self.synonyms):
-                self._canonical.setdefault(v, g)
+                if self._canonical.setdefault(v, g) != g:
+                    raise ValueError(f"synonym variant {v!r} reads as both {self._canonical[v]!r} and {g!r}")
         for split, items in split_data.splits.items():
             for text in items:
                 if normalise(text) not in self._canonical:
@@ -128,11 +129,15 @@ class Language(ABC):
                         f"split {split!r} of {split_data.name} v{split_data.version} holds {text!r}, "
                         "which the grammar cannot parse"
                     )
-        test = set(self.canonical(t) for t in split_data.splits["test"])
-        held_out = test - set(self.canonical(t) for t in split_data.splits["train"])
-        #: Instructions a teacher may speak: G without the held-out test instructions,
+        held_out = self.held_out()
+        #: Instructions a teacher may speak: G without the held-out instructions,
         #: so relabelling never leaks the zero-shot split into training.
         self.advice_pool: tuple[str, ...] = tuple(g for g in self.goal_space if g not in held_out)
+
+    def held_out(self) -> set[str]:
+        """Canonical instructions no teacher may speak: by default the ``test`` split's that ``train`` lacks."""
+        test = {self.canonical(t) for t in self.split_data.splits["test"]}
+        return test - {self.canonical(t) for t in self.split_data.splits["train"]}
 
     # ----------------------------------------------------------------- lookup
     @property
