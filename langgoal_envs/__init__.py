@@ -14,27 +14,12 @@ from gymnasium.envs.registration import register, registry
 
 __version__ = "0.1.0"
 
-#: Every registered env id with its constructor arguments.
+#: Every registered KrazyGrid env id with its constructor arguments.
 KGW_ENVS: dict[str, dict] = {
     "LangGoal/KGW-Single-v0": {"variant": "single", "n_lava": 3},
     "LangGoal/KGW-Single-6Lava-v0": {"variant": "single", "n_lava": 6},
     "LangGoal/KGW-Compose-v0": {"variant": "compose", "n_lava": 3},
 }
-
-for _env_id, _kwargs in KGW_ENVS.items():
-    if _env_id not in registry:
-        register(
-            id=_env_id,
-            entry_point="langgoal_envs.kgw.env:KrazyGridEnv",
-            vector_entry_point="langgoal_envs.kgw.vector:KrazyGridVectorEnv",
-            kwargs=dict(_kwargs),
-        )
-
-
-def env_ids() -> tuple[str, ...]:
-    """All LangGoal env ids registered with Gymnasium."""
-    return tuple(k for k in registry if k.startswith("LangGoal/"))
-
 
 # ViZDoom language rooms (optional extra ``doom``). Registering needs no ViZDoom:
 # the entry points are imported only by gymnasium.make, which then fails with
@@ -49,11 +34,19 @@ DOOM_ENVS: dict[str, dict] = {
     "LangGoal/Doom-Compose-v0": {"mode": "easy", "variant": "compose"},
 }
 
-for _env_id, _kwargs in DOOM_ENVS.items():
-    if _env_id not in registry:
-        register(
-            id=_env_id,
-            entry_point="langgoal_envs.doom.env:DoomRoomEnv",
-            vector_entry_point="langgoal_envs.doom.vector:DoomVectorEnv",
-            kwargs=dict(_kwargs),
-        )
+
+#: env family -> (its ids, single-env entry point, batched entry point)
+FAMILIES: dict[str, tuple[dict[str, dict], str, str]] = {
+    "kgw": (KGW_ENVS, "langgoal_envs.kgw.env:KrazyGridEnv", "langgoal_envs.kgw.vector:KrazyGridVectorEnv"),
+    "doom": (DOOM_ENVS, "langgoal_envs.doom.env:DoomRoomEnv", "langgoal_envs.doom.vector:DoomVectorEnv"),
+}
+
+for _ids, _entry, _vector_entry in FAMILIES.values():
+    for _env_id, _kwargs in _ids.items():
+        if _env_id not in registry:
+            register(id=_env_id, entry_point=_entry, vector_entry_point=_vector_entry, kwargs=dict(_kwargs))
+
+
+def env_ids() -> tuple[str, ...]:
+    """All LangGoal env ids registered with Gymnasium."""
+    return tuple(k for k in registry if k.startswith("LangGoal/"))

@@ -16,6 +16,7 @@ from langgoal_envs.doom.language import PHRASES, doom_language
 from langgoal_envs.doom.objects import OBJECTS, reach_distance
 from langgoal_envs.doom.rooms import MODES, Room, sample_room
 from langgoal_envs.language.mission_space import MissionText
+from langgoal_envs.language.env_api import LanguageGoalMixin
 
 MISSION_CHARSET = string.ascii_letters + " "
 ACTION_NAMES: tuple[str, ...] = ("turn_left", "turn_right", "forward")
@@ -65,7 +66,7 @@ def swept_entry(x0: float, y0: float, x1: float, y1: float, ox: float, oy: float
     return t0
 
 
-class DoomRoomEnv(gym.Env):
+class DoomRoomEnv(LanguageGoalMixin, gym.Env):
     """Go to the object the English instruction describes, in a ViZDoom room seen in first person.
 
     A square room (``room_side`` map units, 384 by default) holds ``n_objects``
@@ -325,9 +326,6 @@ class DoomRoomEnv(gym.Env):
         """The agent's true (x, y, angle in degrees)."""
         return self.engine.pose()
 
-    def compute_reward(self, instruction: str, infos: Sequence[dict[str, Any]]) -> np.ndarray:
-        """Per-step rewards of recorded step infos as if ``instruction`` were the mission."""
-        return self.language.compute_reward(instruction, infos)
 
     def render(self):
         if self.render_mode is None:

@@ -26,9 +26,10 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from langgoal_envs.doom.env import ACTION_NAMES, DoomRoomEnv
+from langgoal_envs.language.env_api import LanguageGoalMixin, sub_env_seeds
 
 
-class DoomVectorEnv(gym.vector.VectorEnv):
+class DoomVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
     """``num_envs`` Doom rooms stepped together; other arguments as :class:`DoomRoomEnv`.
 
     Observations: ``image (N, H, W, 3) uint8`` and ``mission``, a tuple of N
@@ -76,14 +77,7 @@ class DoomVectorEnv(gym.vector.VectorEnv):
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None):
-        if seed is None:
-            seeds: list[int | None] = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"got {len(seeds)} seeds for {self.num_envs} envs")
+        seeds = sub_env_seeds(seed, self.num_envs)
         per_env: list[dict[str, Any] | None] = [options] * self.num_envs
         if options and "mission" in options and not isinstance(options["mission"], str):
             missions = list(options["mission"])
@@ -138,9 +132,6 @@ class DoomVectorEnv(gym.vector.VectorEnv):
         return out
 
     # ------------------------------------------------------------- utilities
-    def compute_reward(self, instruction: str, infos: Sequence[dict[str, Any]]) -> np.ndarray:
-        """Per-step rewards of one sub-env's recorded infos (see :meth:`DoomRoomEnv.compute_reward`)."""
-        return self.language.compute_reward(instruction, infos)
 
     def render(self):
         if self.render_mode != "rgb_array":

@@ -14,6 +14,7 @@ from langgoal_envs.kgw import rules
 from langgoal_envs.kgw.language import kgw_language
 from langgoal_envs.kgw.render import draw
 from langgoal_envs.language.mission_space import MissionText
+from langgoal_envs.language.env_api import LanguageGoalMixin
 
 MISSION_CHARSET = string.ascii_letters + " "
 
@@ -42,7 +43,7 @@ def check_config(variant: str, n_lava: int, max_steps: int | None) -> int:
     return int(limit)
 
 
-class KrazyGridEnv(gym.Env):
+class KrazyGridEnv(LanguageGoalMixin, gym.Env):
     """KrazyGrid World: reach coloured goals, avoid coloured lava, as told in English.
 
     A 9x9 grid, seen whole. Three goals, one red, one blue, one green, and
@@ -216,9 +217,6 @@ class KrazyGridEnv(gym.Env):
         }
 
     # ------------------------------------------------------------- utilities
-    def compute_reward(self, instruction: str, infos: Sequence[dict[str, Any]]) -> np.ndarray:
-        """Per-step rewards of recorded step infos as if ``instruction`` were the mission."""
-        return self.language.compute_reward(instruction, infos)
 
     def render(self):
         if self.render_mode is None:

@@ -26,9 +26,10 @@ from langgoal_envs.kgw import rules
 from langgoal_envs.kgw.env import KrazyGridEnv, check_config, observation_space
 from langgoal_envs.kgw.language import kgw_language
 from langgoal_envs.kgw.render import draw
+from langgoal_envs.language.env_api import LanguageGoalMixin, sub_env_seeds
 
 
-class KrazyGridVectorEnv(gym.vector.VectorEnv):
+class KrazyGridVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
     """``num_envs`` KrazyGrid envs stepped together; arguments as :class:`KrazyGridEnv`.
 
     Observations are batched: ``image (N, 9, 9, 7) uint8``, ``mission`` a tuple
@@ -99,14 +100,7 @@ class KrazyGridVectorEnv(gym.vector.VectorEnv):
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None):
-        if seed is None:
-            seeds: list[int | None] = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"got {len(seeds)} seeds for {self.num_envs} envs")
+        seeds = sub_env_seeds(seed, self.num_envs)
         given = None
         if options:
             unknown = set(options) - {"mission"}
@@ -218,9 +212,6 @@ class KrazyGridVectorEnv(gym.vector.VectorEnv):
         }
 
     # ------------------------------------------------------------- utilities
-    def compute_reward(self, instruction: str, infos: Sequence[dict[str, Any]]) -> np.ndarray:
-        """Per-step rewards of one sub-env's recorded infos (see :meth:`KrazyGridEnv.compute_reward`)."""
-        return self.language.compute_reward(instruction, infos)
 
     def render(self):
         if self.render_mode != "rgb_array":
