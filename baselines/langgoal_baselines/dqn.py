@@ -80,7 +80,7 @@ class Config:
     eval_episodes: int = 240
     log_every: int = 10_000
     checkpoint_every: int = 100_000
-    threads: int = 1  # torch threads (1 measured fastest for these small nets)
+    threads: int = 2  # torch threads: 2 measured faster than 1 (875 vs 659 frames/s, bench.py); the reproduction runs used 1
     init_from: str = ""  # optional agent/checkpoint file whose weights start the run (pre-training)
 
     def __post_init__(self) -> None:
