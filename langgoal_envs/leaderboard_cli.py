@@ -5,7 +5,7 @@
     langgoal leaderboard submit FILE                 # validate, store under leaderboard/submissions/
     langgoal leaderboard verify FILE --agent SPEC    # re-run the agent, mark the entry verified if it matches
     langgoal leaderboard build                       # write leaderboard/index.html and its pictures
-    langgoal leaderboard reproduce [--env kgw]       # random + oracle on a suite, submit, verify, build
+    langgoal leaderboard reproduce [--env kgw]       # random + oracle (+ verified trained agents) on a suite, build
 
 ``--root DIR`` (default ``leaderboard``) picks the board's folder.
 """
@@ -38,7 +38,7 @@ def _parser() -> argparse.ArgumentParser:
     common(q)
     q = sub.add_parser("build", help="write the static page from the submissions")
     common(q)
-    q = sub.add_parser("reproduce", help="evaluate random and oracle on the KGW suite, submit, verify and build")
+    q = sub.add_parser("reproduce", help="evaluate random and oracle on the KGW suite, submit and verify them, re-verify trained entries, build")
     q.add_argument("--env", default="kgw", help="suite or env ids to reproduce on (default: %(default)s)")
     q.add_argument("--workers", type=int, default=None, help="processes (default: 1 for KGW only, else every CPU)")
     q.add_argument("--no-progress", action="store_true")

@@ -273,7 +273,7 @@ def test_ship_stores_half_precision_that_acts_alike(actrce_run, tmp_path):
     from langgoal_baselines.agent import q_values, ship
 
     run, _ = actrce_run
-    path = ship(run, tmp_path)
+    path = ship(run, tmp_path, half=True)
     assert path.stat().st_size < (run / "agent.pt").stat().st_size * 0.7
     full, half = load_agent(run / "agent.pt"), load_agent(path)
     envs = gym.make_vec(SINGLE, num_envs=8, vectorization_mode="vector_entry_point")

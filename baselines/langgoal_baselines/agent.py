@@ -157,14 +157,19 @@ def shipped_checkpoint(env_id: str, algo: str, encoder: str = "gru") -> Path:
     return path
 
 
-def ship(source: str | Path, folder: str | Path | None = None) -> Path:
-    """Copy an agent (a run folder's ``agent.pt``, or any agent/checkpoint file) as float16 into the shipped checkpoints."""
+def ship(source: str | Path, folder: str | Path | None = None, half: bool = False) -> Path:
+    """Copy an agent (a run folder's ``agent.pt``, or any agent/checkpoint file) into the shipped checkpoints.
+
+    Full precision by default, so the shipped agent reproduces its leaderboard
+    entry episode for episode (``langgoal leaderboard verify``); ``half=True``
+    halves the size but changes a few greedy actions (8 of 4,000 episodes on KGW-Single).
+    """
     source = Path(source)
     agent = load_agent(source / "agent.pt" if source.is_dir() else source)
     meta = agent.metadata
     folder = Path(folder) if folder else Path(str(resources.files("langgoal_baselines") / "checkpoints"))
     out = folder / checkpoint_name(meta["env_id"], meta["algo"], meta["encoder"])
-    save_agent(out, agent.net, agent.table, meta, half=True)
+    save_agent(out, agent.net, agent.table, meta, half=half)
     return out
 
 

@@ -23,7 +23,7 @@ from typing import Any
 from langgoal_baselines.agent import QAgent, load_agent
 from langgoal_baselines.encoders import UnseenInstructionError
 
-AGENT_NAMES = {"actrce": "ACTRCE-DQN", "actrce-minus": "ACTRCE- DQN", "pessimistic": "Pessimistic-DQN", "dqn": "DQN"}
+AGENT_NAMES = {"actrce": "ACTRCE-DQN", "actrce-minus": "ACTRCE-minus DQN", "pessimistic": "Pessimistic-DQN", "dqn": "DQN"}
 
 
 class RunAgents:
@@ -66,7 +66,8 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     summaries = [json.loads((r / "summary.json").read_text()) for r in runs]
     frames = min(s["frames"] for s in summaries)
     env_id, algo, encoder = first["env_id"], first["algo"], first["encoder"]
-    name = f"{AGENT_NAMES[algo]} ({encoder})"
+    # One submission per env and agent: the env is part of the name, so entries never collide.
+    name = f"{AGENT_NAMES[algo]} ({encoder}, {env_id.split('/')[-1]})"
     budget = None if algo == "dqn" else float(first["advice_fraction"])
     meta = {
         "agent": name,

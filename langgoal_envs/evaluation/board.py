@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from langgoal_envs.evaluation import submission
-from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol
+from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, suite
 from langgoal_envs.evaluation.runner import evaluate
 from langgoal_envs.evaluation.site import slug
 
@@ -153,7 +153,11 @@ def verify(
 
 def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: Protocol = PROTOCOL,
               workers: int | None = None, progress: bool = True, log: Callable[[str], None] = print) -> Path:
-    """Evaluate the reference agents on ``env``, submit (or confirm) and verify them, build the page."""
+    """Evaluate the reference agents on ``env``, submit (or confirm) and verify them, build the page.
+
+    Entries verified earlier with a loadable agent (the shipped baselines) whose envs lie in
+    ``env`` are re-verified too, so their rows are re-scored on the protocol's episodes.
+    """
     from langgoal_envs.evaluation import site
 
     root = Path(root)
@@ -180,6 +184,19 @@ def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: P
         if problems:
             raise BoardError(f"{spec} did not reproduce its own outcomes: {problems[0]}")
         log(f"{spec}: verified ({record})")
+    # Trained entries (e.g. the shipped ACTRCE-DQN checkpoints): re-run each agent recorded by an
+    # earlier verification, so the main job scores them on the protocol's episodes again.
+    for record_path in sorted((root / "verified").glob("*.json")) if (root / "verified").is_dir() else ():
+        spec = json.loads(record_path.read_text(encoding="utf-8")).get("agent")
+        stored = root / "submissions" / record_path.name
+        if spec in REFERENCE_AGENTS or not stored.exists():
+            continue
+        if not set(submission.load(stored)["results"]) <= set(suite(env)):
+            continue
+        problems, record = verify(stored, spec, root, protocol=protocol, workers=workers, progress=progress)
+        if problems:
+            raise BoardError(f"{stored.name} no longer reproduces with agent {spec!r}: {problems[0]}")
+        log(f"{spec}: {stored.name} re-verified ({record})")
     index = site.build(root, protocol)
     log(f"page: {index}")
     return index
