@@ -335,20 +335,13 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
             raise RuntimeError("render() before reset(); call reset() first")
         if self.render_mode == "rgb_array":
             return self._image.copy()
-        from langgoal_envs.window import Window
-
-        if self._window is None:
-            self._window = Window(f"LangGoal Doom ({self.mode}, {self.variant})", self.metadata["render_fps"])
-        reached = ", ".join(self._names[i] for i in self._reached) or "-"
         big = np.repeat(np.repeat(self._image, 2, axis=0), 2, axis=1)
-        self._window.show(big, [self._mission, f"step {self._t}/{self.max_steps}  reached: {reached}"])
+        self._show_in_window(f"LangGoal Doom ({self.mode}, {self.variant})", big, ", ".join(self._names[i] for i in self._reached))
         return None
 
     def close(self) -> None:
         """Free the engine process, its shared memory and temp files, and the window; idempotent."""
-        if self._window is not None:
-            self._window.close()
-            self._window = None
+        self._close_window()
         if self._engine is not None:
             self._engine.close()
             self._engine = None

@@ -132,7 +132,6 @@ class KrazyGridEnv(LanguageGoalMixin, gym.Env):
         self._history = list(rules.HISTORY[:64])
         self._key: np.ndarray | None = None
         self._episode = 0
-        self._window = None
         self._mission = ""
         self._truth: list[bool] = []
 
@@ -225,14 +224,8 @@ class KrazyGridEnv(LanguageGoalMixin, gym.Env):
         frame = draw(self._kinds, self._pos, self.tile_size)
         if self.render_mode == "rgb_array":
             return frame
-        from langgoal_envs.window import Window
-
-        if self._window is None:
-            self._window = Window(f"LangGoal KrazyGrid ({self.variant})", self.metadata["render_fps"])
-        self._window.show(frame, [self._mission, f"step {self._t}/{self.max_steps}  reached: {', '.join(self._names[self._mask & 63]) or '-'}"])
+        self._show_in_window(f"LangGoal KrazyGrid ({self.variant})", frame, ", ".join(self._names[self._mask & 63]))
         return None
 
     def close(self) -> None:
-        if self._window is not None:
-            self._window.close()
-            self._window = None
+        self._close_window()

@@ -11,13 +11,32 @@ from langgoal_envs.language.base import Language
 
 
 class LanguageGoalMixin:
-    """Gives an env with a ``language`` attribute the language analogue of ``GoalEnv.compute_reward``."""
+    """What every LangGoal env adds to Gymnasium's API: ``compute_reward`` and its human window.
+
+    The env provides ``language``, ``metadata["render_fps"]``, ``max_steps`` and
+    its current ``_mission`` and step ``_t``.
+    """
 
     language: Language
+    _window: Any = None
 
     def compute_reward(self, instruction: str, infos: Sequence[dict[str, Any]]) -> np.ndarray:
         """Per-step rewards of one (sub-)env's recorded step infos as if ``instruction`` were the mission."""
         return self.language.compute_reward(instruction, infos)
+
+    def _show_in_window(self, title: str, frame: np.ndarray, reached: str) -> None:
+        """``render_mode="human"``: the frame with the mission and progress in a pygame window."""
+        from langgoal_envs.window import Window
+
+        if self._window is None:
+            self._window = Window(title, self.metadata["render_fps"])  # type: ignore[attr-defined]
+        self._window.show(frame, [self._mission, f"step {self._t}/{self.max_steps}  reached: {reached or '-'}"])  # type: ignore[attr-defined]
+
+    def _close_window(self) -> None:
+        """Close the human window if one is open; idempotent."""
+        if self._window is not None:
+            self._window.close()
+            self._window = None
 
 
 def sub_env_seeds(seed: int | Sequence[int] | None, num_envs: int) -> list[int | None]:
