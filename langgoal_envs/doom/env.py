@@ -215,14 +215,7 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        mission = None
-        if options:
-            unknown = set(options) - {"mission"}
-            if unknown:
-                raise ValueError(f"unknown reset options {sorted(unknown)}; the only option is 'mission'")
-            if "mission" in options:
-                self.language.canonical(options["mission"])  # a clear error for an unknown one
-                mission = " ".join(options["mission"].split())
+        mission = self._mission_option(options)
         if mission is None:
             mission = self.missions[int(self.np_random.integers(len(self.missions)))]
         parts = self.language.parts(mission)

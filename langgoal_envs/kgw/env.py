@@ -146,14 +146,7 @@ class KrazyGridEnv(LanguageGoalMixin, gym.Env):
         kinds, agent, draw_ = rules.sample_layouts(
             self._key, np.array([self._episode], dtype=np.uint64), self.n_lava, len(self.missions)
         )
-        mission = self.missions[int(draw_[0])]
-        if options:
-            unknown = set(options) - {"mission"}
-            if unknown:
-                raise ValueError(f"unknown reset options {sorted(unknown)}; the only option is 'mission'")
-            if "mission" in options:
-                self.language.canonical(options["mission"])  # a clear error for an unknown one
-                mission = " ".join(options["mission"].split())
+        mission = self._mission_option(options) or self.missions[int(draw_[0])]
         self._mission = mission
         self._truth = self.language.table[self.language.index(mission)].tolist()
         self._kinds = kinds[0]

@@ -24,6 +24,18 @@ class LanguageGoalMixin:
         """Per-step rewards of one (sub-)env's recorded step infos as if ``instruction`` were the mission."""
         return self.language.compute_reward(instruction, infos)
 
+    def _mission_option(self, options: dict[str, Any] | None) -> str | None:
+        """The mission given through ``reset(options={"mission": ...})``, validated, or ``None``."""
+        if not options:
+            return None
+        unknown = set(options) - {"mission"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}; the only option is 'mission'")
+        if "mission" not in options:
+            return None
+        self.language.canonical(options["mission"])  # a clear error for an unknown one
+        return " ".join(options["mission"].split())
+
     def _show_in_window(self, title: str, frame: np.ndarray, reached: str) -> None:
         """``render_mode="human"``: the frame with the mission and progress in a pygame window."""
         from langgoal_envs.window import Window
