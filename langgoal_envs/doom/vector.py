@@ -1,11 +1,13 @@
-"""A batched Doom env: ``num_envs`` rooms stepped in parallel threads of one process.
+"""A batched Doom env: ``num_envs`` rooms stepped in lock-step threads of one process.
 
 Reach it with ``gymnasium.make_vec(env_id, num_envs=N,
 vectorization_mode="vector_entry_point")``. Each sub-env is a
 :class:`~langgoal_envs.doom.env.DoomRoomEnv` with its own engine process;
 ViZDoom releases the GIL while an engine renders, so N engines run on N
 cores from one Python process, without the pickling and pipes of
-``AsyncVectorEnv``. Sub-env ``i`` of a reset with ``seed=s`` follows exactly
+``AsyncVectorEnv``. The threads hand work over by spinning briefly before
+they block (:mod:`langgoal_envs.doom.lockstep`): a thread wake-up on an idle
+virtual core costs about as much as a Doom step. Sub-env ``i`` of a reset with ``seed=s`` follows exactly
 the trajectory of a ``DoomRoomEnv`` reset with seed ``s + i`` (as
 ``SyncVectorEnv`` seeds its sub-envs).
 
@@ -17,7 +19,7 @@ the new episode with reward 0 and both flags false.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
+import os
 from typing import Any
 
 import gymnasium as gym
@@ -26,6 +28,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from langgoal_envs.doom.env import ACTION_NAMES, DoomRoomEnv
+from langgoal_envs.doom.lockstep import LockstepPool
 from langgoal_envs.language.env_api import LanguageGoalMixin, sub_env_seeds
 
 
@@ -37,21 +40,31 @@ class DoomVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
     ``objects``/``reached``/``mission`` (one tuple or string per sub-env), each
     with its ``_key`` mask, so teachers can read any sub-env's info.
     ``threads`` sets the worker threads (default: one per sub-env but the
-    first, which runs in the calling thread).
+    first, which runs in the calling thread; sub-envs are split among the
+    caller and the workers in contiguous groups). ``spin`` chooses whether
+    idle threads poll before they block (default: when the threads, the
+    caller included, fit the machine's cores; polling threads on a
+    crowded machine only steal the engines' time).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 7, "autoreset_mode": AutoresetMode.NEXT_STEP}
     action_names: tuple[str, ...] = ACTION_NAMES
 
-    def __init__(self, num_envs: int, render_mode: str | None = None, threads: int | None = None, **kwargs: Any) -> None:
+    def __init__(self, num_envs: int, render_mode: str | None = None, threads: int | None = None,
+                 spin: bool | None = None, **kwargs: Any) -> None:
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r}; it must be a positive int")
+        threads = num_envs - 1 if threads is None else threads
+        if not isinstance(threads, (int, np.integer)) or not 0 <= threads < num_envs:
+            raise ValueError(f"threads={threads!r}; it must be an int from 0 to num_envs - 1 = {num_envs - 1}")
+        if spin not in (None, True, False):
+            raise ValueError(f"spin={spin!r}; choose True, False or None (automatic)")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode={render_mode!r}; the batched env supports 'rgb_array' or None")
         self.num_envs = int(num_envs)
         self.render_mode = render_mode
         self.envs: list[DoomRoomEnv] = []
-        self._pool: ThreadPoolExecutor | None = None
+        self._pool: LockstepPool | None = None
         try:
             for _ in range(self.num_envs):
                 self.envs.append(DoomRoomEnv(render_mode=render_mode, **kwargs))
@@ -64,16 +77,17 @@ class DoomVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
         self.single_action_space = first.action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = gym.spaces.MultiDiscrete(np.full(self.num_envs, self.single_action_space.n))
-        self._pool = ThreadPoolExecutor(max_workers=threads or max(1, self.num_envs - 1), thread_name_prefix="langgoal-doom")
+        if spin is None:
+            spin = int(threads) + 1 <= len(os.sched_getaffinity(0))
+        self._pool = LockstepPool(int(threads), spin_s=0.002 if spin else 0.0, name="langgoal-doom")
         self._images = np.zeros((self.num_envs, *first.frame_shape, 3), dtype=np.uint8)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
 
     def _map(self, fn, *args):
-        """``fn`` over the sub-envs: sub-env 0 in this thread, the others in the pool (one hand-off fewer)."""
-        rows = list(zip(*args))
-        futures = [self._pool.submit(fn, *row) for row in rows[1:]]
-        first = fn(*rows[0])
-        return [first] + [f.result() for f in futures]
+        """``fn`` over the sub-envs, in lock-step threads (the first group in this thread)."""
+        if self._pool is None:
+            raise RuntimeError("the batched Doom env is closed; create a new one")
+        return self._pool.map(fn, list(zip(*args)))
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None):
@@ -144,5 +158,5 @@ class DoomVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
         for env in self.envs:
             env.close()
         if self._pool is not None:
-            self._pool.shutdown(wait=True)
+            self._pool.close()
             self._pool = None
