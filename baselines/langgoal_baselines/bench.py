@@ -1,6 +1,6 @@
 """Training-speed benchmark: frames/s of the whole ACTRCE-DQN loop, next to references measured in the same run.
 
-    python -m langgoal_baselines.bench --frames 30000 --threads 1
+    python -m langgoal_baselines.bench --frames 60000 --threads 2 --train-every 32
 
 Prints, for the same machine and moment: the batched env alone (random
 actions), the loop without gradient steps (acting, recording, relabelling,
@@ -11,6 +11,7 @@ learning, logging, evaluation off), each in frames/s.
 from __future__ import annotations
 
 import argparse
+import csv
 import tempfile
 import time
 
@@ -32,14 +33,25 @@ def env_only(env_id: str, frames: int, num_envs: int = 16) -> float:
     return frames / (time.perf_counter() - start)
 
 
-def loop(env_id: str, frames: int, threads: int, learn: bool, **overrides) -> float:
-    """Frames/s of :func:`langgoal_baselines.dqn.train` (with or without gradient steps)."""
-    cfg = Config(env_id=env_id, total_frames=frames, eval_every=10**12, checkpoint_every=10**12, log_every=10**12,
+def loop(env_id: str, frames: int, threads: int, learn: bool, **overrides) -> tuple[float, float]:
+    """Frames/s of :func:`langgoal_baselines.dqn.train` (with or without gradient steps): (steady, whole run).
+
+    ``steady`` is read from the run's own progress log between its first and
+    last rows (a tenth of the frames apart), so it leaves out what a long run
+    pays once: imports, the first and last evaluations, the final checkpoint.
+    ``whole run`` includes them.
+    """
+    cfg = Config(env_id=env_id, total_frames=frames, eval_every=10**12, checkpoint_every=10**12, log_every=max(1, frames // 10),
                  threads=threads, learning_starts=0 if learn else 10**12, **overrides)
     with tempfile.TemporaryDirectory() as d:
         start = time.perf_counter()
         summary = train(cfg, d, progress=False)
-        return summary["frames"] / (time.perf_counter() - start)
+        whole = summary["frames"] / (time.perf_counter() - start)
+        with open(f"{d}/progress.csv") as f:
+            rows = list(csv.DictReader(f))
+    first, last = rows[0], rows[-1]
+    steady = (int(last["frame"]) - int(first["frame"])) / max(float(last["wall"]) - float(first["wall"]), 1e-9)
+    return steady, whole
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -51,8 +63,10 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     print(f"{args.env}, {args.frames} frames, torch threads {args.threads}, train every {args.train_every} frames")
     print(f"batched env alone (random actions): {env_only(args.env, args.frames):>10,.0f} frames/s")
-    print(f"loop without learning:              {loop(args.env, args.frames, args.threads, False):>10,.0f} frames/s")
-    print(f"full ACTRCE-DQN training loop:      {loop(args.env, args.frames, args.threads, True, train_every=args.train_every):>10,.0f} frames/s")
+    print("                                    steady frames/s  (whole run, start-up included)")
+    for name, learn, extra in (("loop without learning:", False, {}), ("full ACTRCE-DQN training loop:", True, {"train_every": args.train_every})):
+        steady, whole = loop(args.env, args.frames, args.threads, learn, **extra)
+        print(f"{name:<36}{steady:>10,.0f}       ({whole:,.0f})")
     return 0
 
 

@@ -110,10 +110,11 @@ def dqn_loss(net, target, batch: dict[str, Any], gamma: float) -> tuple[torch.Te
     ids = torch.as_tensor(batch["mission"])
     image, history = obs_tensors(batch["obs"])
     next_image, next_history = obs_tensors(batch["next_obs"])
-    q = net(image, net.encoder(ids), history).gather(1, torch.as_tensor(batch["action"])[:, None]).squeeze(1)
+    goal = net.encoder(ids)
+    q = net(image, goal, history).gather(1, torch.as_tensor(batch["action"])[:, None]).squeeze(1)
     with torch.no_grad():
-        # Double DQN: the online net picks the next action, the target net values it
-        next_action = net(next_image, net.encoder(ids), next_history).argmax(1, keepdim=True)
+        # Double DQN: the online net picks the next action (same mission: its encoding is reused), the target net values it
+        next_action = net(next_image, goal.detach(), next_history).argmax(1, keepdim=True)
         next_q = target(next_image, target.encoder(ids), next_history).gather(1, next_action).squeeze(1)
         done = torch.as_tensor(batch["terminated"]).float()
         y = torch.as_tensor(batch["reward"]) + gamma * (1.0 - done) * next_q
@@ -240,7 +241,8 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     net, table = build_network(cfg.env_id, cfg.encoder, state["instructions"] if state else None)
     target, _ = build_network(cfg.env_id, cfg.encoder, table.strings)
     target.encoder.table = table
-    optimizer = torch.optim.Adam(net.parameters(), lr=cfg.learning_rate, foreach=True)
+    # fused: one kernel for the whole update (measured 1-2 ms faster per step than foreach on 2 cores)
+    optimizer = torch.optim.Adam(net.parameters(), lr=cfg.learning_rate, fused=True)
     buffer = ReplayBuffer(cfg.buffer_size, layout)
     group = teacher_group(ALGOS[cfg.algo]) if ALGOS[cfg.algo] else ()
     if group and cfg.teacher_k != 1:
@@ -332,7 +334,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
         # ---- act (epsilon-greedy over the 16 sub-envs)
         eps = epsilon(cfg, c["frame"])
         ids = torch.as_tensor(table.ids(obs["mission"]))
-        with torch.no_grad():
+        with torch.inference_mode():
             image, history = obs_tensors(obs)
             if recurrent:
                 if rnn_state is not None:

@@ -114,6 +114,10 @@ class GoalEncoding:
     states: torch.Tensor
     mask: torch.Tensor
 
+    def detach(self) -> "GoalEncoding":
+        """The same encoding cut from the autograd graph."""
+        return GoalEncoding(self.summary.detach(), self.states.detach(), self.mask)
+
     def index(self, inverse: torch.Tensor) -> "GoalEncoding":
         """Rows ``inverse`` of an encoding of distinct instructions."""
         return GoalEncoding(self.summary[inverse], self.states[inverse], self.mask[inverse])
