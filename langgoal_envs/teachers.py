@@ -17,7 +17,9 @@ Kinds (appendix D):
 * :class:`Pessimistic` - only undesired achievements, reward 1.
 
 Each teacher gives at most ``k`` pieces of advice (sampled without replacement
-from its candidates; ``k=None`` gives them all). The groups used by the paper
+from its candidates, uniformly unless the family's
+:meth:`Language.advice_weights` says otherwise: Doom draws the object first,
+appendix B.5; ``k=None`` gives them all). The groups used by the paper
 are :data:`ACTRCE` (knowledgeable + discouraging), :data:`ACTRCE_MINUS`
 (optimistic + discouraging) and :data:`PESSIMISTIC` (pre-training).
 """
@@ -48,6 +50,7 @@ class Teacher:
     k: int | None = 1
     name = "teacher"
     reward = 1.0
+    speaks_of_achieved = True  # draws from Language.achieved (else Language.unachieved)
 
     def __post_init__(self) -> None:
         if self.k is not None and (not isinstance(self.k, int) or self.k < 1):
@@ -61,7 +64,13 @@ class Teacher:
         """Advice about the episode whose last step info is ``info``."""
         pool = self.candidates(language, info)
         if self.k is not None and len(pool) > self.k:
-            pool = [pool[i] for i in sorted(rng.choice(len(pool), size=self.k, replace=False))]
+            p = language.advice_weights(pool, info, self.speaks_of_achieved)
+            if p is None:
+                picks = rng.choice(len(pool), size=self.k, replace=False)
+            else:
+                k = min(self.k, int(np.count_nonzero(p)))
+                picks = rng.choice(len(pool), size=k, replace=False, p=p)
+            pool = [pool[i] for i in sorted(picks)]
         return [Advice(g, self.reward) for g in pool]
 
 
@@ -101,6 +110,7 @@ class Discouraging(Teacher):
 
     name = "discouraging"
     reward = 0.0
+    speaks_of_achieved = False
 
     def candidates(self, language: Language, info: Mapping[str, Any]) -> list[str]:
         return language.unachieved(info)

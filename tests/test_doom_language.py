@@ -257,3 +257,57 @@ def test_teacher_kinds_on_the_composition_language(seed, n_reached):
     assert (n_reached == 2) == bool(optimistic) or not knowledgeable
     one = Knowledgeable(k=1).advise(COMPOSE, final, np.random.default_rng(seed))
     assert len(one) == min(1, len(knowledgeable))
+
+
+def _two_stage(language, candidates, final, achieved, rng):
+    """Appendix B.5 written out: an object (or ordered pair) first, then an instruction about it."""
+    import itertools
+
+    objects = language.present(final)
+    reached = list(final["reached"])
+    pool = reached if achieved else [j for j in range(len(objects)) if j not in reached]
+    m = 2 if language.variant == "compose" and len(reached) >= 2 else 1
+    options = []
+    for chosen in itertools.permutations(pool, m):
+        about = [g for g in candidates if len(language.parts(g)) == m
+                 and all(PHRASES[p].describes(o, objects) for p, o in zip(language.parts(g), chosen))]
+        if about:
+            options.append(about)
+    about = options[rng.integers(len(options))]
+    return about[rng.integers(len(about))]
+
+
+@settings(max_examples=12, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(0, 2), st.sampled_from(["single", "compose"]), st.booleans())
+def test_teachers_draw_the_object_first_as_in_appendix_b5(seed, n_reached, variant, achieved):
+    language = SINGLE if variant == "single" else COMPOSE
+    n_reached = min(n_reached, 1 if variant == "single" else 2)
+    if achieved and n_reached == 0:
+        n_reached = 1
+    final = info(_room(seed, 5), tuple(range(n_reached)))
+    candidates = language.achieved(final) if achieved else language.unachieved(final)
+    weights = language.advice_weights(candidates, final, achieved)
+    assert weights.shape == (len(candidates),) and abs(weights.sum() - 1) < 1e-9 and (weights > 0).all()
+    teacher = Knowledgeable() if achieved else Discouraging()
+    rng, reference_rng, n = np.random.default_rng(seed), np.random.default_rng(seed + 1), 3000
+    drawn = [teacher.advise(language, final, rng)[0].instruction for _ in range(n)]
+    reference = [_two_stage(language, candidates, final, achieved, reference_rng) for _ in range(n)]
+    for g, w in zip(candidates, weights):
+        # the teacher's draws and the written-out two-stage draws both follow the weights (4.5 sigma)
+        tolerance = 4.5 * np.sqrt(w * (1 - w) / n) + 1e-9
+        assert abs(drawn.count(g) / n - w) <= tolerance
+        assert abs(reference.count(g) / n - w) <= tolerance
+
+
+def test_an_object_few_instructions_describe_is_spoken_of_as_often():
+    # unreached: a red torch (many instructions describe it) and a skull key (a few)
+    objects = ("RedTorch", "BlueSkull", "GreenArmor", "TallGreenColumn", "YellowCard")
+    final = info(objects, [2, 3, 4])
+    candidates = SINGLE.unachieved(final)
+    weights = dict(zip(candidates, SINGLE.advice_weights(candidates, final, achieved=False)))
+    present = SINGLE.present(final)
+    mass = {j: sum(w for g, w in weights.items() if PHRASES[g].describes(j, present)) for j in (0, 1)}
+    assert mass[0] == pytest.approx(0.5) and mass[1] == pytest.approx(0.5)
+    many = [g for g in candidates if PHRASES[g].describes(0, present)]
+    few = [g for g in candidates if PHRASES[g].describes(1, present)]
+    assert len(many) > len(few)  # so a uniform draw over the candidates would favour the torch

@@ -41,9 +41,10 @@ instructions that describe a present object that was not reached and never
 describe a reached one (with two reached: train compositions whose two parts
 describe two different unreached objects and no reached one). With no object
 reached there is no positive advice and the negative candidates describe any
-present object. Teachers sample uniformly from these candidate lists (the
-paper picks an unreached object first, then an instruction; the candidate set
-is the same). The desired set ``G_d`` is the train split (the missions an
+present object. Teachers draw from these lists in the paper's two stages
+(:meth:`DoomLanguage.advice_weights`): first the object (for "A and B", the
+ordered pair of distinct objects) uniformly among those some candidate
+describes, then uniformly an instruction about it. The desired set ``G_d`` is the train split (the missions an
 agent is asked to perform); teachers speak only ``train`` instructions, so no
 held-out instruction leaks into relabelled data.
 """
@@ -318,6 +319,34 @@ class DoomLanguage(Language):
             t for t in self._train_singles
             if clean(PHRASES[t]) and any(PHRASES[t].describes(j, objects) for j in free)
         ]
+
+    def advice_weights(self, candidates: Sequence[str], info: Mapping[str, Any], achieved: bool) -> np.ndarray:
+        """Appendix B.5's two-stage draw as probabilities over ``candidates``.
+
+        Stage one picks the object the advice is about: a reached one for
+        positive advice, an unreached one for negative advice (an ordered pair
+        of distinct ones for "A and B" advice), uniformly among those that
+        some candidate describes. Stage two picks uniformly among the
+        candidates that describe it. So an object that few instructions
+        describe is spoken of as often as one that many describe.
+        """
+        objects = self.present(info)
+        reached = list(info["reached"])
+        pool = reached if achieved else [j for j in range(len(objects)) if j not in set(reached)]
+        m = 2 if self.variant == "compose" and len(reached) >= 2 else 1
+        phrases = [[PHRASES[p] for p in self.parts(g)] for g in candidates]
+        fits = []
+        for chosen in itertools.permutations(pool, m):
+            fit = [i for i, ps in enumerate(phrases)
+                   if len(ps) == m and all(p.describes(o, objects) for p, o in zip(ps, chosen))]
+            if fit:
+                fits.append(fit)
+        if not fits:
+            raise ValueError(f"no candidate describes the {'reached' if achieved else 'unreached'} objects of {info!r}")
+        weights = np.zeros(len(candidates))
+        for fit in fits:
+            weights[fit] += 1.0 / (len(fits) * len(fit))
+        return weights
 
     def parts(self, instruction: str) -> tuple[str, ...]:
         """The singleton parts of an instruction (one for a singleton, two for "A and B")."""

@@ -238,3 +238,12 @@ class Language(ABC):
     def unachieved(self, info: Mapping[str, Any]) -> list[str]:
         """Desired instructions of the advice pool that ``info`` does not satisfy (discouraging teacher)."""
         return [g for g in self.advice_pool if g in self.desired and not self.satisfied(g, info)]
+
+    def advice_weights(self, candidates: Sequence[str], info: Mapping[str, Any], achieved: bool) -> np.ndarray | None:
+        """Probabilities with which a teacher draws each of ``candidates`` (``None``: uniformly).
+
+        ``achieved`` tells which list they come from (:meth:`achieved` or
+        :meth:`unachieved`). A family whose paper samples advice in stages
+        (Doom: an object first, then an instruction about it) overrides this.
+        """
+        return None
