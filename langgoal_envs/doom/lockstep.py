@@ -107,6 +107,9 @@ class LockstepPool:
         if self._closed:
             raise RuntimeError("the lock-step pool is closed")
         groups = self._split(list(rows))
+        for worker in self._workers:  # a job left running by an interrupted call finishes first
+            while not self._wait_until(lambda w=worker: w.finished == w.posted, None):
+                pass
         busy = []
         for worker, group in zip(self._workers, groups[1:]):
             if not group:
