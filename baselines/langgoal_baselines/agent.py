@@ -7,7 +7,9 @@ factories :func:`actrce_dqn` and :func:`dqn` are registered in the
 
     langgoal evaluate --agent actrce-dqn --env LangGoal/KGW-Single-v0 ...
 
-loads the shipped ACTRCE-DQN checkpoint of that env.
+loads the shipped ACTRCE-DQN checkpoint of that env. One checkpoint is
+shipped per training seed: the protocol hands the factory each submission's
+``training_seed``, so a two-seed entry verifies with the agent of each seed.
 """
 
 from __future__ import annotations
@@ -142,42 +144,44 @@ def load_agent(path: str | Path, name: str | None = None, epsilon: float | None 
     return QAgent(net, table, name or meta.get("name", Path(path).stem), meta, epsilon=eps)
 
 
-def checkpoint_name(env_id: str, algo: str, encoder: str = "gru") -> str:
-    """File name of a shipped reference checkpoint."""
-    return f"{env_id.split('/')[-1]}_{algo}_{encoder}.pt"
+def checkpoint_name(env_id: str, algo: str, encoder: str = "gru", seed: int = 0) -> str:
+    """File name of a shipped reference checkpoint (training seed 0 has no suffix)."""
+    return f"{env_id.split('/')[-1]}_{algo}_{encoder}{'' if seed == 0 else f'_s{seed}'}.pt"
 
 
-def shipped_checkpoint(env_id: str, algo: str, encoder: str = "gru") -> Path:
-    """Path of the reference checkpoint shipped for ``env_id``; a clear error when there is none."""
+def shipped_checkpoint(env_id: str, algo: str, encoder: str = "gru", seed: int = 0) -> Path:
+    """Path of the reference checkpoint shipped for ``env_id`` and training ``seed``; a clear error when there is none."""
     folder = resources.files("langgoal_baselines") / "checkpoints"
-    path = Path(str(folder / checkpoint_name(env_id, algo, encoder)))
+    path = Path(str(folder / checkpoint_name(env_id, algo, encoder, seed)))
     if not path.exists():
         have = sorted(p.name for p in Path(str(folder)).glob("*.pt"))
-        raise FileNotFoundError(f"no shipped {algo}/{encoder} checkpoint for {env_id!r}; shipped: {have}")
+        raise FileNotFoundError(f"no shipped {algo}/{encoder} checkpoint for {env_id!r}, training seed {seed}; shipped: {have}")
     return path
 
 
 def ship(source: str | Path, folder: str | Path | None = None, half: bool = False) -> Path:
     """Copy an agent (a run folder's ``agent.pt``, or any agent/checkpoint file) into the shipped checkpoints.
 
-    Full precision by default, so the shipped agent reproduces its leaderboard
-    entry episode for episode (``langgoal leaderboard verify``); ``half=True``
-    halves the size but changes a few greedy actions (8 of 4,000 episodes on KGW-Single).
+    The file is named after the agent's env, algo, encoder and training
+    seed (its metadata). Full precision by default, so the shipped agent
+    reproduces its leaderboard entry episode for episode (``langgoal
+    leaderboard verify``); ``half=True`` halves the size but changes a few
+    greedy actions (8 of 4,000 episodes on KGW-Single).
     """
     source = Path(source)
     agent = load_agent(source / "agent.pt" if source.is_dir() else source)
     meta = agent.metadata
     folder = Path(folder) if folder else Path(str(resources.files("langgoal_baselines") / "checkpoints"))
-    out = folder / checkpoint_name(meta["env_id"], meta["algo"], meta["encoder"])
+    out = folder / checkpoint_name(meta["env_id"], meta["algo"], meta["encoder"], int(meta.get("seed", 0)))
     save_agent(out, agent.net, agent.table, meta, half=half)
     return out
 
 
-def actrce_dqn(env_id: str) -> QAgent:
-    """Entry point ``actrce-dqn``: the shipped ACTRCE-DQN (GRU) agent of ``env_id``."""
-    return load_agent(shipped_checkpoint(env_id, "actrce"), name="actrce-dqn")
+def actrce_dqn(env_id: str, training_seed: int | None = None) -> QAgent:
+    """Entry point ``actrce-dqn``: the shipped ACTRCE-DQN (GRU) agent of ``env_id`` (training seed 0 by default)."""
+    return load_agent(shipped_checkpoint(env_id, "actrce", seed=training_seed or 0), name="actrce-dqn")
 
 
-def dqn(env_id: str) -> QAgent:
-    """Entry point ``dqn``: the shipped DQN (GRU, no advice) agent of ``env_id``."""
-    return load_agent(shipped_checkpoint(env_id, "dqn"), name="dqn")
+def dqn(env_id: str, training_seed: int | None = None) -> QAgent:
+    """Entry point ``dqn``: the shipped DQN (GRU, no advice) agent of ``env_id`` (training seed 0 by default)."""
+    return load_agent(shipped_checkpoint(env_id, "dqn", seed=training_seed or 0), name="dqn")
