@@ -269,6 +269,17 @@ def test_entry_points_load_the_shipped_agents():
         shipped_checkpoint(SINGLE, "actrce", "pretrained")
 
 
+def test_shipped_agents_are_per_training_seed():
+    """The protocol passes each training seed to the factory: a two-seed entry gets each seed's own agent."""
+    from langgoal_baselines.agent import actrce_dqn
+
+    first, second = actrce_dqn(SINGLE), actrce_dqn(SINGLE, training_seed=1)
+    assert (first.metadata["seed"], second.metadata["seed"]) == (0, 1)
+    assert any(not torch.equal(a, b) for a, b in zip(first.net.state_dict().values(), second.net.state_dict().values()))
+    with pytest.raises(FileNotFoundError, match="training seed 7"):
+        actrce_dqn(SINGLE, training_seed=7)
+
+
 def test_ship_stores_half_precision_that_acts_alike(actrce_run, tmp_path):
     from langgoal_baselines.agent import q_values, ship
 
