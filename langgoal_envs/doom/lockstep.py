@@ -108,8 +108,7 @@ class LockstepPool:
             raise RuntimeError("the lock-step pool is closed")
         groups = self._split(list(rows))
         for worker in self._workers:  # a job left running by an interrupted call finishes first
-            while not self._wait_until(lambda w=worker: w.finished == w.posted, None):
-                pass
+            self._join(worker)
         busy = []
         for worker, group in zip(self._workers, groups[1:]):
             if not group:
@@ -125,8 +124,7 @@ class LockstepPool:
         except BaseException as e:
             mine, error = [], e
         for worker in busy:
-            while not self._wait_until(lambda w=worker: w.finished == w.posted, None):
-                pass
+            self._join(worker)
             error = error or worker.error
         if error is not None:
             raise error
@@ -134,6 +132,11 @@ class LockstepPool:
         for worker in busy:
             out.extend(worker.results)
         return out
+
+    def _join(self, worker: _Worker) -> None:
+        """Wait (spin, then block) until ``worker`` has finished every job posted to it."""
+        while not self._wait_until(lambda: worker.finished == worker.posted, None):
+            pass
 
     def _split(self, rows: list[tuple]) -> list[list[tuple]]:
         n = len(self._workers) + 1

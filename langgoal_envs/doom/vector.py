@@ -7,9 +7,9 @@ ViZDoom releases the GIL while an engine renders, so N engines run on N
 cores from one Python process, without the pickling and pipes of
 ``AsyncVectorEnv``. The threads hand work over by spinning briefly before
 they block (:mod:`langgoal_envs.doom.lockstep`): a thread wake-up on an idle
-virtual core costs about as much as a Doom step. Sub-env ``i`` of a reset with ``seed=s`` follows exactly
-the trajectory of a ``DoomRoomEnv`` reset with seed ``s + i`` (as
-``SyncVectorEnv`` seeds its sub-envs).
+virtual core costs about as much as a Doom step. Sub-env ``i`` of a reset
+with ``seed=s`` follows exactly the trajectory of a ``DoomRoomEnv`` reset
+with seed ``s + i`` (as ``SyncVectorEnv`` seeds its sub-envs).
 
 Autoreset follows Gymnasium 1.x ``NEXT_STEP``: the step after an episode ends
 resets that sub-env, ignores its action and returns the first observation of
@@ -18,8 +18,8 @@ the new episode with reward 0 and both flags false.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 import os
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
