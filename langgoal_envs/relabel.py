@@ -12,8 +12,13 @@ Typical use with any replay buffer::
 
 Each relabelled goal keeps the episode's states and actions, replaces the
 mission with the advice and recomputes every step's reward with the env's own
-reward rule (:meth:`Language.compute_reward`), so a relabelled trajectory is
+reward rule (:meth:`Language.relabelled`), so a relabelled trajectory is
 exactly what the env would have produced had the advice been the mission.
+Where an action's effect depends on the mission (KGW-Compose's ``flag`` ends
+the episode only when the mission is accomplished) the relabelled trajectory
+is the played one up to where the advice's episode would have ended, and
+terminates there: use ``len(goal)`` and ``goal.terminated``, not the played
+episode's.
 """
 
 from __future__ import annotations
@@ -88,20 +93,28 @@ class Episode:
 
 @dataclass(frozen=True)
 class RelabelledGoal:
-    """The episode under another mission: ``advice`` and the per-step ``rewards`` it earns."""
+    """The episode under another mission: ``advice``, and per kept step the ``rewards`` and ``terminated`` flags.
+
+    ``len(goal)`` steps are kept: all of the played episode's, or fewer where
+    the advice's episode would have ended earlier (see :meth:`Language.relabelled`).
+    """
 
     advice: Advice
     rewards: np.ndarray
+    terminated: np.ndarray
 
     @property
     def mission(self) -> str:
         return self.advice.instruction
 
+    def __len__(self) -> int:
+        return len(self.rewards)
+
     def transitions(self, episode: Episode) -> Iterator[tuple[dict[str, Any], Any, float, dict[str, Any], bool]]:
-        """``(obs, action, reward, next_obs, terminated)`` per step with the mission replaced."""
-        obs = [{**o, "mission": self.mission} for o in episode.observations]
-        for t in range(len(episode)):
-            yield obs[t], episode.actions[t], float(self.rewards[t]), obs[t + 1], episode.terminated[t]
+        """``(obs, action, reward, next_obs, terminated)`` per kept step with the mission replaced."""
+        obs = [{**o, "mission": self.mission} for o in episode.observations[: len(self) + 1]]
+        for t in range(len(self)):
+            yield obs[t], episode.actions[t], float(self.rewards[t]), obs[t + 1], bool(self.terminated[t])
 
 
 def relabel(
@@ -114,9 +127,14 @@ def relabel(
 ) -> list[RelabelledGoal]:
     """The teacher group's advice on ``episode`` as relabelled goals (none once the budget is spent).
 
-    Rewards come from the env's own rule; an advice whose recomputed rewards
-    contradict the teacher (a positive advice that earns nothing, a negative
-    one that earns a reward) raises, since it means a teacher or a rule is wrong.
+    Rewards come from the env's own rule. Teachers judge the episode as it was
+    played, so an advice whose rewards over the played steps contradict the
+    teacher (a positive advice that earns nothing, a negative one that earns a
+    reward) raises, since it means a teacher or a rule is wrong. The relabelled
+    goal itself follows the env's dynamics under the advice, which may end it
+    earlier (a ``flag``); that can turn a negative advice into a success, e.g.
+    "Reach red goal and Avoid any lava" when the agent flagged on the red goal
+    and walked into lava later.
     """
     if not episode.done:
         raise ValueError("relabel needs a finished episode (its last step terminated or truncated)")
@@ -129,6 +147,7 @@ def relabel(
             raise AssertionError(
                 f"advice {advice} disagrees with the reward rule (rewards {rewards.tolist()}) for mission {episode.mission!r}"
             )
-        out.append(RelabelledGoal(advice, rewards))
+        rewards, terminated = language.relabelled(advice.instruction, episode.actions, episode.infos, episode.terminated)
+        out.append(RelabelledGoal(advice, rewards, terminated))
     return out
 

@@ -111,6 +111,33 @@ def test_relabelled_transitions_carry_advice_and_recomputed_rewards(actrce_run):
     assert positive >= summary["episodes"]  # every knowledgeable advice earns 1
 
 
+def test_relabelled_compose_episodes_end_where_a_flag_ends_the_advice(tmp_path):
+    """A flag ends an episode only if its mission then holds; the stored advice copies follow that rule.
+
+    Checked from the stored data alone: a flag transition terminates exactly when the
+    copy's mission holds with the episode ended, given what the history vector says
+    was reached, or when lava / a second goal ended it anyway.
+    """
+    summary = train(Config(env_id=COMPOSE, algo="actrce", **{**TINY, "total_frames": 1_500, "learning_starts": 10**9}), tmp_path,
+                    progress=False)
+    state = torch.load(tmp_path / "checkpoint.pt", map_location="cpu", weights_only=False)
+    buf, strings = state["buffer"], state["instructions"]
+    assert buf["added"] == buf["size"]
+    language = kgw_language("compose")
+    from langgoal_envs.kgw.rules import ENDED_BIT, FLAG, TERMINATES
+
+    flags = np.flatnonzero(buf["action"][: buf["size"]] == FLAG)
+    assert len(flags) > 100  # epsilon is near 1 early on: about a fifth of the actions flag
+    shortened = 0
+    for i in flags:
+        mask = int(np.dot(buf["next_obs"]["history"][i], 1 << np.arange(6)))
+        holds = language.table[language.index(strings[int(buf["mission"][i])]), mask | ENDED_BIT]
+        assert bool(buf["terminated"][i]) == bool(holds or TERMINATES["compose"][mask])
+    for e in _episodes(buf):
+        shortened += not buf["terminated"][e.stop - 1] and e.stop - e.start < 50
+    assert summary["advice_episodes"] > 0 and shortened > 0  # some copies end where only the played mission's flag ended
+
+
 def test_dqn_stores_only_its_own_missions(tmp_path):
     summary = train(Config(env_id=SINGLE, algo="dqn", **{**TINY, "total_frames": 1_000}), tmp_path, progress=False)
     state = torch.load(tmp_path / "checkpoint.pt", map_location="cpu", weights_only=False)

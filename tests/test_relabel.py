@@ -43,26 +43,66 @@ def test_budget_validation():
         AdviceBudget(fraction=0.1)
 
 
+def replay(env_id: str, seed: int, mission: str, actions: list[int]) -> tuple[list[float], list[bool], bool]:
+    """The played actions re-run in a fresh env under ``mission``: rewards, terminated flags, whether it ended."""
+    env = gym.make(env_id)
+    env.reset(seed=seed, options={"mission": mission})
+    rewards, flags = [], []
+    for action in actions:
+        _, reward, terminated, truncated, _ = env.step(action)
+        rewards.append(reward)
+        flags.append(terminated)
+        if terminated or truncated:
+            return rewards, flags, True
+    return rewards, flags, False
+
+
 @pytest.mark.parametrize("env_id", ["LangGoal/KGW-Single-v0", "LangGoal/KGW-Compose-v0"])
-def test_transitions_replace_the_mission_and_rewards(env_id):
-    for seed in range(30):
+def test_transitions_are_what_the_env_does_under_the_advice(env_id):
+    """Each relabelled goal is the episode the env plays with the advice as mission and the same actions."""
+    cut = goes_on = 0
+    for seed in range(40):
         env, episode = record(env_id, seed, seed)
         language = env.unwrapped.language
         goals = relabel(episode, language, (Knowledgeable(k=None), Discouraging(k=None)), np.random.default_rng(seed))
         assert goals  # discouraging always has something to say
         for goal in goals:
+            rewards, flags, ended = replay(env_id, seed, goal.mission, episode.actions)
             transitions = list(goal.transitions(episode))
-            assert len(transitions) == len(episode)
-            rewards = [r for _, _, r, _, _ in transitions]
-            np.testing.assert_array_equal(rewards, env.unwrapped.compute_reward(goal.mission, episode.infos))
-            assert sum(rewards) == goal.advice.reward  # 1 for positive advice, 0 for negative
+            assert len(transitions) == len(goal) == len(rewards)
+            assert [r for _, _, r, _, _ in transitions] == rewards == goal.rewards.tolist()
+            assert [d for _, _, _, _, d in transitions] == flags == goal.terminated.tolist()
+            cut += len(goal) < len(episode)
+            goes_on += not ended  # a flag ended only the played mission's episode
             for t, (obs, action, reward, next_obs, done) in enumerate(transitions):
                 assert obs["mission"] == next_obs["mission"] == goal.mission
                 np.testing.assert_array_equal(obs["image"], episode.observations[t]["image"])
                 np.testing.assert_array_equal(next_obs["image"], episode.observations[t + 1]["image"])
-                assert action == episode.actions[t] and done == episode.terminated[t]
+                assert action == episode.actions[t]
             # the original episode is untouched
             assert episode.observations[0]["mission"] == episode.infos[0]["mission"]
+    # random play flags often enough that some advice ends an episode early in compose, never in single
+    assert (cut > 0) == (env_id == "LangGoal/KGW-Compose-v0")
+    assert (goes_on > 0) == (env_id == "LangGoal/KGW-Compose-v0")
+
+
+def test_a_flag_ends_the_relabelled_episode_where_the_advice_holds():
+    """Flagging on the spot: nothing happens under the played mission, success under "Avoid ... and Avoid ..."."""
+    env = gym.make("LangGoal/KGW-Compose-v0")
+    obs, _ = env.reset(seed=0, options={"mission": "Reach red goal and Reach blue goal"})
+    episode = Episode(observations=[obs])
+    while not episode.done:
+        obs, reward, terminated, truncated, info = env.step(4)  # flag
+        episode.add(4, obs, reward, terminated, truncated, info)
+    assert len(episode) == 50 and episode.truncated[-1] and sum(episode.rewards) == 0
+    goals = relabel(episode, env.unwrapped.language, (Knowledgeable(k=None),), np.random.default_rng(0))
+    assert sorted(g.mission for g in goals) == ["Avoid any goal and Avoid any lava", "Avoid any lava and Avoid any goal"]
+    for goal in goals:  # the first flag would have ended them with success
+        assert len(goal) == 1 and goal.rewards.tolist() == [1.0] and goal.terminated.tolist() == [True]
+    # single-goal KGW has no mission-dependent action: every step is kept
+    env, episode = record("LangGoal/KGW-Single-v0", 0)
+    rewards, flags = env.unwrapped.language.relabelled("Avoid any goal", episode.actions, episode.infos, episode.terminated)
+    assert len(rewards) == len(episode) and flags.tolist() == episode.terminated
 
 
 def test_relabelling_the_episode_with_its_own_mission_reproduces_its_rewards():

@@ -362,7 +362,9 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
                 flags = np.asarray(episode.terminated)
                 buffer.add_episode(arrays, acts, np.asarray(episode.rewards, dtype=np.float32), flags, table.id(episode.mission))
                 for goal in relabel(episode, language, group, advice_rng, budget, c["frame"]) if group else ():
-                    buffer.add_episode(arrays, acts, goal.rewards, flags, table.id(goal.mission))
+                    n = len(goal)  # fewer steps where the advice's episode would have ended earlier (a flag)
+                    kept = {k: v[: n + 1] for k, v in arrays.items()}
+                    buffer.add_episode(kept, acts[:n], goal.rewards, goal.terminated, table.id(goal.mission))
                     c["advice"] += 1
                 recent.append(float(sum(episode.rewards) > 0))
                 c["episodes"] += 1

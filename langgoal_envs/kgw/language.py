@@ -25,14 +25,14 @@ appendix A, not the two "Avoid" singletons. Every ordered pair is included (``A 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from functools import cache
 from typing import Any
 
 import numpy as np
 
 from langgoal_envs.language.base import Language, SplitData
-from langgoal_envs.kgw.rules import COLOURS, ENDED_BIT, GOAL_BITS, LAVA_BITS, N_CODES
+from langgoal_envs.kgw.rules import COLOURS, ENDED_BIT, FLAG, GOAL_BITS, LAVA_BITS, N_CODES, TERMINATES
 
 #: Synonyms for KGW words, taken from the paper's table (appendix B.4) where a
 #: word exists in both, plus "target" and "magma" for the KGW-only nouns.
@@ -137,6 +137,33 @@ class KGWLanguage(Language):
 
     def satisfied(self, instruction: str, info: Mapping[str, Any]) -> bool:
         return bool(self.table[self.index(instruction), self.code(info)])
+
+    def relabelled(
+        self, instruction: str, actions: Sequence[Any], infos: Sequence[Mapping[str, Any]], terminated: Sequence[bool]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """As the base rule, except for the compose ``flag``, which ends an episode only if its mission then holds.
+
+        So under a hindsight mission the played episode ends at the first flag
+        where that mission holds (terminated, even on a step the played mission
+        only truncated); and a played episode that a flag ended goes on under a
+        mission that does not hold there: its last step is kept but no longer
+        terminates (the recording stops, as a truncation would). Its reward
+        stays 0 either way: such a mission does not hold with the episode ended,
+        so it does not hold without.
+        """
+        if self.variant != "compose":
+            return super().relabelled(instruction, actions, infos, terminated)
+        row = self.table[self.index(instruction)]
+        for t, (action, info) in enumerate(zip(actions, infos)):
+            if int(action) == FLAG and row[int(info["achieved_mask"]) | ENDED_BIT]:
+                kept = [*infos[:t], {**infos[t], "ended": True}]
+                flags = np.asarray(terminated[: t + 1], dtype=bool)
+                flags[-1] = True
+                return self.compute_reward(instruction, kept), flags
+        flags = np.asarray(terminated, dtype=bool)
+        if flags[-1] and int(actions[-1]) == FLAG and not TERMINATES["compose"][int(infos[-1]["achieved_mask"])]:
+            flags[-1] = False  # only the played mission's flag ended it
+        return self.compute_reward(instruction, infos), flags
 
 
 @cache

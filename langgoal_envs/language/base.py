@@ -230,6 +230,20 @@ class Language(ABC):
             before = now
         return rewards
 
+    def relabelled(
+        self, instruction: str, actions: Sequence[Any], infos: Sequence[Mapping[str, Any]], terminated: Sequence[bool]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The played episode as the env would have run it with ``instruction`` as its mission.
+
+        Takes the played steps' actions, infos and ``terminated`` flags; returns
+        the rewards and ``terminated`` flags of the steps that run keeps. It ends
+        earlier where an action ends an episode only for some missions
+        (KGW-Compose's ``flag``), and its last step then terminates. By default
+        the dynamics do not depend on the mission: every step is kept, with
+        :meth:`compute_reward`'s rewards and the played flags.
+        """
+        return self.compute_reward(instruction, infos), np.asarray(terminated, dtype=bool)
+
     # ------------------------------------------------------------- teachers
     def achieved(self, info: Mapping[str, Any]) -> list[str]:
         """Instructions of the advice pool that ``info`` satisfies (knowledgeable teacher's candidates)."""
