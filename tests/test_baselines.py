@@ -252,6 +252,28 @@ def test_compose_net_attends_over_words():
         net(torch.as_tensor(obs["image"]), goal)
 
 
+@pytest.mark.parametrize("env_id", [SINGLE, COMPOSE])
+def test_kgw_nets_see_every_cell(env_id):
+    """Moving one tile anywhere on the grid changes the Q-values (no cell falls between strides)."""
+    torch.manual_seed(0)
+    net, table = build_network(env_id, "gru")
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=0)
+    image = torch.rand(1, 9, 9, 7)
+    goal = net.encoder(torch.as_tensor(table.ids([obs["mission"]])))
+    history = torch.as_tensor(obs["history"])[None] if "history" in obs else None
+    with torch.no_grad():
+        q0 = net(image, goal, history)
+        unseen = []
+        for r in range(9):
+            for c in range(9):
+                changed = image.clone()
+                changed[0, r, c] += 1.0
+                if torch.equal(net(changed, goal, history), q0):
+                    unseen.append((r, c))
+    assert unseen == []
+
+
 def test_doom_net_sequential_minibatch_loss_trains():
     table = InstructionTable(kgw_language("single"), ["Reach red goal", "Reach blue lava"])
     net, target = (DoomNet(make_encoder("gru", table, 256), 3, height=60, width=108) for _ in range(2))

@@ -13,11 +13,15 @@ Choices where appendix C is silent or contradicts itself:
   language LSTM (hidden 128) is the goal encoder's job here (GRU by default,
   section 4.2).
 * :class:`KGWComposeNet`: "32 of 3x1 kernel with stride 2" is read as a
-  (3, 1) kernel, stride 2, padding (1, 0): 9x9 -> 5x5. The attention query is
+  (3, 1) kernel with stride 2 along its length 3 and 1 across, padding
+  (1, 0): 9x9 -> 5x9. Stride 2 across a width-1 kernel as well would skip
+  every other column of the grid: the agent and the goals there would be
+  invisible (measured: such a net had the same Q-values whatever stood in
+  columns 1, 3, 5, 7, and did not learn in 950k frames). The attention query is
   the preprocessed observation (flattened) concatenated with the history
   vector, projected to the word-state size; Luong's "general" score
   ``h_s^T W q``. Each of the two gated convs (64 maps, 3x3, stride 2, padding
-  1: 5 -> 3 -> 2) has its own sigmoid gate computed from the context vector.
+  1: 5x9 -> 3x5 -> 2x3) has its own sigmoid gate computed from the context vector.
 * :class:`DoomNet`: Chaplot et al.'s gated-attention net with a linear Q
   head, no dueling (appendix C): convs 128x8x8/4, 64x4x4/2, 64x4x4/2 (no
   padding; 168x300 -> 8x17), a 64-unit sigmoid gate from the goal summary
@@ -91,7 +95,7 @@ class KGWComposeNet(nn.Module):
         self.encoder = encoder
         self.pre = nn.Sequential(
             nn.Conv2d(channels, 32, 1, 1), nn.ReLU(),
-            nn.Conv2d(32, 32, (3, 1), 2, (1, 0)), nn.ReLU(),
+            nn.Conv2d(32, 32, (3, 1), (2, 1), (1, 0)), nn.ReLU(),  # stride 1 across: no column skipped
         )
         with torch.no_grad():
             pre_flat = self.pre(torch.zeros(1, channels, size, size)).numel()
