@@ -142,12 +142,13 @@ def relabel(
         return []
     out = []
     for advice in advise(group, language, episode.infos[-1], rng):
-        rewards = language.compute_reward(advice.instruction, episode.infos)
-        if (rewards.sum() > 0) != (advice.reward > 0):
-            raise AssertionError(
-                f"advice {advice} disagrees with the reward rule (rewards {rewards.tolist()}) for mission {episode.mission!r}"
-            )
         rewards, terminated = language.relabelled(advice.instruction, episode.actions, episode.infos, episode.terminated)
+        # a copy of every played step has the played rewards; only a shortened one needs them recomputed
+        played = rewards if len(rewards) == len(episode) else language.compute_reward(advice.instruction, episode.infos)
+        if (played.sum() > 0) != (advice.reward > 0):
+            raise AssertionError(
+                f"advice {advice} disagrees with the reward rule (rewards {played.tolist()}) for mission {episode.mission!r}"
+            )
         out.append(RelabelledGoal(advice, rewards, terminated))
     return out
 
