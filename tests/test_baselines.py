@@ -23,7 +23,7 @@ import torch
 import langgoal_envs  # noqa: F401
 from langgoal_baselines.agent import QAgent, build_network, load_agent
 from langgoal_baselines.buffer import ReplayBuffer
-from langgoal_baselines.dqn import Config, epsilon, recurrent_dqn_loss, train
+from langgoal_baselines.dqn import Config, advice_teachers, epsilon, recurrent_dqn_loss, train
 from langgoal_baselines.encoders import InstructionTable, UnseenInstructionError, make_encoder, trained_instructions
 from langgoal_baselines.networks import DoomNet, KGWComposeNet
 from langgoal_envs.kgw.language import kgw_language
@@ -183,6 +183,25 @@ def test_resume_after_kill_loses_nothing_before_the_checkpoint(tmp_path):
     summary = json.loads((run / "summary.json").read_text())
     assert summary["frames"] >= 5000 and summary["updates"] > saved["counters"]["updates"]
     assert (run / "curve.png").stat().st_size > 0
+
+
+def test_teacher_k_zero_relabels_with_every_achieved_description():
+    """teacher_k=0: one advice copy per description of what was achieved (section 3); discouraging keeps its own k."""
+    language = kgw_language("compose")
+    info = {"achieved_mask": 0b000001, "ended": True}  # reached the red goal only, then the episode ended
+    achieved = language.achieved(info)
+    assert "Reach red goal" in achieved and len(achieved) >= 5
+    rng = np.random.default_rng(0)
+    know, disc = advice_teachers(Config(env_id=COMPOSE, algo="actrce", teacher_k=0))
+    assert [a.instruction for a in know.advise(language, info, rng)] == achieved
+    assert len(disc.advise(language, info, rng)) == 1
+    know, disc = advice_teachers(Config(env_id=COMPOSE, algo="actrce", teacher_k=2, discouraging_k=3))
+    assert len(know.advise(language, info, rng)) == 2 and len(disc.advise(language, info, rng)) == 3
+    assert advice_teachers(Config(algo="dqn", teacher_k=0)) == ()
+    with pytest.raises(ValueError, match="teacher_k=-1"):
+        Config(teacher_k=-1)
+    with pytest.raises(ValueError, match="discouraging_k=-2"):
+        Config(discouraging_k=-2)
 
 
 def test_epsilon_schedule():

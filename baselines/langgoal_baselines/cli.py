@@ -40,9 +40,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-submission", action="store_true", help="skip the final protocol evaluation and submission file")
     for name in ("learning_rate", "buffer_size", "batch_size", "gamma", "train_every", "target_sync_frames", "learning_starts",
-                 "eps_frames", "teacher_k", "eval_every", "eval_episodes", "log_every", "checkpoint_every", "threads", "num_envs"):
+                 "eps_frames", "teacher_k", "discouraging_k", "eval_every", "eval_episodes", "log_every", "checkpoint_every", "threads", "num_envs"):
         value = getattr(d, name)
-        p.add_argument("--" + name.replace("_", "-"), type=type(value), default=value, help=f"(default {value})")
+        note = {"teacher_k": "advice per episode from each teacher of achieved goals, 0 = all; KGW-Compose uses 0. ",
+                "discouraging_k": "advice per episode from the discouraging teacher, 0 = all. "}.get(name, "")
+        p.add_argument("--" + name.replace("_", "-"), type=type(value), default=value, help=f"{note}(default {value})")
     return p
 
 
@@ -52,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
         env_id=args.env, algo=args.algo, encoder=args.encoder, total_frames=args.frames, seed=args.seed,
         advice_fraction=args.advice_fraction, init_from=args.init_from,
         **{k: getattr(args, k) for k in ("learning_rate", "buffer_size", "batch_size", "gamma", "train_every", "target_sync_frames",
-                                         "learning_starts", "eps_frames", "teacher_k", "eval_every", "eval_episodes", "log_every",
+                                         "learning_starts", "eps_frames", "teacher_k", "discouraging_k", "eval_every", "eval_episodes", "log_every",
                                          "checkpoint_every", "threads", "num_envs")},
     )
     run_dir = Path(args.run_dir or f"runs/{cfg.env_id.split('/')[-1]}-{cfg.algo}-{cfg.encoder}-s{cfg.seed}")

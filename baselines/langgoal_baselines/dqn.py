@@ -75,7 +75,12 @@ class Config:
     eps_end: float = 0.01
     eps_frames: int = 10_000
     advice_fraction: float = 1.0  # advice only in the first fraction of frames (1.0, 0.1, 0.01)
-    teacher_k: int = 1  # pieces of advice per teacher and episode
+    # Pieces of advice per episode from each teacher that describes what was achieved (knowledgeable,
+    # optimistic, pessimistic) and from the discouraging teacher; 0 = every candidate. Section 3 makes
+    # "each different description of the goal" its own teacher: KGW-Compose needs that (teacher_k=0),
+    # since one episode there fits ~7 descriptions and one of them alone was too little (measured).
+    teacher_k: int = 1
+    discouraging_k: int = 1
     eval_every: int = 100_000  # frames between MT evaluations
     eval_episodes: int = 240
     log_every: int = 10_000
@@ -88,6 +93,9 @@ class Config:
             raise ValueError(f"algo={self.algo!r}; choose one of {tuple(ALGOS)}")
         if self.total_frames < 1 or self.num_envs < 1 or self.train_every < 1:
             raise ValueError("total_frames, num_envs and train_every must be positive")
+        for name in ("teacher_k", "discouraging_k"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name}={getattr(self, name)!r}; it must be >= 0 (0: every candidate)")
         if not 0.0 <= self.advice_fraction <= 1.0:
             raise ValueError(f"advice_fraction={self.advice_fraction!r}; it must be in [0, 1]")
 
@@ -95,6 +103,14 @@ class Config:
 def epsilon(cfg: Config, frame: int) -> float:
     """Linear decay from ``eps_start`` to ``eps_end`` over ``eps_frames`` frames, then constant."""
     return cfg.eps_end + (cfg.eps_start - cfg.eps_end) * max(0.0, 1.0 - frame / cfg.eps_frames)
+
+
+def advice_teachers(cfg: Config) -> tuple:
+    """The run's teacher group, each teacher giving ``teacher_k`` / ``discouraging_k`` pieces of advice (0: all)."""
+    name = ALGOS[cfg.algo]
+    if name is None:
+        return ()
+    return tuple(type(t)(k=(cfg.teacher_k if t.speaks_of_achieved else cfg.discouraging_k) or None) for t in teacher_group(name))
 
 
 def obs_layout(space: gym.spaces.Dict) -> dict[str, tuple[tuple[int, ...], Any]]:
@@ -244,9 +260,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     # fused: one kernel for the whole update (measured 1-2 ms faster per step than foreach on 2 cores)
     optimizer = torch.optim.Adam(net.parameters(), lr=cfg.learning_rate, fused=True)
     buffer = ReplayBuffer(cfg.buffer_size, layout)
-    group = teacher_group(ALGOS[cfg.algo]) if ALGOS[cfg.algo] else ()
-    if group and cfg.teacher_k != 1:
-        group = tuple(type(t)(k=cfg.teacher_k) for t in group)
+    group = advice_teachers(cfg)
     budget = AdviceBudget(cfg.advice_fraction, cfg.total_frames)
     rng = np.random.default_rng(cfg.seed)  # actions, minibatches
     advice_rng = np.random.default_rng([cfg.seed, 1])  # teachers' sampling
