@@ -293,6 +293,20 @@ def test_kgw_nets_see_every_cell(env_id):
     assert unseen == []
 
 
+def test_compose_net_q_head_reads_the_history():
+    """Each history bit changes the Q-values even where attention cannot carry it (one goal state: weight 1)."""
+    torch.manual_seed(0)
+    net, table = build_network(COMPOSE, "onehot")
+    obs, _ = gym.make(COMPOSE).reset(seed=0)
+    goal = net.encoder(torch.as_tensor(table.ids([obs["mission"]])))
+    assert goal.states.shape[1] == 1
+    image = torch.as_tensor(obs["image"])[None]
+    with torch.no_grad():
+        q0 = net(image, goal, torch.zeros(1, 6))
+        for bit in range(6):
+            assert not torch.allclose(net(image, goal, torch.eye(6)[bit : bit + 1]), q0), bit
+
+
 def test_doom_net_sequential_minibatch_loss_trains():
     table = InstructionTable(kgw_language("single"), ["Reach red goal", "Reach blue lava"])
     net, target = (DoomNet(make_encoder("gru", table, 256), 3, height=60, width=108) for _ in range(2))

@@ -22,6 +22,13 @@ Choices where appendix C is silent or contradicts itself:
   vector, projected to the word-state size; Luong's "general" score
   ``h_s^T W q``. Each of the two gated convs (64 maps, 3x3, stride 2, padding
   1: 5x9 -> 3x5 -> 2x3) has its own sigmoid gate computed from the context vector.
+  The history vector also goes into the Q head, next to the gated features
+  (the appendix uses it only in the attention query). A goal in KGW-Compose is
+  rewarded once, when reached, and the episode goes on, so after "Reach red goal"
+  is achieved every action is worth 0 while the grid looks the same as before.
+  Through the query alone the net did not learn that (measured: 0.12 MT at 800k
+  frames, Q 1.37 for stepping onto the goal, whose true value is 1), and the
+  over-valued states made the ``flag`` no-op the greedy choice.
 * :class:`DoomNet`: Chaplot et al.'s gated-attention net with a linear Q
   head, no dueling (appendix C): convs 128x8x8/4, 64x4x4/2, 64x4x4/2 (no
   padding; 168x300 -> 8x17), a 64-unit sigmoid gate from the goal summary
@@ -107,7 +114,8 @@ class KGWComposeNet(nn.Module):
         self.gate2 = nn.Linear(encoder.state_dim, 64)
         with torch.no_grad():
             flat = self.conv2(self.conv1(self.pre(torch.zeros(1, channels, size, size)))).numel()
-        self.head = nn.Sequential(nn.Linear(flat, 256), nn.ReLU(), nn.Linear(256, n_actions))
+        # the history also feeds the Q head (see the module docstring)
+        self.head = nn.Sequential(nn.Linear(flat + history, 256), nn.ReLU(), nn.Linear(256, n_actions))
         he_init(self.pre, self.conv1, self.conv2, self.head[0])
 
     def attend(self, x: torch.Tensor, goal: GoalEncoding, history: torch.Tensor) -> torch.Tensor:
@@ -124,7 +132,7 @@ class KGWComposeNet(nn.Module):
         context = self.attend(x, goal, history)
         x = F.relu(self.conv1(x)) * torch.sigmoid(self.gate1(context))[:, :, None, None]
         x = F.relu(self.conv2(x)) * torch.sigmoid(self.gate2(context))[:, :, None, None]
-        return self.head(x.flatten(1))
+        return self.head(torch.cat([x.flatten(1), history.float()], dim=1))
 
 
 class DoomNet(nn.Module):
