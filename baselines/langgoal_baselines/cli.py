@@ -25,6 +25,12 @@ from langgoal_baselines.dqn import ALGOS, Config, train
 from langgoal_baselines.encoders import ENCODERS
 
 
+#: Config fields exposed as ``--flag`` options with their defaults.
+TUNED = ("learning_rate", "buffer_size", "batch_size", "gamma", "train_every", "target_sync_frames", "learning_starts",
+         "eps_frames", "teacher_k", "discouraging_k", "eval_every", "eval_episodes", "log_every", "checkpoint_every", "threads",
+         "num_envs")
+
+
 def parser() -> argparse.ArgumentParser:
     d = Config()
     p = argparse.ArgumentParser(prog="langgoal-train", description="Train ACTRCE-DQN / DQN on a LangGoal env.")
@@ -39,8 +45,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--init-from", default="", help="start from the weights of this agent.pt/checkpoint.pt (pre-training)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-submission", action="store_true", help="skip the final protocol evaluation and submission file")
-    for name in ("learning_rate", "buffer_size", "batch_size", "gamma", "train_every", "target_sync_frames", "learning_starts",
-                 "eps_frames", "teacher_k", "discouraging_k", "eval_every", "eval_episodes", "log_every", "checkpoint_every", "threads", "num_envs"):
+    for name in TUNED:
         value = getattr(d, name)
         note = {"teacher_k": "advice per episode from each teacher of achieved goals, 0 = all; KGW-Compose uses 0. ",
                 "discouraging_k": "advice per episode from the discouraging teacher, 0 = all. "}.get(name, "")
@@ -53,9 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg = Config(
         env_id=args.env, algo=args.algo, encoder=args.encoder, total_frames=args.frames, seed=args.seed,
         advice_fraction=args.advice_fraction, init_from=args.init_from,
-        **{k: getattr(args, k) for k in ("learning_rate", "buffer_size", "batch_size", "gamma", "train_every", "target_sync_frames",
-                                         "learning_starts", "eps_frames", "teacher_k", "discouraging_k", "eval_every", "eval_episodes", "log_every",
-                                         "checkpoint_every", "threads", "num_envs")},
+        **{k: getattr(args, k) for k in TUNED},
     )
     run_dir = Path(args.run_dir or f"runs/{cfg.env_id.split('/')[-1]}-{cfg.algo}-{cfg.encoder}-s{cfg.seed}")
     summary = train(cfg, run_dir, resume=args.resume, progress=not args.no_progress)

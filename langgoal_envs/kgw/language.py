@@ -151,17 +151,17 @@ class KGWLanguage(Language):
         stays 0 either way: such a mission does not hold with the episode ended,
         so it does not hold without.
         """
-        if self.variant == "compose":
-            row = self.table[self.index(instruction)]
-            for t, (action, info) in enumerate(zip(actions, infos)):
-                if int(action) == FLAG and row[int(info["achieved_mask"]) | ENDED_BIT]:
-                    kept = [*infos[:t], {**infos[t], "ended": True}]
-                    rewards, flags = super().relabelled(instruction, actions[: t + 1], kept, terminated[: t + 1])
-                    flags[-1] = True
-                    return rewards, flags
+        if self.variant != "compose":
+            return super().relabelled(instruction, actions, infos, terminated)
+        row = self.table[self.index(instruction)]
+        for t, (action, info) in enumerate(zip(actions, infos)):
+            if int(action) == FLAG and row[int(info["achieved_mask"]) | ENDED_BIT]:
+                kept = [*infos[:t], {**infos[t], "ended": True}]
+                rewards, flags = super().relabelled(instruction, actions[: t + 1], kept, terminated[: t + 1])
+                flags[-1] = True
+                return rewards, flags
         rewards, flags = super().relabelled(instruction, actions, infos, terminated)
-        flag_ended = flags[-1] and int(actions[-1]) == FLAG and not TERMINATES[self.variant][int(infos[-1]["achieved_mask"])]
-        if self.variant == "compose" and flag_ended:
+        if flags[-1] and int(actions[-1]) == FLAG and not TERMINATES["compose"][int(infos[-1]["achieved_mask"])]:
             flags[-1] = False  # only the played mission's flag ended it
         return rewards, flags
 
