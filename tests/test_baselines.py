@@ -241,6 +241,27 @@ def test_gru_reads_unseen_instructions_and_synonyms():
     assert obs["mission"] in table.strings  # added to the table on the fly
 
 
+
+def test_act_encodes_the_mission_once_per_episode_with_unchanged_actions():
+    from langgoal_baselines.agent import actrce_dqn
+
+    agent = actrce_dqn(COMPOSE)
+    calls = []
+    agent.net.encoder.register_forward_hook(lambda *_: calls.append(1))
+    env = gym.make(COMPOSE)
+    steps = 0
+    for episode in range(2):
+        agent.reset(seed=episode)
+        obs, _ = env.reset(seed=episode)
+        done = False
+        while not done:
+            batched = {k: (np.asarray(v)[None] if k != "mission" else [v]) for k, v in obs.items()}
+            expected = int(agent.act_batch(batched)[0])  # encodes afresh
+            assert agent.act(obs) == expected
+            obs, _, terminated, truncated, _ = env.step(expected)
+            steps, done = steps + 1, terminated or truncated
+        # one fresh encoding per act_batch call, one cached encoding per episode for act
+        assert len(calls) == steps + episode + 1
 def test_pretrained_encoder_loads_offline_and_caches():
     assert os.environ.get("HF_HUB_OFFLINE") == "1"
     table = InstructionTable(kgw_language("single"))

@@ -25,7 +25,7 @@ import torch
 from torch import nn
 
 import langgoal_envs  # noqa: F401  (registers the envs)
-from langgoal_baselines.encoders import InstructionTable
+from langgoal_baselines.encoders import GoalEncoding, InstructionTable
 from langgoal_baselines.networks import make_network
 
 
@@ -90,28 +90,46 @@ class QAgent:
         self.epsilon = float(epsilon)
         self._rng = np.random.default_rng(0)
         self._state = None
+        self._goals: dict[str, GoalEncoding] = {}
 
     def reset(self, seed: int | None = None) -> None:
-        """Start an episode: forget the recurrent state; reseed the exploration with ``seed``."""
+        """Start an episode: forget the recurrent state and the cached goal encodings; reseed the exploration."""
         self._state = None
+        self._goals = {}
         if seed is not None:
             self._rng = np.random.default_rng(seed)
 
+    def encode(self, missions: Sequence[str]) -> GoalEncoding:
+        """The net's encoding of a batch of mission strings."""
+        return self.net.encoder(torch.as_tensor(self.table.ids(list(missions))))
+
     @torch.no_grad()
     def act(self, observation: Mapping[str, Any]) -> int:
-        """Greedy action for one observation (``"mission"`` a string)."""
-        batched = {k: (np.asarray(v)[None] if k != "mission" else [v]) for k, v in observation.items()}
-        return int(self.act_batch(batched)[0])
+        """Greedy action for one observation (``"mission"`` a string).
+
+        The mission's encoding is computed on its first step and reused until the next
+        ``reset()``: the goal encoder was half the time of a step, and a mission does not
+        change within an episode. The cached tensor is the one the net would compute, so
+        actions are unchanged; the cache assumes the weights do not change mid-episode.
+        """
+        mission = observation["mission"]
+        goal = self._goals.get(mission)
+        if goal is None:
+            goal = self._goals[mission] = self.encode([mission])
+        batched = {k: np.asarray(v)[None] for k, v in observation.items() if k != "mission"}
+        return int(self._greedy(batched, goal)[0])
 
     @torch.no_grad()
     def act_batch(self, obs: Mapping[str, Any]) -> np.ndarray:
         """Greedy actions for a batched observation (``"mission"`` a sequence of strings)."""
+        return self._greedy(obs, self.encode(obs["mission"]))
+
+    def _greedy(self, obs: Mapping[str, Any], goal: GoalEncoding) -> np.ndarray:
+        image, history = obs_tensors(obs)
         if getattr(self.net, "recurrent", False):
-            ids = torch.as_tensor(self.table.ids(list(obs["mission"])))
-            image, _ = obs_tensors(obs)
-            q, self._state = self.net(image, self.net.encoder(ids), self._state)
+            q, self._state = self.net(image, goal, self._state)
         else:
-            q = q_values(self.net, self.table, obs)
+            q = self.net(image, goal, history)
         actions = q.argmax(1).numpy()
         if self.epsilon > 0.0:
             explore = self._rng.random(len(actions)) < self.epsilon
