@@ -1,0 +1,50 @@
+"""Evaluation speed of the shipped reference agents (pytest-benchmark). Run ``pytest tests/benchmarks --benchmark-enable``.
+
+``act`` (the mission encoded once per episode) is timed next to the same agent
+encoding the mission on every step (``act_batch`` on a batch of one), the
+reference, on the same protocol episodes. With benchmarks disabled each body
+runs once and checks that both play the same episodes.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("langgoal_baselines")
+
+from langgoal_baselines.agent import actrce_dqn  # noqa: E402
+from langgoal_envs.evaluation.protocol import PROTOCOL, env_facts  # noqa: E402
+from langgoal_envs.evaluation.runner import run_episode  # noqa: E402
+
+COMPOSE = "LangGoal/KGW-Compose-v0"
+
+
+class EncodeEveryStep:
+    """The reference: the same agent, its mission encoded afresh on every step."""
+
+    def __init__(self, agent) -> None:
+        self.agent = agent
+
+    def reset(self, seed: int | None = None) -> None:
+        self.agent.reset(seed=seed)
+
+    def act(self, obs) -> int:
+        return int(self.agent.act_batch({k: (np.asarray(v)[None] if k != "mission" else [v]) for k, v in obs.items()})[0])
+
+
+def play(agent, env, episodes) -> list[tuple[bool, int]]:
+    rows = [run_episode(agent, env, ep, env_facts(COMPOSE).max_steps) for ep in episodes]
+    return [(r["success"], r["length"]) for r in rows]
+
+
+@pytest.mark.parametrize("mode", ["act", "encode-every-step"])
+def test_compose_agent_protocol_episodes(benchmark, mode):
+    env = gym.make(COMPOSE)
+    agent = actrce_dqn(COMPOSE)
+    episodes = PROTOCOL.episodes(COMPOSE, "train")[:20]
+    player = agent if mode == "act" else EncodeEveryStep(agent)
+    rows = benchmark(play, player, env, episodes)
+    benchmark.extra_info["env_steps_per_round"] = sum(length for _, length in rows)
+    assert rows == play(EncodeEveryStep(actrce_dqn(COMPOSE)), env, episodes)
