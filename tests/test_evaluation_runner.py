@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import gymnasium as gym
 import pytest
@@ -46,6 +47,26 @@ def test_parallel_equals_serial():
     serial = evaluate("random", "kgw", "test,train-syn", protocol=SMALL, progress=False)
     parallel = evaluate("random", "kgw", "test,train-syn", protocol=SMALL, workers=2, progress=False)
     assert serial == parallel
+
+
+class OneThreadOnly:
+    """An agent that fails unless its process computes on one thread (torch and OpenMP)."""
+
+    def __init__(self, action_space, env_id):
+        import torch
+
+        self.threads = (torch.get_num_threads(), os.environ.get("OMP_NUM_THREADS"))
+
+    def act(self, obs):
+        if self.threads != (1, "1"):
+            raise RuntimeError(f"worker computes on {self.threads} threads; the runner sets one per worker")
+        return 0
+
+
+def test_parallel_workers_compute_on_one_thread_each():
+    pytest.importorskip("torch")
+    rows = evaluate(OneThreadOnly, "LangGoal/KGW-Single-v0", "train", protocol=SMALL, workers=2, progress=False)
+    assert len(rows["LangGoal/KGW-Single-v0"]["train"]) == 12
 
 
 def test_bind_and_reset_seed():

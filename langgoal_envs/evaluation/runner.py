@@ -9,13 +9,16 @@ a suite is cut into chunks of :data:`CHUNK` episodes that run on a pool of
 ``workers`` processes (spawned, so torch/vizdoom state is never forked) and
 the outcomes are identical to a single-process run for any agent that is a
 function of its observations (and of the ``seed`` given to ``reset``).
-With ``workers > 1`` the agent must be a spec string or a picklable factory.
+With ``workers > 1`` the agent must be a spec string or a picklable factory,
+and each worker computes on one thread (OpenMP, MKL, OpenBLAS and torch set
+to 1), so ``workers`` is the number of cores an evaluation uses.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -48,6 +51,24 @@ def run_episode(agent: Any, env: gym.Env, episode: ProtocolEpisode, max_steps: i
         if length > max_steps:
             raise RuntimeError(f"episode {episode} ran past the env's step limit {max_steps} without ending")
     return {"seed": episode.seed, "instruction": episode.instruction, "success": bool(info["success"]), "length": length, "return": total}
+
+
+#: Thread-count settings of the numeric libraries an agent may use (OpenMP, MKL, OpenBLAS).
+THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+def _one_thread_per_worker() -> None:
+    """Pool initializer: each worker computes on one thread, so ``workers`` is the number of cores used.
+
+    Libraries such as torch default to one thread per core in every process; two workers
+    on two cores then oversubscribe the machine, and a batch-1 Q-net ran 7-30x slower
+    than in one process (measured on the 2-core reference machine).
+    """
+    for var in THREAD_VARS:
+        os.environ[var] = "1"
+    torch = sys.modules.get("torch")  # imported while unpickling the agent spec, if at all
+    if torch is not None:
+        torch.set_num_threads(1)
 
 
 def _run_chunk(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed: int | None, env_id: str, split: str,
@@ -121,7 +142,8 @@ def evaluate(
                     e.close()
         else:
             ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=min(workers, len(units)), mp_context=ctx) as pool:
+            with ProcessPoolExecutor(max_workers=min(workers, len(units)), mp_context=ctx,
+                                     initializer=_one_thread_per_worker) as pool:
                 futures = [pool.submit(_run_chunk, agent, agent_kwargs, training_seed, *u, protocol) for u in units]
                 for fut in as_completed(futures):
                     env_id, s, start, rows = fut.result()
