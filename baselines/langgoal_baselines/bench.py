@@ -60,12 +60,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, default=30_000)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--train-every", type=int, default=Config.train_every)
+    p.add_argument("--teacher-k", type=int, default=Config.teacher_k, help="advice per teacher and episode (0 = every description)")
     args = p.parse_args(argv)
-    print(f"{args.env}, {args.frames} frames, torch threads {args.threads}, train every {args.train_every} frames")
+    print(f"{args.env}, {args.frames} frames, torch threads {args.threads}, train every {args.train_every} frames, "
+          f"teacher k {args.teacher_k}")
     print(f"batched env alone (random actions): {env_only(args.env, args.frames):>10,.0f} frames/s")
     print("                                    steady frames/s  (whole run, start-up included)")
     for name, learn, extra in (("loop without learning:", False, {}), ("full ACTRCE-DQN training loop:", True, {"train_every": args.train_every})):
-        steady, whole = loop(args.env, args.frames, args.threads, learn, **extra)
+        steady, whole = loop(args.env, args.frames, args.threads, learn, teacher_k=args.teacher_k, **extra)
         print(f"{name:<36}{steady:>10,.0f}       ({whole:,.0f})")
     return 0
 

@@ -48,3 +48,14 @@ def test_compose_agent_protocol_episodes(benchmark, mode):
     rows = benchmark(play, player, env, episodes)
     benchmark.extra_info["env_steps_per_round"] = sum(length for _, length in rows)
     assert rows == play(EncodeEveryStep(actrce_dqn(COMPOSE)), env, episodes)
+
+
+def test_training_speed_bench_prints_each_loop(capsys):
+    from langgoal_baselines.bench import main
+
+    assert main(["--env", COMPOSE, "--frames", "1600", "--teacher-k", "0"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].endswith("teacher k 0")
+    rates = {name: float(rest.split()[0].replace(",", "")) for name, rest in (line.split(":", 1) for line in out if ":" in line)}
+    assert set(rates) >= {"batched env alone (random actions)", "loop without learning", "full ACTRCE-DQN training loop"}, out
+    assert all(rate > 0 for rate in rates.values())
