@@ -409,6 +409,13 @@ def test_runs_end_in_valid_submissions_and_onehot_reports_unsupported_splits(act
     validate(data, small)
     assert data["metadata"]["training_frames"] == summary["frames"] and data["metadata"]["advice_budget"] == 1.0
     assert set(report["summary"]) == {"train", "test", "train-syn", "test-syn"}
+    assert data["metadata"]["agent"] == "ACTRCE-DQN (gru, KGW-Single-v0)"
+    # a partial advice budget is its own entry: it must not collide with the full-budget one
+    partial = tmp_path / "partial"
+    train(Config(env_id=SINGLE, algo="actrce", advice_fraction=0.5, **{**TINY, "total_frames": 600}), partial, progress=False)
+    report = submit_runs([partial], tmp_path / "partial.json", protocol=small)
+    meta = load(report["path"])["metadata"]
+    assert (meta["agent"], meta["advice_budget"]) == ("ACTRCE-DQN (gru, KGW-Single-v0, advice 0.5)", 0.5)
     onehot = tmp_path / "onehot"
     train(Config(env_id=SINGLE, algo="actrce", encoder="onehot", **{**TINY, "total_frames": 600}), onehot, progress=False)
     report = submit_runs([onehot], protocol=small)

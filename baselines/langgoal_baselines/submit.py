@@ -66,9 +66,11 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     summaries = [json.loads((r / "summary.json").read_text()) for r in runs]
     frames = min(s["frames"] for s in summaries)
     env_id, algo, encoder = first["env_id"], first["algo"], first["encoder"]
-    # One submission per env and agent: the env is part of the name, so entries never collide.
-    name = f"{AGENT_NAMES[algo]} ({encoder}, {env_id.split('/')[-1]})"
     budget = None if algo == "dqn" else float(first["advice_fraction"])
+    # One submission per env and agent: the env (and an advice budget under 1) is part of the
+    # name, so entries never collide.
+    partial = f", advice {budget:g}" if budget is not None and budget < 1.0 else ""
+    name = f"{AGENT_NAMES[algo]} ({encoder}, {env_id.split('/')[-1]}{partial})"
     meta = {
         "agent": name,
         "description": f"langgoal_baselines {algo}/{encoder}, {frames:,} frames, langgoal-train defaults"
