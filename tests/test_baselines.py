@@ -243,7 +243,7 @@ def test_gru_reads_unseen_instructions_and_synonyms():
 
 
 def test_act_encodes_the_mission_once_per_episode_with_unchanged_actions():
-    from langgoal_baselines.agent import actrce_dqn
+    from langgoal_baselines.agent import actrce_dqn, batch_of_one
 
     agent = actrce_dqn(COMPOSE)
     calls = []
@@ -255,8 +255,7 @@ def test_act_encodes_the_mission_once_per_episode_with_unchanged_actions():
         obs, _ = env.reset(seed=episode)
         done = False
         while not done:
-            batched = {k: (np.asarray(v)[None] if k != "mission" else [v]) for k, v in obs.items()}
-            expected = int(agent.act_batch(batched)[0])  # encodes afresh
+            expected = int(agent.act_batch(batch_of_one(obs))[0])  # encodes afresh
             assert agent.act(obs) == expected
             obs, _, terminated, truncated, _ = env.step(expected)
             steps, done = steps + 1, terminated or truncated

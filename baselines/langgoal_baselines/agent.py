@@ -68,6 +68,11 @@ def q_values(net: nn.Module, table: InstructionTable, obs: Mapping[str, Any]) ->
     return net(image, net.encoder(ids), history)
 
 
+def batch_of_one(observation: Mapping[str, Any]) -> dict[str, Any]:
+    """One env observation as a batch of one (arrays gain a leading axis, the mission becomes a list)."""
+    return {k: (np.asarray(v)[None] if k != "mission" else [v]) for k, v in observation.items()}
+
+
 class QAgent:
     """Greedy agent over a trained Q-network; ``act`` takes one observation of ``gymnasium.make(env_id)``.
 
@@ -116,8 +121,7 @@ class QAgent:
         goal = self._goals.get(mission)
         if goal is None:
             goal = self._goals[mission] = self.encode([mission])
-        batched = {k: np.asarray(v)[None] for k, v in observation.items() if k != "mission"}
-        return int(self._greedy(batched, goal)[0])
+        return int(self._greedy(batch_of_one(observation), goal)[0])
 
     @torch.no_grad()
     def act_batch(self, obs: Mapping[str, Any]) -> np.ndarray:

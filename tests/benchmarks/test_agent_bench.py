@@ -9,12 +9,11 @@ runs once and checks that both play the same episodes.
 from __future__ import annotations
 
 import gymnasium as gym
-import numpy as np
 import pytest
 
 pytest.importorskip("langgoal_baselines")
 
-from langgoal_baselines.agent import actrce_dqn  # noqa: E402
+from langgoal_baselines.agent import actrce_dqn, batch_of_one  # noqa: E402
 from langgoal_envs.evaluation.protocol import PROTOCOL, env_facts  # noqa: E402
 from langgoal_envs.evaluation.runner import run_episode  # noqa: E402
 
@@ -31,7 +30,7 @@ class EncodeEveryStep:
         self.agent.reset(seed=seed)
 
     def act(self, obs) -> int:
-        return int(self.agent.act_batch({k: (np.asarray(v)[None] if k != "mission" else [v]) for k, v in obs.items()})[0])
+        return int(self.agent.act_batch(batch_of_one(obs))[0])
 
 
 def play(agent, env, episodes) -> list[tuple[bool, int]]:

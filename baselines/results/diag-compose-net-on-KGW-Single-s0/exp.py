@@ -28,7 +28,7 @@ else:
     env_id = which
 if extra.pop("know_all", None):
     from langgoal_envs.teachers import Knowledgeable, Discouraging
-    dqn.teacher_group = lambda name: (Knowledgeable(k=None), Discouraging(k=int(extra.pop("disc_k", 1)) if False else 1))
+    dqn.teacher_group = lambda name: (Knowledgeable(k=None), Discouraging(k=1))
     print("teachers: knowledgeable all + discouraging 1")
 cfg = Config(env_id=env_id, algo="actrce", encoder="gru", total_frames=frames, seed=0, eval_every=50000, threads=1,
              **{k: type(getattr(Config, k))(v) for k, v in extra.items()})
