@@ -152,6 +152,20 @@ def test_advice_budget_stops_relabelling(tmp_path):
     assert 0 < summary["advice_episodes"] < 2 * summary["episodes"]
 
 
+def test_init_from_starts_from_the_pretrained_weights(actrce_run, tmp_path):
+    run, _ = actrce_run
+    # no gradient step: the run's final weights are the ones it started from
+    cfg = Config(env_id=SINGLE, algo="actrce-minus", init_from=str(run / "agent.pt"), **{**TINY, "total_frames": 500, "learning_starts": 10**9})
+    train(cfg, tmp_path / "from-pretrained", progress=False)
+    before = torch.load(run / "agent.pt", weights_only=False)["model"]
+    after = torch.load(tmp_path / "from-pretrained" / "agent.pt", weights_only=False)["model"]
+    assert before.keys() == after.keys() and all(torch.equal(before[k], after[k]) for k in before)
+    fresh = build_network(SINGLE, "gru")[0].state_dict()
+    assert not torch.equal(fresh["head.0.weight"], after["head.0.weight"])
+    with pytest.raises(ValueError, match=r"holds a 'gru' goal encoder; this run has encoder='onehot'"):
+        train(Config(env_id=SINGLE, encoder="onehot", init_from=str(run / "agent.pt"), **TINY), tmp_path / "bad", progress=False)
+
+
 def test_resume_after_kill_loses_nothing_before_the_checkpoint(tmp_path):
     run = tmp_path / "run"
     cmd = [sys.executable, "-m", "langgoal_baselines.cli", "--env", SINGLE, "--algo", "actrce", "--frames", "5000",

@@ -153,6 +153,11 @@ def save_agent(path: str | Path, net: nn.Module, table: InstructionTable, metada
     torch.save({"metadata": dict(metadata), "instructions": list(table.strings), "model": state}, path)
 
 
+def float_weights(state: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """A state dict with float weights in float32 (shipped agents store float16)."""
+    return {k: (v.float() if v.is_floating_point() else v) for k, v in state.items()}
+
+
 def load_agent(path: str | Path, name: str | None = None, epsilon: float | None = None) -> QAgent:
     """Load an agent saved by :func:`save_agent` or a training checkpoint.
 
@@ -161,7 +166,7 @@ def load_agent(path: str | Path, name: str | None = None, epsilon: float | None 
     data = torch.load(path, map_location="cpu", weights_only=False)
     meta = data["metadata"]
     net, table = build_network(meta["env_id"], meta["encoder"], data["instructions"])
-    net.load_state_dict({k: (v.float() if v.is_floating_point() else v) for k, v in data["model"].items()})
+    net.load_state_dict(float_weights(data["model"]))
     eps = meta.get("eval_epsilon", 0.0) if epsilon is None else epsilon
     return QAgent(net, table, name or meta.get("name", Path(path).stem), meta, epsilon=eps)
 

@@ -47,7 +47,7 @@ import langgoal_envs  # noqa: F401  (registers the envs)
 from langgoal_envs.relabel import AdviceBudget, Episode, relabel
 from langgoal_envs.teachers import teacher_group
 
-from langgoal_baselines.agent import QAgent, build_network, env_kind, obs_tensors, save_agent
+from langgoal_baselines.agent import QAgent, build_network, env_kind, float_weights, obs_tensors, save_agent
 from langgoal_baselines.buffer import ReplayBuffer
 from langgoal_baselines.evaluate import evaluate_split
 
@@ -111,6 +111,19 @@ def advice_teachers(cfg: Config) -> tuple:
     if name is None:
         return ()
     return tuple(type(t)(k=(cfg.teacher_k if t.speaks_of_achieved else cfg.discouraging_k) or None) for t in teacher_group(name))
+
+
+def load_init(cfg: Config) -> dict[str, Any]:
+    """The saved agent or checkpoint named by ``cfg.init_from`` whose weights start a run (pre-training).
+
+    Its encoder must be the run's, and the run takes over its instruction
+    table, so instruction ids (one-hot rows, cached sentence embeddings) line up.
+    """
+    data = torch.load(cfg.init_from, map_location="cpu", weights_only=False)
+    saved = data["metadata"].get("encoder")
+    if saved != cfg.encoder:
+        raise ValueError(f"init_from={cfg.init_from!r} holds a {saved!r} goal encoder; this run has encoder={cfg.encoder!r}")
+    return data
 
 
 def obs_layout(space: gym.spaces.Dict) -> dict[str, tuple[tuple[int, ...], Any]]:
@@ -254,7 +267,9 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     language = envs.unwrapped.language if hasattr(envs.unwrapped, "language") else gym.make(cfg.env_id).unwrapped.language
     kind = env_kind(envs.single_observation_space)
     layout = obs_layout(envs.single_observation_space)
-    net, table = build_network(cfg.env_id, cfg.encoder, state["instructions"] if state else None)
+    init = load_init(cfg) if cfg.init_from and not state else None
+    instructions = state["instructions"] if state else (init["instructions"] if init else None)
+    net, table = build_network(cfg.env_id, cfg.encoder, instructions)
     target, _ = build_network(cfg.env_id, cfg.encoder, table.strings)
     target.encoder.table = table
     # fused: one kernel for the whole update (measured 1-2 ms faster per step than foreach on 2 cores)
@@ -276,8 +291,8 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
         torch.set_rng_state(state["torch_rng"])
         c.update(state["counters"])
     else:
-        if cfg.init_from:
-            net.load_state_dict(torch.load(cfg.init_from, map_location="cpu", weights_only=False)["model"])
+        if init:
+            net.load_state_dict(float_weights(init["model"]))
         target.load_state_dict(net.state_dict())
     recurrent = getattr(net, "recurrent", False)
     loss_fn = recurrent_dqn_loss if recurrent else dqn_loss
