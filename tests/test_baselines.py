@@ -429,6 +429,12 @@ def test_runs_end_in_valid_submissions_and_onehot_reports_unsupported_splits(act
     report = submit_runs([partial], tmp_path / "partial.json", protocol=small)
     meta = load(report["path"])["metadata"]
     assert (meta["agent"], meta["advice_budget"]) == ("ACTRCE-DQN (gru, KGW-Single-v0, advice 0.5)", 0.5)
+    # so is a run started from pre-trained weights, whose frames count in its budget
+    pre = tmp_path / "pre"
+    train(Config(env_id=SINGLE, algo="actrce-minus", init_from=str(run / "agent.pt"), **{**TINY, "total_frames": 600}), pre, progress=False)
+    meta = load(submit_runs([pre], tmp_path / "pre.json", protocol=small)["path"])["metadata"]
+    assert meta["agent"] == "ACTRCE-minus DQN (gru, KGW-Single-v0, after actrce pre-training)"
+    assert meta["training_frames"] == json.loads((pre / "summary.json").read_text())["frames"] + summary["frames"]
     onehot = tmp_path / "onehot"
     train(Config(env_id=SINGLE, algo="actrce", encoder="onehot", **{**TINY, "total_frames": 600}), onehot, progress=False)
     report = submit_runs([onehot], protocol=small)

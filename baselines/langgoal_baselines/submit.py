@@ -46,6 +46,16 @@ def learning_curve(run_dir: Path) -> list[tuple[int, float]]:
     return sorted(points.items())
 
 
+def pretraining(config: dict[str, Any]) -> dict[str, Any] | None:
+    """``{"algo", "frames"}`` of the agent a run started from (``init_from``), or None for a run from scratch."""
+    if not config.get("init_from"):
+        return None
+    import torch
+
+    meta = torch.load(config["init_from"], map_location="cpu", weights_only=False)["metadata"]
+    return {"algo": meta["algo"], "frames": int(meta["frames"])}
+
+
 def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, workers: int = 1, progress: bool = False,
                 overwrite: bool = False, protocol: Any = None) -> dict[str, Any]:
     """Evaluate the runs' final agents with the protocol and write a submission; returns ``{"path", "summary"}``.
@@ -62,21 +72,29 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
         for key in ("env_id", "algo", "encoder", "advice_fraction"):
             if cfg[key] != first[key]:
                 raise ValueError(f"runs differ in {key}: {first[key]!r} vs {cfg[key]!r}; one submission holds one agent")
+    pre = [pretraining(c) for c in configs]
+    if any(p != pre[0] for p in pre[1:]):
+        raise ValueError(f"runs differ in pre-training: {pre}; one submission holds one agent")
     seeds = [int(c["seed"]) for c in configs]
     summaries = [json.loads((r / "summary.json").read_text()) for r in runs]
     frames = min(s["frames"] for s in summaries)
     env_id, algo, encoder = first["env_id"], first["algo"], first["encoder"]
     budget = None if algo == "dqn" else float(first["advice_fraction"])
-    # One submission per env and agent: the env (and an advice budget under 1) is part of the
-    # name, so entries never collide.
+    # One submission per env and agent: the env (and an advice budget under 1, and pre-training)
+    # is part of the name, so entries never collide.
     partial = f", advice {budget:g}" if budget is not None and budget < 1.0 else ""
+    if pre[0]:
+        partial += f", after {pre[0]['algo']} pre-training"
     name = f"{AGENT_NAMES[algo]} ({encoder}, {env_id.split('/')[-1]}{partial})"
+    pre_frames = pre[0]["frames"] if pre[0] else 0
     meta = {
         "agent": name,
         "description": f"langgoal_baselines {algo}/{encoder}, {frames:,} frames, langgoal-train defaults"
-                       + (f", advice in the first {budget:g} of frames" if budget is not None else ""),
+                       + (f", advice in the first {budget:g} of frames" if budget is not None else "")
+                       + (f", started from {pre_frames:,} frames of {pre[0]['algo']} pre-training (counted in training_frames)"
+                          if pre[0] else ""),
         "authors": ["LangGoal baselines"],
-        "training_frames": int(frames),
+        "training_frames": int(frames) + pre_frames,
         "advice_budget": budget,
         "encoder": encoder,
     }
