@@ -152,6 +152,19 @@ def test_advice_budget_stops_relabelling(tmp_path):
     assert 0 < summary["advice_episodes"] < 2 * summary["episodes"]
 
 
+def test_curves_cut_at_max_frames_and_keep_the_latest_point_per_frame(tmp_path):
+    from langgoal_baselines.plots import curve_points, learning_curve
+    from langgoal_baselines.submit import learning_curve as submission_curve
+
+    (tmp_path / "eval.csv").write_text("frame,wall,split,episodes,success,mean_length\n0,0,train,8,0.1,5\n100,1,train,8,0.2,5\n"
+                                       "100,2,train,8,0.3,5\n100,2,test,8,0.9,5\n200,3,train,8,0.4,5\n")
+    (tmp_path / "progress.csv").write_text("frame,train_success\n50,0.05\n150,0.15\n250,0.25\n")
+    ev, pr = curve_points(tmp_path, max_frames=150)
+    assert ev == [(0, 0.1), (100, 0.2), (100, 0.3)] and pr == [(50, 0.05), (150, 0.15)]
+    assert submission_curve(tmp_path) == [(0, 0.1), (100, 0.3), (200, 0.4)]
+    assert learning_curve([tmp_path], tmp_path / "c.png", max_frames=150).stat().st_size > 0
+
+
 def test_init_from_starts_from_the_pretrained_weights(actrce_run, tmp_path):
     run, _ = actrce_run
     # no gradient step: the run's final weights are the ones it started from

@@ -15,8 +15,21 @@ def read_csv(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-def learning_curve(run_dirs: Sequence[str | Path], out: str | Path, title: str = "", labels: Sequence[str] | None = None) -> Path:
-    """Plot MT evaluation success (solid) and recent training success (faint) against frames for each run."""
+def curve_points(run_dir: str | Path, max_frames: int | None = None) -> tuple[list[tuple[int, float]], list[tuple[int, float]]]:
+    """``(MT evaluation points, recent training-success points)`` of a run, up to ``max_frames`` (all if None)."""
+    run = Path(run_dir)
+    keep = (lambda f: True) if max_frames is None else (lambda f: f <= max_frames)
+    ev = [(int(r["frame"]), float(r["success"])) for r in read_csv(run / "eval.csv") if r.get("split", "train") == "train"]
+    pr = [(int(r["frame"]), float(r["train_success"])) for r in read_csv(run / "progress.csv")]
+    return [p for p in ev if keep(p[0])], [p for p in pr if keep(p[0])]
+
+
+def learning_curve(run_dirs: Sequence[str | Path], out: str | Path, title: str = "", labels: Sequence[str] | None = None,
+                   max_frames: int | None = None) -> Path:
+    """Plot MT evaluation success (solid) and recent training success (faint) against frames for each run.
+
+    ``max_frames`` cuts every run there, so runs of different lengths compare on one axis.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -26,13 +39,12 @@ def learning_curve(run_dirs: Sequence[str | Path], out: str | Path, title: str =
     for k, run in enumerate(run_dirs):
         run = Path(run)
         label = labels[k] if labels else run.name
-        ev = [r for r in read_csv(run / "eval.csv") if r.get("split", "train") == "train"]
-        pr = read_csv(run / "progress.csv")
+        ev, pr = curve_points(run, max_frames)
         line = None
         if ev:
-            (line,) = ax.plot([int(r["frame"]) for r in ev], [float(r["success"]) for r in ev], marker="o", ms=3, label=f"{label} (MT eval)")
+            (line,) = ax.plot(*zip(*ev), marker="o", ms=3, label=f"{label} (MT eval)")
         if pr:
-            ax.plot([int(r["frame"]) for r in pr], [float(r["train_success"]) for r in pr], alpha=0.35, lw=1,
+            ax.plot(*zip(*pr), alpha=0.35, lw=1,
                     color=None if line is None else line.get_color(), label=f"{label} (training episodes)")
     ax.set_xlabel("frames")
     ax.set_ylabel("success rate")

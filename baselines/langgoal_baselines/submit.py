@@ -14,7 +14,6 @@ not guessed at: such an agent raises
 
 from __future__ import annotations
 
-import csv
 import json
 from collections.abc import Sequence
 from pathlib import Path
@@ -22,6 +21,7 @@ from typing import Any
 
 from langgoal_baselines.agent import QAgent, load_agent
 from langgoal_baselines.encoders import UnseenInstructionError
+from langgoal_baselines.plots import curve_points
 
 AGENT_NAMES = {"actrce": "ACTRCE-DQN", "actrce-minus": "ACTRCE-minus DQN", "pessimistic": "Pessimistic-DQN", "dqn": "DQN"}
 
@@ -38,12 +38,7 @@ class RunAgents:
 
 def learning_curve(run_dir: Path) -> list[tuple[int, float]]:
     """``[(frames, MT success), ...]`` from a run's ``eval.csv``."""
-    points: dict[int, float] = {}
-    with (run_dir / "eval.csv").open() as f:
-        for r in csv.DictReader(f):
-            if r["split"] == "train":
-                points[int(r["frame"])] = float(r["success"])  # one point per frame count (the latest)
-    return sorted(points.items())
+    return sorted(dict(curve_points(run_dir)[0]).items())  # one point per frame count (the latest)
 
 
 def pretraining(config: dict[str, Any]) -> dict[str, Any] | None:
