@@ -95,6 +95,14 @@ def test_evaluate_submission_api(tmp_path):
     assert agg["runs"] == 2 and agg["success_iqm"] == 1.0
 
 
+def test_evaluate_submission_checks_metadata_before_playing(tmp_path):
+    Recorder.log.clear()
+    with pytest.raises(submission.SubmissionError, match="metadata.agent: has 65 characters; allowed 1-64"):
+        evaluate_submission(Recorder, tmp_path / "r.json", env="LangGoal/KGW-Single-v0", protocol=SMALL, progress=False,
+                            metadata={"agent": "x" * 65, "authors": ["a"], "training_frames": 0, "advice_budget": None, "encoder": "none"})
+    assert Recorder.log == [] and not (tmp_path / "r.json").exists()
+
+
 def test_cli_table_and_submission(tmp_path, capsys):
     assert evaluate_main(["--agent", "oracle", "--env", "LangGoal/KGW-Single-v0", "--split", "train", "--no-progress"]) == 0
     out = capsys.readouterr().out

@@ -68,7 +68,7 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
             if cfg[key] != first[key]:
                 raise ValueError(f"runs differ in {key}: {first[key]!r} vs {cfg[key]!r}; one submission holds one agent")
     pre = [pretraining(c) for c in configs]
-    if any(p != pre[0] for p in pre[1:]):
+    if any((p or {}).get("algo") != (pre[0] or {}).get("algo") for p in pre[1:]):
         raise ValueError(f"runs differ in pre-training: {pre}; one submission holds one agent")
     seeds = [int(c["seed"]) for c in configs]
     summaries = [json.loads((r / "summary.json").read_text()) for r in runs]
@@ -79,9 +79,9 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     # is part of the name, so entries never collide.
     partial = f", advice {budget:g}" if budget is not None and budget < 1.0 else ""
     if pre[0]:
-        partial += f", after {pre[0]['algo']} pre-training"
+        partial += f", {pre[0]['algo']}-pretrained"
     name = f"{AGENT_NAMES[algo]} ({encoder}, {env_id.split('/')[-1]}{partial})"
-    pre_frames = pre[0]["frames"] if pre[0] else 0
+    pre_frames = min(p["frames"] for p in pre) if pre[0] else 0  # like the runs' frames: the shortest seed's
     meta = {
         "agent": name,
         "description": f"langgoal_baselines {algo}/{encoder}, {frames:,} frames, langgoal-train defaults"

@@ -34,7 +34,7 @@ import json
 import math
 import re
 import subprocess
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
@@ -141,6 +141,20 @@ def git_commit() -> str:
         return "unknown"
 
 
+def complete_metadata(meta: Mapping[str, Any], training_seeds: Iterable[int], protocol: Protocol = PROTOCOL) -> dict[str, Any]:
+    """``meta`` with what a submission fills in itself: the seeds and protocol version, and defaults
+    for description, code commit, package versions, date and ``privileged``."""
+    meta = dict(meta)
+    meta.setdefault("description", "")
+    meta.setdefault("code_commit", git_commit())
+    meta.setdefault("package_versions", package_versions())
+    meta.setdefault("date", dt.datetime.now(dt.timezone.utc).date().isoformat())
+    meta.setdefault("privileged", False)
+    meta["training_seeds"] = sorted(int(s) for s in training_seeds)
+    meta["protocol_version"] = protocol.version
+    return meta
+
+
 def build(
     meta: Mapping[str, Any],
     runs: Mapping[int, Mapping[str, Mapping[str, Sequence[Mapping[str, Any]]]]],
@@ -149,14 +163,7 @@ def build(
     protocol: Protocol = PROTOCOL,
 ) -> dict[str, Any]:
     """A submission from metadata and ``{training_seed: {env_id: {split: [episode rows]}}}``; validated."""
-    meta = dict(meta)
-    meta.setdefault("description", "")
-    meta.setdefault("code_commit", git_commit())
-    meta.setdefault("package_versions", package_versions())
-    meta.setdefault("date", dt.datetime.now(dt.timezone.utc).date().isoformat())
-    meta.setdefault("privileged", False)
-    meta["training_seeds"] = sorted(int(s) for s in runs)
-    meta["protocol_version"] = protocol.version
+    meta = complete_metadata(meta, runs, protocol)
     seeds = meta["training_seeds"]
     env_ids = list(next(iter(runs.values()))) if runs else []
     results: dict[str, Any] = {}
