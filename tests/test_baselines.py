@@ -446,7 +446,7 @@ def test_runs_end_in_valid_submissions_and_onehot_reports_unsupported_splits(act
     pre = tmp_path / "pre"
     train(Config(env_id=SINGLE, algo="actrce-minus", init_from=str(run / "agent.pt"), **{**TINY, "total_frames": 600}), pre, progress=False)
     meta = load(submit_runs([pre], tmp_path / "pre.json", protocol=small)["path"])["metadata"]
-    assert meta["agent"] == "ACTRCE-minus DQN (gru, KGW-Single-v0, actrce-pretrained)"
+    assert meta["agent"] == "ACTRCE-minus DQN (gru, KGW-Single-v0, after actrce)"
     assert meta["training_frames"] == json.loads((pre / "summary.json").read_text())["frames"] + summary["frames"]
     onehot = tmp_path / "onehot"
     train(Config(env_id=SINGLE, algo="actrce", encoder="onehot", **{**TINY, "total_frames": 600}), onehot, progress=False)

@@ -79,7 +79,7 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     # is part of the name, so entries never collide.
     partial = f", advice {budget:g}" if budget is not None and budget < 1.0 else ""
     if pre[0]:
-        partial += f", {pre[0]['algo']}-pretrained"
+        partial += f", after {pre[0]['algo']}"  # pre-training (the description says more)
     name = f"{AGENT_NAMES[algo]} ({encoder}, {env_id.split('/')[-1]}{partial})"
     pre_frames = min(p["frames"] for p in pre) if pre[0] else 0  # like the runs' frames: the shortest seed's
     meta = {
