@@ -5,7 +5,9 @@
 Prints, for the same machine and moment: the batched env alone (random
 actions), the loop without gradient steps (acting, recording, relabelling,
 buffer writes), and the full training loop (everything: acting, relabelling,
-learning, logging, evaluation off), each in frames/s.
+learning, logging, evaluation off), each in frames/s; and the milliseconds of
+one gradient step alone (Double-DQN loss, backward, Adam) on a minibatch of
+the env's own observations, which bounds the full loop's rate.
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ import time
 import gymnasium as gym
 import numpy as np
 
-from langgoal_baselines.dqn import Config, train
+from langgoal_baselines.agent import build_network
+from langgoal_baselines.dqn import Config, dqn_loss, train
 
 
 def env_only(env_id: str, frames: int, num_envs: int = 16) -> float:
@@ -31,6 +34,42 @@ def env_only(env_id: str, frames: int, num_envs: int = 16) -> float:
     for _ in range(frames // num_envs):
         envs.step(rng.integers(0, n, num_envs))
     return frames / (time.perf_counter() - start)
+
+
+def gradient_step_ms(env_id: str, threads: int, batch_size: int, steps: int = 100) -> float:
+    """Milliseconds per gradient step (``dqn_loss``, backward, fused Adam, as in training) at ``batch_size``.
+
+    The minibatch holds the env's own observations from random play (their
+    values do not change the cost); the first steps are warm-up, not timed.
+    """
+    import torch
+
+    torch.set_num_threads(threads)
+    envs = gym.make_vec(env_id, num_envs=batch_size, vectorization_mode="vector_entry_point")
+    obs, _ = envs.reset(seed=0)
+    actions = np.random.default_rng(0).integers(0, int(envs.single_action_space.n), batch_size)
+    next_obs, reward, term, _, _ = envs.step(actions)
+    envs.close()
+    net, table = build_network(env_id, Config.encoder)
+    target, _ = build_network(env_id, Config.encoder, table.strings)
+    target.load_state_dict(net.state_dict())
+    optimizer = torch.optim.Adam(net.parameters(), lr=Config.learning_rate, fused=True)
+    arrays = lambda o: {k: np.asarray(v) for k, v in o.items() if k != "mission"}  # noqa: E731
+    batch = {"mission": table.ids(list(obs["mission"])), "obs": arrays(obs), "next_obs": arrays(next_obs), "action": actions,
+             "reward": reward.astype(np.float32), "terminated": term}
+
+    def step() -> None:
+        loss, _ = dqn_loss(net, target, batch, Config.gamma)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+
+    for _ in range(max(1, steps // 10)):
+        step()
+    start = time.perf_counter()
+    for _ in range(steps):
+        step()
+    return (time.perf_counter() - start) / steps * 1e3
 
 
 def loop(env_id: str, frames: int, threads: int, learn: bool, **overrides) -> tuple[float, float]:
@@ -69,6 +108,8 @@ def main(argv: list[str] | None = None) -> int:
     for name, learn, extra in (("loop without learning:", False, {}), ("full ACTRCE-DQN training loop:", True, {"train_every": args.train_every})):
         steady, whole = loop(args.env, args.frames, args.threads, learn, teacher_k=args.teacher_k, **extra)
         print(f"{name:<36}{steady:>10,.0f}       ({whole:,.0f})")
+    ms = gradient_step_ms(args.env, args.threads, Config.batch_size)
+    print(f"one gradient step alone, batch {Config.batch_size}: {ms:>7.1f} ms")
     return 0
 
 

@@ -56,5 +56,7 @@ def test_training_speed_bench_prints_each_loop(capsys):
     out = capsys.readouterr().out.splitlines()
     assert out[0].endswith("teacher k 0")
     rates = {name: float(rest.split()[0].replace(",", "")) for name, rest in (line.split(":", 1) for line in out if ":" in line)}
-    assert set(rates) >= {"batched env alone (random actions)", "loop without learning", "full ACTRCE-DQN training loop"}, out
+    assert set(rates) >= {"batched env alone (random actions)", "loop without learning", "full ACTRCE-DQN training loop",
+                          "one gradient step alone, batch 64"}, out
     assert all(rate > 0 for rate in rates.values())
+    assert out[-1].endswith(" ms")
