@@ -52,9 +52,13 @@ def gradient_step_ms(env_id: str, threads: int, batch_size: int, steps: int = 10
     envs.close()
     net, table = build_network(env_id, Config.encoder)
     target, _ = build_network(env_id, Config.encoder, table.strings)
+    target.encoder.table = table
     target.load_state_dict(net.state_dict())
     optimizer = torch.optim.Adam(net.parameters(), lr=Config.learning_rate, fused=True)
-    arrays = lambda o: {k: np.asarray(v) for k, v in o.items() if k != "mission"}  # noqa: E731
+
+    def arrays(o: dict) -> dict[str, np.ndarray]:
+        return {k: np.asarray(v) for k, v in o.items() if k != "mission"}
+
     batch = {"mission": table.ids(list(obs["mission"])), "obs": arrays(obs), "next_obs": arrays(next_obs), "action": actions,
              "reward": reward.astype(np.float32), "terminated": term}
 
