@@ -105,7 +105,8 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
         # no guessing: score what the agent can read (the MT split) and name the rest unsupported
         from langgoal_envs.evaluation import evaluate
 
-        mt = {s: evaluate(factory, [env_id], "train", training_seed=s, protocol=protocol, progress=progress)[env_id]["train"]
+        mt = {s: evaluate(factory, [env_id], "train", training_seed=s, protocol=protocol, workers=workers,
+                          progress=progress)[env_id]["train"]
               for s in seeds}
         report = {
             "path": None,
