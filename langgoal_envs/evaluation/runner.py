@@ -184,10 +184,9 @@ def evaluate_submission(
     from langgoal_envs.evaluation import submission
 
     seeds = [int(s) for s in training_seeds]
-    meta = dict(metadata)
-    meta.setdefault("privileged", is_privileged(agent))
+    meta = submission.complete_metadata({"privileged": is_privileged(agent), **metadata}, seeds, protocol)
     # bad metadata (a name too long, say) fails now, not after the whole evaluation
-    submission.validate_metadata(submission.complete_metadata(meta, seeds, protocol), protocol)
+    submission.validate_metadata(meta, protocol)
     runs = {s: evaluate(agent, env, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
                         workers=workers, progress=progress) for s in seeds}
     data = submission.build(meta, runs, learning_curves=learning_curves, protocol=protocol)
