@@ -20,8 +20,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
-from langgoal_baselines.agent import build_network
-from langgoal_baselines.dqn import Config, dqn_loss, train
+from langgoal_baselines.dqn import Config, build_learner, dqn_loss, train
 
 
 def env_only(env_id: str, frames: int, num_envs: int = 16) -> float:
@@ -50,11 +49,8 @@ def gradient_step_ms(env_id: str, threads: int, batch_size: int, steps: int = 10
     actions = np.random.default_rng(0).integers(0, int(envs.single_action_space.n), batch_size)
     next_obs, reward, term, _, _ = envs.step(actions)
     envs.close()
-    net, table = build_network(env_id, Config.encoder)
-    target, _ = build_network(env_id, Config.encoder, table.strings)
-    target.encoder.table = table
+    net, target, table, optimizer = build_learner(Config(env_id=env_id))
     target.load_state_dict(net.state_dict())
-    optimizer = torch.optim.Adam(net.parameters(), lr=Config.learning_rate, fused=True)
 
     def arrays(o: dict) -> dict[str, np.ndarray]:
         return {k: np.asarray(v) for k, v in o.items() if k != "mission"}

@@ -34,6 +34,7 @@ import json
 import os
 import time
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -124,6 +125,16 @@ def load_init(cfg: Config) -> dict[str, Any]:
     if saved != cfg.encoder:
         raise ValueError(f"init_from={cfg.init_from!r} holds a {saved!r} goal encoder; this run has encoder={cfg.encoder!r}")
     return data
+
+
+def build_learner(cfg: Config, instructions: Sequence[str] | None = None) -> tuple[torch.nn.Module, torch.nn.Module, Any, torch.optim.Optimizer]:
+    """``(online net, target net, instruction table, optimizer)`` of a run; the target shares the table."""
+    net, table = build_network(cfg.env_id, cfg.encoder, instructions)
+    target, _ = build_network(cfg.env_id, cfg.encoder, table.strings)
+    target.encoder.table = table
+    # fused: one kernel for the whole update (measured 1-2 ms faster per step than foreach on 2 cores)
+    optimizer = torch.optim.Adam(net.parameters(), lr=cfg.learning_rate, fused=True)
+    return net, target, table, optimizer
 
 
 def obs_layout(space: gym.spaces.Dict) -> dict[str, tuple[tuple[int, ...], Any]]:
@@ -269,11 +280,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     layout = obs_layout(envs.single_observation_space)
     init = load_init(cfg) if cfg.init_from and not state else None
     instructions = state["instructions"] if state else (init["instructions"] if init else None)
-    net, table = build_network(cfg.env_id, cfg.encoder, instructions)
-    target, _ = build_network(cfg.env_id, cfg.encoder, table.strings)
-    target.encoder.table = table
-    # fused: one kernel for the whole update (measured 1-2 ms faster per step than foreach on 2 cores)
-    optimizer = torch.optim.Adam(net.parameters(), lr=cfg.learning_rate, fused=True)
+    net, target, table, optimizer = build_learner(cfg, instructions)
     buffer = ReplayBuffer(cfg.buffer_size, layout)
     group = advice_teachers(cfg)
     budget = AdviceBudget(cfg.advice_fraction, cfg.total_frames)
