@@ -25,7 +25,7 @@ import numpy as np
 
 import langgoal_envs
 from langgoal_envs.teachers import ACTRCE, Advice, Knowledgeable, advise
-from langgoal_envs.window import Window
+from langgoal_envs.window import NoDisplayError, Window, open_display
 
 #: Action name -> pygame key names that trigger it (the first is shown in the help line).
 ACTION_KEYS: dict[str, tuple[str, ...]] = {
@@ -39,7 +39,12 @@ ACTION_KEYS: dict[str, tuple[str, ...]] = {
     "turn_left": ("LEFT", "a"),
     "turn_right": ("RIGHT", "d"),
 }
-N_LINES = 14  # text lines under the frame, fixed so the window never changes size
+N_LINES = 15  # text lines under the frame, fixed so the window never changes size
+#: What the picture shows, per env family (the last line but one under the frame).
+LEGEND = {
+    "kgw": "diamond = goal, striped square = lava, black disc = you",
+    "doom": "first person; Compose: HUD (bottom left) = objects reached",
+}
 WRAP = 42  # characters per line that fit the narrowest window (360 px)
 
 
@@ -61,8 +66,9 @@ def describe(advice: Sequence[Advice]) -> str:
 class Session:
     """One person's play: the env, the window, the episode in progress and the tally."""
 
-    def __init__(self, env: gym.Env, window: Window, mission: str | None, seed: int | None) -> None:
+    def __init__(self, env: gym.Env, window: Window, mission: str | None, seed: int | None, legend: str = "") -> None:
         self.env, self.window = env, window
+        self.legend = legend
         self.options = {"mission": mission} if mission else None
         self.seed = seed
         self.rng = np.random.default_rng(seed)
@@ -115,25 +121,35 @@ class Session:
         return f"step {self.t}/{limit}  reward {reward:g}  reached: {reached or '-'}"
 
     def draw(self) -> None:
+        """Show the current frame with :meth:`lines` under it."""
+        self.window.show(self.env.render(), self.lines())
+
+    def lines(self) -> list[str]:
+        """The text under the frame: mission and status (wrapped, cut to fit), the legend, the keys."""
         lines: list[str] = []
         for text in [f"mission: {self.mission}", *self.status]:
             lines += textwrap.wrap(text, WRAP) or [""]
-        if len(lines) > N_LINES - 1:
-            lines = lines[: N_LINES - 2] + ["... (the full advice is on stdout)"]
-        lines += [""] * (N_LINES - 1 - len(lines)) + [self.help]
-        self.window.show(self.env.render(), lines)
+        if len(lines) > N_LINES - 2:
+            lines = lines[: N_LINES - 3] + ["... (the full advice is on stdout)"]
+        return lines + [""] * (N_LINES - 2 - len(lines)) + [self.legend, self.help]
 
 
 def play(env_id: str, mission: str | None = None, seed: int | None = None, fps: int = 30) -> tuple[int, int]:
-    """Run the game loop until the person quits; returns (episodes finished, successes)."""
+    """Run the game loop until the person quits; returns (episodes finished, successes).
+
+    Raises :class:`~langgoal_envs.window.NoDisplayError` before anything starts when there is no display.
+    """
     import pygame
 
+    from langgoal_envs.evaluation.protocol import family
+
+    open_display()  # fail at once on a headless machine, before an engine starts
     env = gym.make(env_id, render_mode="rgb_array")
     if mission is not None:
         env.unwrapped.language.canonical(mission)  # a clear error before any window opens
     keys = key_map(env.unwrapped.action_names)
     window = Window(f"langgoal play {env_id}", fps)
-    session = Session(env, window, mission, seed)
+    session = Session(env, window, mission, seed, LEGEND[family(env_id)])
     try:
         session.reset()
         while True:
@@ -169,7 +185,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"unknown env {args.env_id!r}; choose one of: {', '.join(langgoal_envs.env_ids())}")
     try:
         play(args.env_id, args.mission, args.seed, args.fps)
-    except ValueError as err:  # unknown mission, unmapped action
+    except (ValueError, NoDisplayError) as err:  # unknown mission, unmapped action, no display
         print(f"langgoal play: {err}", file=sys.stderr)
         return 2
     return 0

@@ -6,11 +6,46 @@ pygame is imported lazily so that headless users never load SDL.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 
 import numpy as np
 
 TEXT_LINE_HEIGHT = 22
+MIN_FRAME_WIDTH = 600  # small frames (Doom 300x168, KGW 288x288) are shown at the largest integer multiple that fits this width
+#: SDL's drivers that draw nowhere a person can see.
+INVISIBLE_DRIVERS = frozenset({"dummy", "offscreen"})
+
+
+class NoDisplayError(RuntimeError):
+    """No display to show a window on (SDL fell back to an invisible driver)."""
+
+
+def open_display() -> None:
+    """Initialise pygame's display, or raise :class:`NoDisplayError` if nobody could see it.
+
+    On a machine without a display SDL silently picks its ``offscreen`` driver, and a
+    window there waits forever for keys no one can press. An invisible driver is only
+    accepted when asked for by name (``SDL_VIDEODRIVER=dummy``: scripted or headless use,
+    e.g. tests that post key events).
+    """
+    import pygame
+
+    pygame.display.init()
+    driver = pygame.display.get_driver()
+    if driver in INVISIBLE_DRIVERS and os.environ.get("SDL_VIDEODRIVER", "").lower() != driver:
+        pygame.display.quit()
+        raise NoDisplayError(
+            f"no display to open a window on (SDL chose its {driver!r} driver; DISPLAY={os.environ.get('DISPLAY')!r}). "
+            "Run it where a desktop is available, or under a virtual one (`xvfb-run langgoal play ...`); "
+            f"set SDL_VIDEODRIVER={driver} to run without a visible window on purpose"
+        )
+
+
+def upscale(frame: np.ndarray, min_width: int = MIN_FRAME_WIDTH) -> np.ndarray:
+    """``frame`` enlarged by the largest integer factor that keeps it within ``min_width`` (nearest neighbour; >= 1)."""
+    factor = max(1, min_width // frame.shape[1])
+    return frame if factor == 1 else np.repeat(np.repeat(frame, factor, axis=0), factor, axis=1)
 
 
 class Window:
@@ -24,12 +59,18 @@ class Window:
         self._font = None
 
     def show(self, frame: np.ndarray, lines: Sequence[str] = ()) -> None:
-        """Draw ``frame`` (H, W, 3 uint8) with ``lines`` below it and pace to ``fps``."""
+        """Draw ``frame`` (H, W, 3 uint8, enlarged when small) with ``lines`` below it and pace to ``fps``.
+
+        Raises :class:`NoDisplayError` at once when there is no display (see :func:`open_display`).
+        """
         import pygame
 
+        frame = upscale(frame)
         h, w = frame.shape[:2]
         size = (max(w, 360), h + TEXT_LINE_HEIGHT * max(len(lines), 1) + 8)
         if self._screen is None or self._screen.get_size() != size:
+            if self._screen is None:
+                open_display()
             pygame.init()
             pygame.display.set_caption(self.title)
             self._screen = pygame.display.set_mode(size)

@@ -90,3 +90,45 @@ def test_key_map_by_action_name():
     doom = play_module.key_map(("turn_left", "turn_right", "forward"))
     assert doom[pygame.K_LEFT] == doom[pygame.K_a] == 0 and doom[pygame.K_UP] == doom[pygame.K_w] == 2
     assert os.environ["SDL_VIDEODRIVER"] == "dummy"
+
+
+def test_no_display_fails_at_once_with_a_clear_message(tmp_path):
+    """Without a display SDL picks its invisible 'offscreen' driver; play must refuse, not wait for keys forever."""
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("SDL_VIDEODRIVER", "DISPLAY", "WAYLAND_DISPLAY")}
+    # the timeout only bounds a regression (the old code waited for key presses forever)
+    done = subprocess.run(
+        [sys.executable, "-m", "langgoal_envs.cli", "play", "LangGoal/KGW-Single-v0"],
+        env=env, stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=120, cwd=tmp_path,
+    )
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert "no display" in done.stderr and "xvfb-run" in done.stderr
+    assert "episode 1" not in done.stdout  # nothing started
+
+
+def test_small_frames_are_shown_enlarged_and_the_legend_is_drawn(keyboard):
+    import gymnasium as gym
+    import numpy as np
+
+    from langgoal_envs.window import Window, upscale
+
+    doom_frame = np.zeros((168, 300, 3), np.uint8)
+    assert upscale(doom_frame).shape == (336, 600, 3)
+    kgw_frame = np.arange(288 * 288 * 3, dtype=np.uint32).astype(np.uint8).reshape(288, 288, 3)
+    big = upscale(kgw_frame)
+    assert big.shape == (576, 576, 3) and (big[::2, ::2] == kgw_frame).all()
+    assert upscale(np.zeros((600, 700, 3), np.uint8)).shape == (600, 700, 3)  # large frames unchanged
+
+    window = Window("t", 1000)
+    env = gym.make("LangGoal/KGW-Single-v0", render_mode="rgb_array")
+    session = play_module.Session(env, window, None, 0, play_module.LEGEND["kgw"])
+    session.reset()
+    assert window._screen.get_size()[0] == 576
+    lines = session.lines()
+    assert len(lines) == play_module.N_LINES
+    assert lines[-2] == "diamond = goal, striped square = lava, black disc = you"
+    assert lines[-1].startswith("arrows/WASD move")
+    window.close()
+    env.close()
