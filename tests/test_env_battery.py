@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import json
 import pickle
+import re
 import warnings
 
 import gymnasium as gym
@@ -204,12 +205,44 @@ def test_unknown_mission_is_a_clear_error(env_id):
     env.close()
 
 
+#: Values that are not actions (Discrete(n).contains refuses all but the bools; Python's True == 1, but an
+#: agent that passes a bool has a bug the env should reveal).
+NOT_INTEGERS = (1.0, np.float64(2.0), True, np.True_, np.array(1.0), "1", "up", None, [1])
+
+
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_out_of_range_action_raises(env_id):
-    env = gym.make(env_id)
+def test_actions_are_checked_alike_in_every_family(env_id):
+    env = gym.make(env_id).unwrapped
     env.reset(seed=0)
     n = env.action_space.n
-    for bad in (n, -1, 1.5, "up"):
-        with pytest.raises(ValueError, match="action"):
-            env.unwrapped.step(bad)
+    allowed = re.escape(f"allowed: 0..{n - 1} {tuple(env.action_names)}")
+    for bad in NOT_INTEGERS:
+        with pytest.raises(ValueError, match=f"is not an integer; {allowed}"):
+            env.step(bad)
+    for bad in (n, -1, np.int64(n)):
+        with pytest.raises(ValueError, match=f"out of range; {allowed}"):
+            env.step(bad)
+    for good in (1, np.int64(1), np.uint8(1), np.array(1, dtype=np.int32)):
+        assert env.action_space.contains(good)
+        _, _, terminated, truncated, _ = env.step(good)
+        if terminated or truncated:
+            env.reset()
     env.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_batched_actions_are_checked_alike_in_every_family(env_id):
+    envs = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+    try:
+        envs.reset(seed=0)
+        n = envs.single_action_space.n
+        for bad in (np.array([1.0, 0.0]), np.array([True, False]), [True, 0], [0, np.True_], ["1", "0"], [0, 1, 0]):
+            with pytest.raises(ValueError, match="integer"):
+                envs.step(bad)
+        for bad in ([0, n], np.array([-1, 0])):
+            with pytest.raises(ValueError, match=re.escape(f"out of range; allowed: 0..{n - 1}")):
+                envs.step(bad)
+        envs.step([1, 0])
+        envs.step(np.array([1, 0], dtype=np.uint8))
+    finally:
+        envs.close()

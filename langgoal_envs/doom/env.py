@@ -15,6 +15,7 @@ from langgoal_envs.doom.hud import Hud, resize_nearest
 from langgoal_envs.doom.language import PHRASES, doom_language
 from langgoal_envs.doom.objects import OBJECTS, reach_distance
 from langgoal_envs.doom.rooms import MODES, Room, sample_room
+from langgoal_envs.language.actions import check_action
 from langgoal_envs.language.mission_space import MissionText
 from langgoal_envs.language.env_api import LanguageGoalMixin
 
@@ -246,12 +247,7 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
     def step(self, action):
         if self._ended:
             raise RuntimeError("step() called after the episode ended (or before reset()); call reset() first")
-        try:
-            a = int(action)
-        except (TypeError, ValueError):
-            raise ValueError(f"action {action!r} is not an integer; allowed: 0..2 {ACTION_NAMES}") from None
-        if not 0 <= a < 3 or a != action:
-            raise ValueError(f"action {action!r} is out of range; allowed: 0..2 {ACTION_NAMES}")
+        a = check_action(action, ACTION_NAMES)
         self._actions.append(a)
         frame, pose = self.engine.act(self._buttons[a], self.tics)
         self._t += 1

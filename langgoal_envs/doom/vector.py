@@ -29,6 +29,7 @@ from gymnasium.vector.utils import batch_space
 
 from langgoal_envs.doom.env import ACTION_NAMES, DoomRoomEnv
 from langgoal_envs.doom.lockstep import LockstepPool
+from langgoal_envs.language.actions import check_actions
 from langgoal_envs.language.env_api import LanguageGoalMixin, sub_env_seeds
 
 
@@ -105,13 +106,7 @@ class DoomVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
 
     # ------------------------------------------------------------------- step
     def step(self, actions):
-        actions = np.asarray(actions)
-        if actions.shape != (self.num_envs,) or not np.issubdtype(actions.dtype, np.integer):
-            raise ValueError(f"actions must be {self.num_envs} integers, got shape {actions.shape} dtype {actions.dtype}")
-        bad = (actions < 0) | (actions >= len(ACTION_NAMES))
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"action {actions[i]} of env {i} is out of range; allowed: 0..2 {ACTION_NAMES}")
+        actions = check_actions(actions, self.num_envs, ACTION_NAMES)
 
         def one(i: int):
             env = self.envs[i]

@@ -13,8 +13,9 @@ from gymnasium import spaces
 from langgoal_envs.kgw import rules
 from langgoal_envs.kgw.language import kgw_language
 from langgoal_envs.kgw.render import draw
-from langgoal_envs.language.mission_space import MissionText
+from langgoal_envs.language.actions import check_action
 from langgoal_envs.language.env_api import LanguageGoalMixin
+from langgoal_envs.language.mission_space import MissionText
 
 MISSION_CHARSET = string.ascii_letters + " "
 
@@ -166,13 +167,7 @@ class KrazyGridEnv(LanguageGoalMixin, gym.Env):
     def step(self, action):
         if self._ended:
             raise RuntimeError("step() called after the episode ended; call reset() first")
-        if isinstance(action, np.ndarray) and action.shape == () and np.issubdtype(action.dtype, np.integer):
-            action = action.item()
-        if not isinstance(action, (int, np.integer)) or isinstance(action, bool):
-            raise ValueError(f"action {action!r} is not an integer; allowed: 0..{self.action_space.n - 1} {self.action_names}")
-        a = int(action)
-        if not 0 <= a < self.action_space.n:
-            raise ValueError(f"action {action!r} is out of range; allowed: 0..{self.action_space.n - 1} {self.action_names}")
+        a = check_action(action, self.action_names)
         self._t += 1
         before = self._truth[self._mask]
         new = self._next[self._pos][a]

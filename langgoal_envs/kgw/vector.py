@@ -26,6 +26,7 @@ from langgoal_envs.kgw import rules
 from langgoal_envs.kgw.env import KrazyGridEnv, check_config, observation_space
 from langgoal_envs.kgw.language import kgw_language
 from langgoal_envs.kgw.render import draw
+from langgoal_envs.language.actions import check_actions
 from langgoal_envs.language.env_api import LanguageGoalMixin, sub_env_seeds
 
 
@@ -151,13 +152,8 @@ class KrazyGridVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
 
     # ------------------------------------------------------------------- step
     def step(self, actions):
-        actions = np.asarray(actions)
-        if actions.shape != (self.num_envs,) or not np.issubdtype(actions.dtype, np.integer):
-            raise ValueError(f"actions must be {self.num_envs} integers, got shape {actions.shape} dtype {actions.dtype}")
-        n_actions = self.single_action_space.n
-        if actions.min() < 0 or actions.max() >= n_actions:
-            i = int(np.flatnonzero((actions < 0) | (actions >= n_actions))[0])
-            raise ValueError(f"action {actions[i]} of env {i} is out of range; allowed: 0..{n_actions - 1} {self.action_names}")
+        actions = check_actions(actions, self.num_envs, self.action_names)
+        n_actions = len(self.action_names)
         # Sub-envs that ended last step ("dead") are stepped too, to keep every
         # rule a single gather; their results are discarded and they are reset below.
         live = ~self._autoreset

@@ -46,6 +46,28 @@ def words(text: str) -> list[str]:
     return normalise(text).lower().split(" ") if text.strip() else []
 
 
+#: About how many characters of a user's value an error message echoes.
+ECHO_LIMIT = 80
+
+
+def brief_repr(value: Any, limit: int = ECHO_LIMIT) -> str:
+    """``repr(value)`` for an error message, cut to about ``limit`` characters.
+
+    Errors echo the refused value so that the user sees it, but a 10 MB mission
+    echoed whole would bury the message (and fill the log): a longer value keeps
+    its start and end around ``...`` and states its full length.
+    """
+    if isinstance(value, str):
+        if len(value) <= limit:
+            return repr(value)
+        head, tail = value[: limit * 2 // 3], value[-(limit // 3) :]
+        return f"{head!r}...{tail!r} (a str of {len(value)} characters)"
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    return f"{text[: limit * 2 // 3]}...{text[-(limit // 3) :]} ({type(value).__name__}, repr of {len(text)} characters)"
+
+
 def synonym_variants(instruction: str, synonyms: Mapping[str, Sequence[str]]) -> list[str]:
     """Every instruction made by replacing exactly one word or phrase with a synonym.
 
