@@ -102,27 +102,40 @@ def test_render_human(env_id, monkeypatch):
     env.close()  # closing twice is harmless
 
 
+def _play_on(env: gym.Env, actions: np.ndarray) -> list:
+    """Everything ``env`` returns for ``actions`` from where it stands, resetting (unseeded) at episode ends."""
+    log = []
+    for a in actions:
+        obs, reward, terminated, truncated, info = env.step(int(a))
+        log.append((obs, reward, terminated, truncated, info))
+        if terminated or truncated:
+            log.append(env.reset())
+    return log
+
+
+COPIES = {"pickle": lambda env: pickle.loads(pickle.dumps(env)), "deepcopy": copy.deepcopy}
+
+
+@pytest.mark.parametrize("how", sorted(COPIES))
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_pickle_and_deepcopy(env_id):
+def test_a_copy_continues_like_the_original(env_id, how):
     env = gym.make(env_id)
-    fresh = pickle.loads(pickle.dumps(env))
+    fresh = COPIES[how](env)
     assert _same(_rollout(fresh, 3, 20), _rollout(env, 3, 20))
 
-    # mid-episode: the copy continues exactly like the original
+    # mid-episode: the copy goes on exactly as the original itself goes on (observations, the
+    # image's agent plane included, rewards, flags, infos), and stepping one leaves the other alone
     env.reset(seed=11)
-    env.step(0)
-    for clone in (pickle.loads(pickle.dumps(env)), copy.deepcopy(env)):
-        actions = np.random.default_rng(5).integers(env.action_space.n, size=ROLLOUT)
-        original_run, clone_run = [], []
-        state = copy.deepcopy(env)  # keep the original's state for the next clone
-        for target, log in ((state, original_run), (clone, clone_run)):
-            for a in actions:
-                obs, reward, terminated, truncated, _ = target.step(int(a))
-                log.append((obs, reward, terminated, truncated))
-                if terminated or truncated:
-                    log.append(target.reset()[0])
-        assert _same(original_run, clone_run)
+    env.step(1)
+    clone = COPIES[how](env)
+    actions = np.random.default_rng(5).integers(env.action_space.n, size=ROLLOUT)
+    original_run = _play_on(env, actions)
+    assert _same(_play_on(clone, actions), original_run)
+    first = original_run[0][0]["image"]
+    assert not all(np.array_equal(first, obs["image"]) for obs, *_ in original_run)  # not a frozen frame
     env.close()
+    clone.close()
+    fresh.close()
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import copy
+import pickle
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -134,3 +137,15 @@ def test_rgb_array_render():
     single = gym.make("LangGoal/KGW-Single-v0", render_mode="rgb_array", tile_size=8)
     single.reset(seed=0)
     np.testing.assert_array_equal(frames[0], single.render())
+
+
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_a_copy_mid_episode_continues_like_the_original(how):
+    envs = gym.make_vec("LangGoal/KGW-Compose-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    envs.reset(seed=2)
+    envs.step(np.array([0, 1, 2]))
+    clone = pickle.loads(pickle.dumps(envs)) if how == "pickle" else copy.deepcopy(envs)
+    actions = np.random.default_rng(3).integers(0, 5, size=(80, 3))
+    original = [envs.step(a) for a in actions]
+    for a, theirs in zip(actions, original):
+        assert_same_step(clone.step(a), theirs)

@@ -152,8 +152,10 @@ class KrazyGridEnv(LanguageGoalMixin, gym.Env):
         self._truth = self.language.table[self.language.index(mission)].tolist()
         self._kinds = kinds[0]
         self._kinds_l = self._kinds.tolist()
+        # The one image buffer, flat (cell, channel); observations reshape it. A second attribute
+        # holding a (9, 9, 7) view of it would come apart from it in a copy (deepcopy and pickle
+        # copy the view as an array of its own), freezing the copy's observed agent plane.
         self._flat = rules.encode_grid(kinds)[0]
-        self._image = self._flat.reshape(rules.SIZE, rules.SIZE, len(rules.CHANNELS))
         self._pos = int(agent[0])
         self._flat[self._pos, rules.AGENT_CHANNEL] = 1
         self._mask = 0
@@ -188,7 +190,7 @@ class KrazyGridEnv(LanguageGoalMixin, gym.Env):
         return self._observation(), reward, terminated, truncated, self._info(now, self._ended)
 
     def _observation(self) -> dict[str, Any]:
-        obs = {"image": self._image.copy(), "mission": self._mission}
+        obs = {"image": self._flat.reshape(rules.SIZE, rules.SIZE, len(rules.CHANNELS)).copy(), "mission": self._mission}
         if self.variant == "compose":
             obs["history"] = self._history[self._mask & 63].copy()
         return obs
