@@ -273,3 +273,64 @@ def test_committed_board_is_valid_and_current(tmp_path):
     assert entries["random"].verified_seeds == (0,) and entries["oracle"].verified_seeds == (0,)
     fresh = evaluate("random", list(entries["random"].data["results"]), progress=False)
     assert board.compare(entries["random"].data, {0: fresh}) == []
+
+
+# ------------------------------------------------------------------ a failed build keeps the page
+def _page_state(root):
+    """Every file of the built page, by path relative to the board, with its bytes."""
+    files = [root / "index.html", root / "submission.schema.json", *sorted((root / "assets").iterdir())]
+    return {str(p.relative_to(root)): p.read_bytes() for p in files}
+
+
+def test_lone_surrogates_are_refused(official):
+    for field in ("agent", "description", "encoder"):
+        bad = copy.deepcopy(official)
+        bad["metadata"][field] = "x\ud800y"
+        with pytest.raises(SubmissionError, match=f"metadata.{field}: .*surrogate.*UTF-8"):
+            submission.validate(bad)
+    bad = copy.deepcopy(official)
+    bad["metadata"]["authors"] = ["ok", "\udfff"]
+    with pytest.raises(SubmissionError, match=r"metadata.authors\[1\]"):
+        submission.validate(bad)
+
+
+def test_build_with_a_surrogate_entry_leaves_the_previous_page_whole(tmp_path):
+    """A stored file holding a lone surrogate (valid JSON: ``\\ud800``) stops the build before it touches the page."""
+    root = tmp_path / "lb"
+    submission.write(root / "submissions" / "random.json", _small("random"), protocol=SMALL)
+    site.build(root, SMALL)
+    before = _page_state(root)
+    assert len(before["index.html"]) > 1000
+    forged = _small("forged", "oracle")
+    forged["metadata"]["description"] = "bad \ud800 text"
+    (root / "submissions" / "forged.json").write_text(json.dumps(forged), encoding="ascii")
+    with pytest.raises(SubmissionError, match="forged.json: metadata.description"):
+        site.build(root, SMALL)
+    assert _page_state(root) == before
+
+
+def test_build_that_fails_midway_leaves_the_previous_page_whole(tmp_path, monkeypatch):
+    """A failure while the pictures are drawn (a full disk, say) changes nothing on the page and leaves no litter."""
+    import matplotlib.figure
+
+    root = tmp_path / "lb"
+    submission.write(root / "submissions" / "random.json", _small("random"), protocol=SMALL)
+    site.build(root, SMALL)
+    before = _page_state(root)
+    submission.write(root / "submissions" / "oracle.json", _small("oracle", "oracle"), protocol=SMALL)
+    real, calls = matplotlib.figure.Figure.savefig, []
+
+    def savefig_until_the_disk_fills(self, *args, **kwargs):
+        calls.append(args[0])
+        if len(calls) == 3:
+            raise OSError(28, "No space left on device")
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", savefig_until_the_disk_fills)
+    with pytest.raises(OSError, match="No space left"):
+        site.build(root, SMALL)
+    assert _page_state(root) == before
+    assert sorted(p.name for p in root.iterdir()) == ["assets", "index.html", "submission.schema.json", "submissions"]
+    monkeypatch.undo()
+    site.build(root, SMALL)
+    assert 'data-entry="oracle"' in (root / "index.html").read_text()

@@ -27,6 +27,8 @@ from __future__ import annotations
 import hashlib
 import html
 import json
+import os
+import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -313,16 +315,44 @@ def _favicon(assets: Path) -> None:
 
 
 def build(root: str | Path = "leaderboard", protocol: Protocol = PROTOCOL) -> Path:
-    """Write the static site under ``root``; returns the path of ``index.html``."""
+    """Write the static site under ``root``; returns the path of ``index.html``.
+
+    The page is built whole in a temporary folder inside ``root`` and only then moved
+    into place (file by file, each an atomic rename; the index last, stale pictures removed
+    after it), so a build that fails, on a bad submission or a full disk, leaves the
+    previous page as it was.
+    """
     root = Path(root)
     entries = load_entries(root, protocol)
+    root.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=".build-", dir=root) as tmp:
+        staged = Path(tmp)
+        _render(entries, staged, protocol)
+        _swap_in(staged, root)
+    return root / "index.html"
+
+
+def _swap_in(staged: Path, root: Path) -> None:
+    """Move a complete staged page into ``root``: pictures and style, schema, index, then drop stale pictures."""
     assets = root / "assets"
-    assets.mkdir(parents=True, exist_ok=True)
+    assets.mkdir(exist_ok=True)
+    fresh = {p.name for p in (staged / "assets").iterdir()}
+    for name in sorted(fresh):
+        os.replace(staged / "assets" / name, assets / name)
+    os.replace(staged / "submission.schema.json", root / "submission.schema.json")
+    os.replace(staged / "index.html", root / "index.html")
     for old in assets.glob("*.png"):
-        old.unlink()  # pictures of envs no longer on the board
+        if old.name not in fresh:
+            old.unlink()  # pictures of envs no longer on the board
+
+
+def _render(entries: Sequence[Entry], out: Path, protocol: Protocol) -> None:
+    """Write the whole page (index, assets, schema) into the empty folder ``out``."""
+    assets = out / "assets"
+    assets.mkdir()
     (assets / "style.css").write_text(STYLE, encoding="utf-8")
     _favicon(assets)
-    (root / "submission.schema.json").write_text(json.dumps(submission.SCHEMA, indent=2) + "\n", encoding="utf-8")
+    (out / "submission.schema.json").write_text(json.dumps(submission.SCHEMA, indent=2) + "\n", encoding="utf-8")
 
     envs = _env_order(entries)
     sections = []
@@ -368,6 +398,4 @@ def build(root: str | Path = "leaderboard", protocol: Protocol = PROTOCOL) -> Pa
         '<footer>Built by <code>langgoal leaderboard build</code> from <code>leaderboard/submissions/</code>; '
         "format: <code>submission.schema.json</code>.</footer></body></html>\n"
     )
-    index = root / "index.html"
-    index.write_text(page, encoding="utf-8")
-    return index
+    (out / "index.html").write_text(page, encoding="utf-8")

@@ -246,6 +246,12 @@ def _text(v: Any, path: str, low: int, high: int) -> str:
         raise SubmissionError(path, f"has {len(v)} characters; allowed {low}-{high}")
     if _CONTROL.search(v):
         raise SubmissionError(path, "contains control characters")
+    try:
+        v.encode("utf-8")
+    except UnicodeEncodeError as err:
+        # json.loads turns "\\ud800" into a lone surrogate: a str that no page or file can hold
+        raise SubmissionError(path, f"holds the lone UTF-16 surrogate {v[err.start]!r} at position {err.start}, which is not "
+                                    "text and cannot be written as UTF-8; send the character itself or its surrogate pair") from None
     return v
 
 
