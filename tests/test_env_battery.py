@@ -259,3 +259,19 @@ def test_batched_actions_are_checked_alike_in_every_family(env_id):
         envs.step(np.array([1, 0], dtype=np.uint8))
     finally:
         envs.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_step_before_reset_is_refused(env_id):
+    env = gym.make(env_id).unwrapped  # no OrderEnforcing: the env itself refuses
+    with pytest.raises(RuntimeError, match=re.escape("before reset()")):
+        env.step(0)
+    env.close()
+    envs = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+    try:
+        with pytest.raises(RuntimeError, match=re.escape("before reset()")):
+            envs.step([0, 0])
+        envs.reset(seed=0)
+        envs.step([0, 0])
+    finally:
+        envs.close()

@@ -135,6 +135,7 @@ class KrazyGridEnv(LanguageGoalMixin, gym.Env):
         self._episode = 0
         self._mission = ""
         self._truth: list[bool] = []
+        self._ended = True  # no episode yet: step() needs a reset() first
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -168,7 +169,7 @@ class KrazyGridEnv(LanguageGoalMixin, gym.Env):
     # ------------------------------------------------------------------- step
     def step(self, action):
         if self._ended:
-            raise RuntimeError("step() called after the episode ended; call reset() first")
+            raise RuntimeError("step() called after the episode ended (or before reset()); call reset() first")
         a = check_action(action, self.action_names)
         self._t += 1
         before = self._truth[self._mask]

@@ -98,6 +98,7 @@ class KrazyGridVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
         self._terminates = rules.TERMINATES[variant]
         self._truth = self.language.table.reshape(-1)
         self._ones = np.ones(n, dtype=bool)
+        self._needs_reset = True  # state before the first reset() is zeros, not a layout
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None):
@@ -125,6 +126,7 @@ class KrazyGridVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
                 self._missions[i] = " ".join(m.split())
                 self._mission_index[i] = -1
         self._autoreset[:] = False
+        self._needs_reset = False
         no = np.zeros(self.num_envs, dtype=bool)
         return self._observation(), self._info(no, no)
 
@@ -152,6 +154,8 @@ class KrazyGridVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
 
     # ------------------------------------------------------------------- step
     def step(self, actions):
+        if self._needs_reset:
+            raise RuntimeError("step() called before reset(); call reset() first")
         actions = check_actions(actions, self.num_envs, self.action_names)
         n_actions = len(self.action_names)
         # Sub-envs that ended last step ("dead") are stepped too, to keep every
