@@ -25,6 +25,7 @@ import torch
 from torch import nn
 
 import langgoal_envs  # noqa: F401  (registers the envs)
+from langgoal_baselines.checkpoints import load_checkpoint, save_checkpoint
 from langgoal_baselines.encoders import GoalEncoding, InstructionTable
 from langgoal_baselines.networks import make_network
 
@@ -109,6 +110,15 @@ class QAgent:
         return self.net.encoder(torch.as_tensor(self.table.ids(list(missions))))
 
     @torch.no_grad()
+    def goal_embedding(self, instructions: Sequence[str]) -> np.ndarray:
+        """``(n, d)`` vectors the goal encoder hands the gating/attention layer (``GoalEncoding.summary``).
+
+        Used by ``langgoal-analyze embeddings``; the one-hot encoder raises
+        ``UnseenInstructionError`` for an instruction it never trained on.
+        """
+        return self.encode(instructions).summary.float().numpy()
+
+    @torch.no_grad()
     def act(self, observation: Mapping[str, Any]) -> int:
         """Greedy action for one observation (``"mission"`` a string).
 
@@ -150,7 +160,7 @@ def save_agent(path: str | Path, net: nn.Module, table: InstructionTable, metada
     state = net.state_dict()
     if half:
         state = {k: (v.half() if v.is_floating_point() else v) for k, v in state.items()}
-    torch.save({"metadata": dict(metadata), "instructions": list(table.strings), "model": state}, path)
+    save_checkpoint({"metadata": dict(metadata), "instructions": list(table.strings), "model": state}, path)
 
 
 def float_weights(state: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
@@ -161,9 +171,11 @@ def float_weights(state: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
 def load_agent(path: str | Path, name: str | None = None, epsilon: float | None = None) -> QAgent:
     """Load an agent saved by :func:`save_agent` or a training checkpoint.
 
-    ``epsilon`` defaults to the one stored with the agent (0: greedy).
+    ``epsilon`` defaults to the one stored with the agent (0: greedy). The file is read by
+    :func:`~langgoal_baselines.checkpoints.load_checkpoint`: no code in it runs, and a damaged
+    or foreign file raises :class:`~langgoal_baselines.checkpoints.CheckpointError` naming it.
     """
-    data = torch.load(path, map_location="cpu", weights_only=False)
+    data = load_checkpoint(path)
     meta = data["metadata"]
     net, table = build_network(meta["env_id"], meta["encoder"], data["instructions"])
     net.load_state_dict(float_weights(data["model"]))

@@ -21,6 +21,7 @@ import sys
 from dataclasses import asdict
 from pathlib import Path
 
+from langgoal_baselines.checkpoints import CheckpointError
 from langgoal_baselines.dqn import ALGOS, Config, train
 from langgoal_baselines.encoders import ENCODERS
 
@@ -61,7 +62,11 @@ def main(argv: list[str] | None = None) -> int:
         **{k: getattr(args, k) for k in TUNED},
     )
     run_dir = Path(args.run_dir or f"runs/{cfg.env_id.split('/')[-1]}-{cfg.algo}-{cfg.encoder}-s{cfg.seed}")
-    summary = train(cfg, run_dir, resume=args.resume, progress=not args.no_progress)
+    try:
+        summary = train(cfg, run_dir, resume=args.resume, progress=not args.no_progress)
+    except (CheckpointError, FileNotFoundError) as e:  # a bad --resume / --init-from file: say so, no traceback
+        print(f"langgoal-train: error: {e}", file=sys.stderr)
+        return 2
     from langgoal_baselines.plots import learning_curve
 
     learning_curve([run_dir], run_dir / "curve.png", title=f"{cfg.env_id} {cfg.algo}/{cfg.encoder} seed {cfg.seed}")

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import time
 from collections import deque
 from collections.abc import Sequence
@@ -50,6 +49,7 @@ from langgoal_envs.teachers import teacher_group
 
 from langgoal_baselines.agent import QAgent, build_network, env_kind, float_weights, obs_tensors, save_agent
 from langgoal_baselines.buffer import ReplayBuffer
+from langgoal_baselines.checkpoints import load_checkpoint, save_checkpoint
 from langgoal_baselines.evaluate import evaluate_split
 
 ALGOS: dict[str, str | None] = {"actrce": "actrce", "actrce-minus": "actrce-minus", "pessimistic": "pessimistic", "dqn": None}
@@ -120,7 +120,7 @@ def load_init(cfg: Config) -> dict[str, Any]:
     Its encoder must be the run's, and the run takes over its instruction
     table, so instruction ids (one-hot rows, cached sentence embeddings) line up.
     """
-    data = torch.load(cfg.init_from, map_location="cpu", weights_only=False)
+    data = load_checkpoint(cfg.init_from)
     saved = data["metadata"].get("encoder")
     if saved != cfg.encoder:
         raise ValueError(f"init_from={cfg.init_from!r} holds a {saved!r} goal encoder; this run has encoder={cfg.encoder!r}")
@@ -248,29 +248,24 @@ class CSVLog:
             csv.DictWriter(f, self.columns).writerow({k: row.get(k, "") for k in self.columns})
 
 
-def _atomic_save(obj: Any, path: Path) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-
-
 def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool = True) -> dict[str, Any]:
     """Train one agent; logs, checkpoints, curves and the final agent go to ``run_dir``.
 
     Returns a summary dict (frames, wall time, frames/s, last MT evaluation).
     """
     run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
     ckpt_path = run_dir / "checkpoint.pt"
     state = None
-    if resume:
+    if resume:  # before anything is written: a wrong --run-dir must not leave a new folder behind
         if not ckpt_path.exists():
-            raise FileNotFoundError(f"--resume: no checkpoint at {ckpt_path}")
-        state = torch.load(ckpt_path, map_location="cpu", weights_only=False)
+            raise FileNotFoundError(f"--resume: no checkpoint at {ckpt_path}" + ("" if run_dir.is_dir() else f" (no folder {run_dir})"))
+        state = load_checkpoint(ckpt_path, required=("config", "counters", "model"))
         saved = Config(**state["config"])
         # only the frame budget may change on resume; everything else comes from the checkpoint
         saved.total_frames = cfg.total_frames
         cfg = saved
+    init = load_init(cfg) if cfg.init_from and not state else None
+    run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
     torch.set_num_threads(cfg.threads)
 
@@ -278,7 +273,6 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     language = envs.unwrapped.language if hasattr(envs.unwrapped, "language") else gym.make(cfg.env_id).unwrapped.language
     kind = env_kind(envs.single_observation_space)
     layout = obs_layout(envs.single_observation_space)
-    init = load_init(cfg) if cfg.init_from and not state else None
     instructions = state["instructions"] if state else (init["instructions"] if init else None)
     net, target, table, optimizer = build_learner(cfg, instructions)
     buffer = ReplayBuffer(cfg.buffer_size, layout)
@@ -313,7 +307,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     meta = {"env_id": cfg.env_id, "encoder": cfg.encoder, "algo": cfg.algo, "kind": kind, "seed": cfg.seed}
 
     def checkpoint() -> None:
-        _atomic_save(
+        save_checkpoint(
             {
                 "config": asdict(cfg),
                 "metadata": {**meta, "frames": c["frame"]},

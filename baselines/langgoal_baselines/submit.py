@@ -45,9 +45,9 @@ def pretraining(config: dict[str, Any]) -> dict[str, Any] | None:
     """``{"algo", "frames"}`` of the agent a run started from (``init_from``), or None for a run from scratch."""
     if not config.get("init_from"):
         return None
-    import torch
+    from langgoal_baselines.checkpoints import load_checkpoint
 
-    meta = torch.load(config["init_from"], map_location="cpu", weights_only=False)["metadata"]
+    meta = load_checkpoint(config["init_from"])["metadata"]
     return {"algo": meta["algo"], "frames": int(meta["frames"])}
 
 
