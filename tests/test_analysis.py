@@ -1,0 +1,151 @@
+"""``langgoal-analyze embeddings``: planted structure is found, random structure is not, the command runs end to end."""
+
+from __future__ import annotations
+
+import json
+import xml.etree.ElementTree as ET
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+pytest.importorskip("sklearn")
+
+import langgoal_envs  # noqa: E402,F401
+from langgoal_baselines import analysis  # noqa: E402
+from langgoal_baselines.agent import QAgent, build_network  # noqa: E402
+
+DOOM = "LangGoal/Doom-Easy-v0"
+
+
+def language_of(env_id: str):
+    env = gym.make(env_id)
+    try:
+        return env.unwrapped.language
+    finally:
+        env.close()
+
+
+class PlantedAgent:
+    """A goal encoder whose embeddings are known: attribute prototypes summed (``planted``) or i.i.d. noise.
+
+    Synonyms get their canonical form's vector plus a little noise (planted) or a fresh random vector.
+    """
+
+    def __init__(self, language, planted: bool, seed: int = 0, dim: int = 64) -> None:
+        self.language, self.planted, self.dim = language, planted, dim
+        self.rng = np.random.default_rng(seed)
+        self.prototypes: dict[tuple[str, str], np.ndarray] = {}
+        self.vectors: dict[str, np.ndarray] = {}
+
+    def _prototype(self, attribute: str, value: str) -> np.ndarray:
+        key = (attribute, value)
+        if key not in self.prototypes:
+            self.prototypes[key] = self.rng.normal(size=self.dim)
+        return self.prototypes[key]
+
+    def _vector(self, instruction: str) -> np.ndarray:
+        canonical = self.language.canonical(instruction)
+        if instruction not in self.vectors:
+            if not self.planted:
+                self.vectors[instruction] = self.rng.normal(size=self.dim)
+            elif canonical != instruction:
+                self.vectors[instruction] = self._vector(canonical) + 0.05 * self.rng.normal(size=self.dim)
+            else:
+                attrs = analysis.instruction_attributes(self.language, instruction)
+                v = 0.3 * self.rng.normal(size=self.dim)
+                for name in analysis.ATTRIBUTES:
+                    for value in attrs[name]:
+                        v = v + self._prototype(name, value)
+                self.vectors[instruction] = v
+        return self.vectors[instruction]
+
+    def goal_embedding(self, instructions):
+        return np.stack([self._vector(t) for t in instructions])
+
+
+def test_planted_structure_is_found_and_random_structure_is_not():
+    language = language_of(DOOM)
+    config = analysis.Config(permutations=500, seed=0)
+    held = [t for t in language.instructions("test")]
+    planted = analysis.analyze(PlantedAgent(language, planted=True), DOOM, config,
+                               success={t: 0.0 for t in held})
+    noise = analysis.analyze(PlantedAgent(language, planted=False), DOOM, config)
+    assert len(planted["instructions"]) == 70  # the paper's single-target instructions
+    for name in ("object", "colour", "size"):
+        found, chance = planted["attributes"][name], noise["attributes"][name]
+        assert found["ratio"] < 0.8 and found["p_value"] < 0.01, (name, found)
+        assert 0.9 < chance["ratio"] < 1.1 and chance["p_value"] > 0.05, (name, chance)
+    assert planted["synonyms"]["recall@1"] == 1.0 and planted["synonyms"]["recall@1_p_value"] < 0.01
+    assert noise["synonyms"]["recall@1"] < 0.1 and noise["synonyms"]["recall@5_p_value"] > 0.05
+    assert planted["synonyms"]["synonyms"] == len(set(language.instructions("train-syn") + language.instructions("test-syn")))
+    # constant success over the held-out instructions: no correlation to report
+    assert planted["zero_shot"]["applicable"] is False and "same for every" in planted["zero_shot"]["reason"]
+
+
+def test_distance_matrix_is_normalised_and_grouped_by_object_then_colour_then_size():
+    language = language_of(DOOM)
+    result = analysis.analyze(PlantedAgent(language, planted=True), DOOM, analysis.Config(permutations=10))
+    d = np.asarray(result["distance"])
+    assert d.shape == (70, 70) and d.max() == pytest.approx(1.0) and np.allclose(np.diag(d), 0) and np.allclose(d, d.T)
+    keys = [(",".join(a["object"]), ",".join(a["colour"]) or "-", ",".join(a["size"]) or "-") for a in result["attributes_of"]]
+    assert keys == sorted(keys)
+    assert result["instructions"][0] == "Go to the armor"  # 'armor' sorts first, no colour named first
+
+
+def test_zero_shot_predictivity_on_planted_success():
+    rng = np.random.default_rng(0)
+    distance = np.linspace(0.1, 0.9, 15)
+    monotone = analysis.zero_shot_predictivity(distance, 1.0 - distance, rng, 2000)
+    assert monotone["spearman"] == pytest.approx(-1.0) and monotone["p_value"] < 0.01 and not monotone["exact"]
+    shuffled = analysis.zero_shot_predictivity(distance, rng.permutation(distance), rng, 2000)
+    assert abs(shuffled["spearman"]) < 0.5 and shuffled["p_value"] > 0.05
+    exact = analysis.zero_shot_predictivity([0.1, 0.2, 0.3, 0.4], [0.9, 0.8, 0.7, 0.6], rng, 1000)
+    assert exact["exact"] and exact["p_value"] == pytest.approx(2 / 24)  # the two perfectly monotone orders of 24
+    assert analysis.zero_shot_predictivity([0.1, 0.2], [1, 0], rng, 10)["applicable"] is False
+
+
+def test_correlation_distance_of_known_vectors():
+    x = np.array([[1.0, 2.0, 3.0], [2.0, 4.0, 6.1], [3.0, 2.0, 1.0], [5.0, 5.0, 5.0]])
+    d = analysis.correlation_distance(x)
+    assert d[0, 1] == pytest.approx(1 - np.corrcoef(x[0], x[1])[0, 1])
+    assert d[0, 2] == pytest.approx(2.0)  # perfectly anti-correlated
+    assert d[0, 3] == pytest.approx(1.0)  # a constant vector correlates with nothing
+    with pytest.raises(ValueError, match=r"shape \(3,\)"):
+        analysis.correlation_distance(np.ones(3))
+
+
+def test_one_hot_agent_has_no_synonym_score_and_bad_agents_are_named():
+    env_id = "LangGoal/KGW-Single-v0"
+    net, table = build_network(env_id, "onehot")
+    result = analysis.analyze(QAgent(net, table), env_id, analysis.Config(permutations=50))
+    assert result["dim"] > 0 and len(result["instructions"]) == 8
+    assert result["synonyms"]["applicable"] is False and "UnseenInstructionError" in result["synonyms"]["reason"]
+    with pytest.raises(TypeError, match="has no goal_embedding"):
+        analysis.goal_embeddings(object(), ["Reach red goal"])
+
+    class Wrong:
+        def goal_embedding(self, instructions):
+            return np.zeros(len(instructions))
+
+    with pytest.raises(ValueError, match=r"shape \(2,\) for 2 instructions"):
+        analysis.goal_embeddings(Wrong(), ["Reach red goal", "Reach blue goal"])
+
+
+def test_command_end_to_end_on_a_shipped_checkpoint(tmp_path, capsys):
+    submission = "leaderboard/submissions/actrce-dqn-gru-kgw-compose-v0.json"
+    out = tmp_path / "analysis"
+    code = analysis.main(["embeddings", "--agent", "actrce-dqn", "--env", "LangGoal/KGW-Compose-v0", "--out", str(out),
+                          "--submission", submission, "--permutations", "200"])
+    assert code == 0 and "wrote" in capsys.readouterr().out
+    result = json.loads((out / "embeddings.json").read_text())
+    assert len(result["instructions"]) == 38 and set(result["attributes"]) == {"object", "colour", "connective"}
+    assert result["zero_shot"]["applicable"] and result["zero_shot"]["held_out"] == 4 and result["zero_shot"]["exact"]
+    assert 0 < result["synonyms"]["recall@5"] <= 1
+    for name in ("distance", "tsne"):
+        assert (out / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert ET.parse(out / f"{name}.svg").getroot().tag.endswith("svg")
+    with pytest.raises(SystemExit):
+        analysis.main(["embeddings", "--agent", "actrce-dqn", "--env", "LangGoal/Nope-v0", "--out", str(out)])
+    assert "unknown env 'LangGoal/Nope-v0'" in capsys.readouterr().err
