@@ -144,7 +144,7 @@ def relabel(
     for advice in advise(group, language, episode.infos[-1], rng):
         rewards, terminated = language.relabelled(advice.instruction, episode.actions, episode.infos, episode.terminated)
         # a copy of every played step has the played rewards; only a shortened one needs them recomputed
-        played = rewards if len(rewards) == len(episode) else language.compute_reward(advice.instruction, episode.infos)
+        played = rewards if len(rewards) == len(episode) else language.instruction_reward(advice.instruction, episode.infos)
         if (played.sum() > 0) != (advice.reward > 0):
             raise AssertionError(
                 f"advice {advice} disagrees with the reward rule (rewards {played.tolist()}) for mission {episode.mission!r}"

@@ -117,7 +117,7 @@ def test_reward_only_for_the_correct_object(easy):
             easy.unwrapped.step(0)
 
 
-def test_compute_reward_matches_the_env(easy):
+def test_instruction_reward_matches_the_env(easy):
     easy.reset(seed=5)
     core = easy.unwrapped
     agent = DoomExpert().bind(easy)
@@ -129,7 +129,7 @@ def test_compute_reward_matches_the_env(easy):
         rewards.append(r)
         if te or tr:
             break
-    np.testing.assert_array_equal(core.compute_reward(info["mission"], infos), rewards)
+    np.testing.assert_array_equal(core.instruction_reward(info["mission"], infos), rewards)
 
 
 def test_motion_turns_are_exact_and_forward_builds_up_speed(easy):

@@ -214,7 +214,7 @@ def test_teacher_advice_agrees_with_the_reward_rule(seed, n_reached, variant):
     train = set(language.instructions("train")) | set(TRAIN_INSTRUCTIONS)
     for a in advice:
         assert a.instruction in train  # never a held-out instruction
-        rewards = language.compute_reward(a.instruction, infos)
+        rewards = language.instruction_reward(a.instruction, infos)
         assert rewards.sum() == a.reward  # positive earns exactly 1, negative 0
         parts = language.parts(a.instruction)
         if a.reward == 0:  # B.5: describes an unreached object, never a reached one

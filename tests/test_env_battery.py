@@ -65,6 +65,37 @@ def test_check_env_without_warnings(env_id):
     env.close()
 
 
+#: Stable-Baselines3's notes on any uint8 Box it guesses to be an image (KGW's 9x9 one-hot planes are not
+#: pictures: its own MultiInputPolicy then flattens them, as it should); nothing else may be reported.
+SB3_IMAGE_NOTES = ("It seems that your observation space image is an image", "The minimal resolution for an image is")
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_stable_baselines3_check_env(env_id, capsys):
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    from langgoal_envs.language.tokenizer import TokenizedMission
+
+    # SB3 reads no strings: the env as registered fails its checker only for the mission
+    env = gym.make(env_id)
+    with pytest.raises(AssertionError, match="key=mission"):
+        sb3_check_env(env, warn=False)
+    env.close()
+    # ... and passes it with the mission tokenized
+    env = TokenizedMission(gym.make(env_id))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sb3_check_env(env, warn=True)
+    env.close()
+    notes = [str(w.message) for w in caught if not str(w.message).startswith(SB3_IMAGE_NOTES)]
+    assert not notes
+    # nothing takes the env for a GoalEnv (SB3 says so on stdout, then fails on its goal keys)
+    assert "GoalEnv" not in capsys.readouterr().out
+    assert not hasattr(env.unwrapped, "compute_reward")
+    with pytest.raises(AttributeError, match="renamed instruction_reward"):
+        env.unwrapped.compute_reward("x", [])
+
+
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_same_seed_same_episodes(env_id):
     first, second = gym.make(env_id), gym.make(env_id)

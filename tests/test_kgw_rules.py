@@ -368,7 +368,7 @@ def test_avoid_is_judged_when_the_episode_ends():
     assert reward == 1 and terminated and info["success"]
 
 
-def test_reward_is_at_most_one_per_episode_and_matches_compute_reward():
+def test_reward_is_at_most_one_per_episode_and_matches_instruction_reward():
     env = gym.make(COMPOSE, instructions="goal_space")
     actions = np.random.default_rng(0).integers(5, size=3000)
     env.reset(seed=0)
@@ -379,7 +379,7 @@ def test_reward_is_at_most_one_per_episode_and_matches_compute_reward():
         rewards.append(reward)
         if terminated or truncated:
             assert sum(rewards) <= 1
-            np.testing.assert_array_equal(env.unwrapped.compute_reward(info["mission"], infos), rewards)
+            np.testing.assert_array_equal(env.unwrapped.instruction_reward(info["mission"], infos), rewards)
             assert (sum(rewards) == 1) == info["success"]
             infos, rewards = [], []
             env.reset()

@@ -64,14 +64,18 @@ def test_vocabulary_and_max_words():
     assert normalise(" a  b ") == "a b"
 
 
-def test_compute_reward_is_one_at_the_first_satisfied_step():
+def test_instruction_reward_is_one_at_the_first_satisfied_step():
     language = kgw_language("compose")
     infos = [{"achieved_mask": m, "ended": e} for m, e in [(0, False), (1, False), (1, False), (3, True)]]
-    np.testing.assert_array_equal(language.compute_reward("Reach red goal", infos), [0, 1, 0, 0])
-    np.testing.assert_array_equal(language.compute_reward("Reach red goal and Reach blue goal", infos), [0, 0, 0, 1])
-    np.testing.assert_array_equal(language.compute_reward("Get to red goal", infos), [0, 1, 0, 0])
-    assert language.compute_reward("Reach red lava", infos).dtype == np.float32
-    assert not language.compute_reward("Reach red lava", infos).any()
+    np.testing.assert_array_equal(language.instruction_reward("Reach red goal", infos), [0, 1, 0, 0])
+    np.testing.assert_array_equal(language.instruction_reward("Reach red goal and Reach blue goal", infos), [0, 0, 0, 1])
+    np.testing.assert_array_equal(language.instruction_reward("Get to red goal", infos), [0, 1, 0, 0])
+    assert language.instruction_reward("Reach red lava", infos).dtype == np.float32
+    assert not language.instruction_reward("Reach red lava", infos).any()
+    # the old name is gone (SB3 took it for GoalEnv's), with an error that names the new one
+    assert not hasattr(language, "compute_reward")
+    with pytest.raises(AttributeError, match="KGWLanguage.compute_reward was renamed instruction_reward"):
+        language.compute_reward("Reach red goal", infos)
 
 
 def test_unknown_variant():

@@ -107,7 +107,7 @@ def test_a_flag_ends_the_relabelled_episode_where_the_advice_holds():
 
 def test_relabelling_the_episode_with_its_own_mission_reproduces_its_rewards():
     env, episode = record("LangGoal/KGW-Compose-v0", 3, mission="Reach red goal or Reach blue goal")
-    np.testing.assert_array_equal(env.unwrapped.compute_reward(episode.mission, episode.infos), episode.rewards)
+    np.testing.assert_array_equal(env.unwrapped.instruction_reward(episode.mission, episode.infos), episode.rewards)
 
 
 def test_episode_errors():

@@ -61,24 +61,24 @@ def test_teacher_properties(episode):
     # knowledgeable: each advice earns exactly one reward 1, at the step it became true
     for a in advice["knowledgeable"]:
         assert a.reward == 1.0
-        rewards = env.compute_reward(a.instruction, infos)
+        rewards = env.instruction_reward(a.instruction, infos)
         assert rewards.sum() == 1
         first = next(t for t, info in enumerate(infos) if language.satisfied(a.instruction, info))
         assert rewards[first] == 1
     # ... and it names everything the grammar says was achieved (advice pool only)
-    achieved = {g for g in language.advice_pool if env.compute_reward(g, infos).sum() == 1}
+    achieved = {g for g in language.advice_pool if env.instruction_reward(g, infos).sum() == 1}
     assert {a.instruction for a in advice["knowledgeable"]} == achieved
     # discouraging: desired, unachieved, reward 0 throughout
     for a in advice["discouraging"]:
         assert a.reward == 0.0 and a.instruction in language.desired
-        assert not env.compute_reward(a.instruction, infos).any()
+        assert not env.instruction_reward(a.instruction, infos).any()
     assert {a.instruction for a in advice["discouraging"]} == {g for g in language.advice_pool if g in language.desired} - achieved
     # optimistic always desired, pessimistic never; together they are the knowledgeable advice
     assert all(a.instruction in language.desired and a.reward == 1 for a in advice["optimistic"])
     assert all(a.instruction not in language.desired and a.reward == 1 for a in advice["pessimistic"])
     assert {a.instruction for a in advice["optimistic"] + advice["pessimistic"]} == achieved
     # the episode's own reward agrees with the teachers
-    assert infos[-1]["success"] == (env.compute_reward(infos[-1]["mission"], infos).sum() == 1)
+    assert infos[-1]["success"] == (env.instruction_reward(infos[-1]["mission"], infos).sum() == 1)
 
 
 def test_knowledgeable_describes_lava_and_avoid():

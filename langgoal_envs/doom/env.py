@@ -108,7 +108,7 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
     1 at the step the mission becomes satisfied (the correct object reached;
     for "A and B" the second of the two targets reached), 0 otherwise. The
     same rule for any instruction over recorded infos is
-    ``env.unwrapped.compute_reward``.
+    ``env.unwrapped.instruction_reward``.
 
     ## Episode end
     An object counts as *reached* when the player's path during a step enters

@@ -73,7 +73,7 @@ class KrazyGridEnv(LanguageGoalMixin, gym.Env):
     1 at the step where the mission becomes satisfied, 0 otherwise (so at most
     1 per episode). "Avoid any X" goals become satisfied only when the episode
     ends (see :mod:`langgoal_envs.kgw.language`). The same rule, for any
-    instruction over recorded infos, is ``env.unwrapped.compute_reward``.
+    instruction over recorded infos, is ``env.unwrapped.instruction_reward``.
 
     ## Episode end
     - single: ``terminated`` on entering any goal or lava;

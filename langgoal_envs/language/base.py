@@ -8,7 +8,7 @@ A :class:`Language` knows, for one env family:
   ``test-syn``), loaded from versioned JSON data;
 * how to decide whether an instruction is satisfied by what an episode has
   achieved so far (:meth:`Language.satisfied`), which is the single source of
-  truth for rewards (:meth:`Language.compute_reward`) and for the teachers.
+  truth for rewards (:meth:`Language.instruction_reward`) and for the teachers.
 
 An *achievement* is whatever a family's env writes into every step's ``info``
 (KrazyGrid: a bit mask of reached tiles plus an "episode ended" bit; Doom: the
@@ -118,6 +118,36 @@ class SplitData:
             splits={k: tuple(v) for k, v in raw["splits"].items()},
             description=raw.get("description", ""),
         )
+
+
+class Renamed:
+    """A method's old name: reading it raises ``AttributeError`` that names the new one.
+
+    An ``AttributeError``, not a working alias, so that ``hasattr`` is false for
+    the old name: that is the point where a name has to go because other tools
+    read meaning into it (see :data:`COMPUTE_REWARD_RENAMED`).
+    """
+
+    def __init__(self, new: str, why: str) -> None:
+        self.new, self.why = new, why
+        self.name = "?"
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, owner: type | None = None) -> Any:
+        where = owner.__name__ if owner is not None else type(obj).__name__
+        raise AttributeError(f"{where}.{self.name} was renamed {self.new}: {self.why}")
+
+
+#: ``compute_reward`` of the envs and languages is ``instruction_reward`` (before 1.0, with no alias):
+#: Stable-Baselines3's ``check_env`` takes any env with a ``compute_reward`` for a ``GoalEnv``, whose
+#: ``compute_reward(achieved_goal, desired_goal, info)`` means something else, and rejects it.
+COMPUTE_REWARD_RENAMED = Renamed(
+    "instruction_reward",
+    "call instruction_reward(instruction, infos); the old name made Stable-Baselines3 take LangGoal envs "
+    "for GoalEnvs (compute_reward(achieved_goal, desired_goal, info))",
+)
 
 
 class Language(ABC):
@@ -235,12 +265,13 @@ class Language(ABC):
     def satisfied(self, instruction: str, info: Mapping[str, Any]) -> bool:
         """Whether ``instruction`` holds given one step's ``info`` (what was achieved so far)."""
 
-    def compute_reward(self, instruction: str, infos: Sequence[Mapping[str, Any]]) -> np.ndarray:
+    def instruction_reward(self, instruction: str, infos: Sequence[Mapping[str, Any]]) -> np.ndarray:
         """Per-step sparse rewards of an episode as if ``instruction`` had been its mission.
 
         Reward is 1 at the first step where the instruction becomes satisfied and 0
         elsewhere, exactly the rule the envs use: the language analogue of
-        ``GoalEnv.compute_reward``. ``infos`` are the step infos (not the reset info).
+        ``GoalEnv.compute_reward``, under a name of its own (see :data:`COMPUTE_REWARD_RENAMED`).
+        ``infos`` are the step infos (not the reset info).
         """
         canonical = self.canonical(instruction)
         rewards = np.zeros(len(infos), dtype=np.float32)
@@ -252,6 +283,8 @@ class Language(ABC):
             before = now
         return rewards
 
+    compute_reward = COMPUTE_REWARD_RENAMED
+
     def relabelled(
         self, instruction: str, actions: Sequence[Any], infos: Sequence[Mapping[str, Any]], terminated: Sequence[bool]
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -262,9 +295,9 @@ class Language(ABC):
         earlier where an action ends an episode only for some missions
         (KGW-Compose's ``flag``), and its last step then terminates. By default
         the dynamics do not depend on the mission: every step is kept, with
-        :meth:`compute_reward`'s rewards and the played flags.
+        :meth:`instruction_reward`'s rewards and the played flags.
         """
-        return self.compute_reward(instruction, infos), np.asarray(terminated, dtype=bool)
+        return self.instruction_reward(instruction, infos), np.asarray(terminated, dtype=bool)
 
     # ------------------------------------------------------------- teachers
     def achieved(self, info: Mapping[str, Any]) -> list[str]:

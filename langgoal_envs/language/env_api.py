@@ -7,11 +7,11 @@ from typing import Any
 
 import numpy as np
 
-from langgoal_envs.language.base import Language
+from langgoal_envs.language.base import COMPUTE_REWARD_RENAMED, Language
 
 
 class LanguageGoalMixin:
-    """What every LangGoal env adds to Gymnasium's API: ``compute_reward`` and its human window.
+    """What every LangGoal env adds to Gymnasium's API: ``instruction_reward`` and its human window.
 
     The env provides ``language``, ``metadata["render_fps"]``, ``max_steps`` and
     its current ``_mission`` and step ``_t``.
@@ -20,9 +20,17 @@ class LanguageGoalMixin:
     language: Language
     _window: Any = None
 
-    def compute_reward(self, instruction: str, infos: Sequence[dict[str, Any]]) -> np.ndarray:
-        """Per-step rewards of one (sub-)env's recorded step infos as if ``instruction`` were the mission."""
-        return self.language.compute_reward(instruction, infos)
+    def instruction_reward(self, instruction: str, infos: Sequence[dict[str, Any]]) -> np.ndarray:
+        """Per-step rewards of one (sub-)env's recorded step infos as if ``instruction`` were the mission.
+
+        The language analogue of ``GoalEnv.compute_reward``; it does not take that
+        name because Stable-Baselines3's ``check_env`` would then check the env as
+        a ``GoalEnv`` and reject it (``compute_reward`` raises ``AttributeError``
+        naming this method, so ``hasattr(env, "compute_reward")`` is false).
+        """
+        return self.language.instruction_reward(instruction, infos)
+
+    compute_reward = COMPUTE_REWARD_RENAMED
 
     def _mission_option(self, options: dict[str, Any] | None) -> str | None:
         """The mission given through ``reset(options={"mission": ...})``, validated, or ``None``."""
