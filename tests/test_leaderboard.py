@@ -334,3 +334,62 @@ def test_build_that_fails_midway_leaves_the_previous_page_whole(tmp_path, monkey
     monkeypatch.undo()
     site.build(root, SMALL)
     assert 'data-entry="oracle"' in (root / "index.html").read_text()
+
+
+# ------------------------------------------------------------------ numbers and nesting
+@pytest.mark.parametrize("version", [1.0, True, "1", None])
+def test_protocol_version_must_be_the_int(official, version):
+    bad = copy.deepcopy(official)
+    bad["metadata"]["protocol_version"] = version
+    with pytest.raises(SubmissionError, match="metadata.protocol_version: must be an integer"):
+        submission.validate(bad)
+
+
+@pytest.mark.parametrize("seed", [2**63, 2**32, -1, 1.0, True])
+def test_training_seeds_are_ints_in_the_documented_range(official, seed):
+    bad = copy.deepcopy(official)
+    bad["metadata"]["training_seeds"] = [seed]
+    for block in bad["results"].values():
+        for split in block["splits"].values():
+            split["runs"][0]["training_seed"] = seed
+    with pytest.raises(SubmissionError, match=r"metadata.training_seeds\[0\]: .*(integer|outside 0\.\.4294967295)"):
+        submission.validate(bad)
+    assert submission.MAX_TRAINING_SEED == 2**32 - 1
+    assert submission.SCHEMA["properties"]["metadata"]["properties"]["training_seeds"]["items"]["maximum"] == 2**32 - 1
+
+
+def test_huge_numbers_and_deep_nesting_are_submission_errors(official):
+    """Python's own limits (4,300-digit int strings, the recursion limit) surface as SubmissionError, never bare."""
+    huge = "1" + "0" * 5000
+    with pytest.raises(SubmissionError, match="<json>: .*digits"):
+        submission.loads(f'{{"metadata": {{"training_frames": {huge}}}}}'.encode())
+    with pytest.raises(SubmissionError, match="<json>: .*nested too deeply"):
+        submission.loads(b"[" * 100_000 + b"]" * 100_000)
+    with pytest.raises(SubmissionError, match="<json>: .*nested too deeply"):
+        submission.loads(b'{"a":' * 100_000 + b"1" + b"}" * 100_000)
+    # The same through the Python API, on objects never read from JSON.
+    deep: list = []
+    for _ in range(100_000):
+        deep = [deep]
+    for field, value, expected in (("training_frames", 10**5000, "5001 digits"), ("training_frames", deep, "must be an integer"),
+                                   ("advice_budget", -(10**5000), "must be a finite number"), ("advice_budget", deep, "finite number"),
+                                   ("agent", deep, "must be a string")):
+        bad = copy.deepcopy(dict(official, results={}))  # results are checked after the metadata
+        bad["metadata"][field] = value
+        with pytest.raises(SubmissionError, match=f"metadata.{field}: .*{expected}"):
+            submission.validate(bad)
+    bad = copy.deepcopy(official)
+    _episodes(bad)[3]["length"] = 10**5000
+    with pytest.raises(SubmissionError, match=r"episodes\[3\].length: an integer of 5001 digits is outside 1..25"):
+        submission.validate(bad)
+    bad = copy.deepcopy(official)
+    bad["results"][ENV]["splits"]["test"]["aggregate"]["success_iqm_ci"] = deep
+    with pytest.raises(SubmissionError, match="aggregate.success_iqm_ci: is"):
+        submission.validate(bad)
+
+
+def test_cli_submit_reports_a_deep_file_cleanly(tmp_path, capsys):
+    f = tmp_path / "deep.json"
+    f.write_bytes(b"[" * 100_000 + b"]" * 100_000)
+    assert board_main(["submit", str(f), "--root", str(tmp_path / "lb")]) == 1
+    assert "nested too deeply" in capsys.readouterr().err

@@ -33,7 +33,9 @@ import hashlib
 import json
 import math
 import re
+import reprlib
 import subprocess
+import sys
 from collections.abc import Iterable, Mapping, Sequence
 from importlib import metadata as importlib_metadata
 from pathlib import Path
@@ -48,6 +50,8 @@ FORMAT = "langgoal-submission"
 #: Largest accepted file (bytes): 10 training seeds of every env fit with room to spare.
 MAX_BYTES = 32 * 1024 * 1024
 MAX_SEEDS = 100
+#: Largest training seed (every common RNG, e.g. numpy's legacy ``seed``, takes 0..2**32 - 1).
+MAX_TRAINING_SEED = 2**32 - 1
 MAX_CURVE_POINTS = 10_000
 EPISODE_KEYS = ("seed", "instruction", "success", "length", "return")
 SUMMARY_KEYS = ("episodes", "successes", "success_rate", "success_ci", "mean_length", "csr_area")
@@ -65,9 +69,9 @@ METADATA_FIELDS: dict[str, tuple[bool, str]] = {
     "training_frames": (True, "env frames used for training (int >= 0)"),
     "advice_budget": (True, "fraction of training frames with teacher advice, 0..1, or null for none"),
     "encoder": (True, "goal encoder (e.g. gru, onehot, sentence), 1-64 characters"),
-    "training_seeds": (True, "distinct int training seeds, one run each (1-100)"),
+    "training_seeds": (True, "distinct int training seeds in 0..2**32 - 1, one run each (1-100)"),
     "package_versions": (True, "distribution -> version (at most 50 entries)"),
-    "protocol_version": (True, "evaluation protocol version"),
+    "protocol_version": (True, "evaluation protocol version (an int)"),
     "date": (True, "evaluation date, YYYY-MM-DD"),
     "privileged": (True, "true if the agent reads more than observations (oracles)"),
 }
@@ -101,7 +105,7 @@ def loads(raw: bytes | str) -> dict[str, Any]:
         out: dict[str, Any] = {}
         for k, v in items:
             if k in out:
-                raise SubmissionError("<json>", f"duplicate key {k!r}")
+                raise SubmissionError("<json>", f"duplicate key {_show(k)}")
             out[k] = v
         return out
 
@@ -112,6 +116,12 @@ def loads(raw: bytes | str) -> dict[str, Any]:
         data = json.loads(raw, object_pairs_hook=pairs, parse_constant=constant)
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise SubmissionError("<json>", f"not valid JSON: {err}") from None
+    except RecursionError:
+        raise SubmissionError("<json>", "nested too deeply to read (Python's recursion limit); a submission nests "
+                                        "about 8 levels") from None
+    except ValueError:  # Python refuses int strings over sys.get_int_max_str_digits() (4,300) digits
+        raise SubmissionError("<json>", f"a number has more digits than Python reads ({sys.get_int_max_str_digits():,}); "
+                                        "no field needs more than 20 digits") from None
     if not isinstance(data, dict):
         raise SubmissionError("<root>", f"must be a JSON object, got {type(data).__name__}")
     return data
@@ -213,6 +223,27 @@ def _summary(rows: Sequence[Mapping[str, Any]], steps: int) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------ validation
+class _ShortRepr(reprlib.Repr):
+    """``reprlib`` bounds depth and length; ints too long for ``str`` (4,300 digits) are told by their size."""
+
+    def repr_int(self, x: int, level: int) -> str:
+        if x.bit_length() <= 128:
+            return repr(x)
+        digits = int(math.log10(abs(x))) + 1  # exact up to float rounding, fixed below
+        digits += abs(x) >= 10**digits
+        digits -= abs(x) < 10 ** (digits - 1)
+        return f"an integer of {digits} digits"
+
+
+_SHORT = _ShortRepr()
+_SHORT.maxlevel, _SHORT.maxstring, _SHORT.maxother, _SHORT.maxlist, _SHORT.maxdict = 3, 60, 60, 5, 5
+
+
+def _show(v: Any) -> str:
+    """A short, safe rendering of an untrusted value for an error message (never raises on depth or size)."""
+    return _SHORT.repr(v)
+
+
 def _keys(obj: Any, path: str, required: Sequence[str], optional: Sequence[str] = ()) -> dict[str, Any]:
     if not isinstance(obj, dict):
         raise SubmissionError(path, f"must be an object, got {type(obj).__name__}")
@@ -221,21 +252,22 @@ def _keys(obj: Any, path: str, required: Sequence[str], optional: Sequence[str] 
         raise SubmissionError(path, f"missing {missing}")
     extra = [k for k in obj if k not in required and k not in optional]
     if extra:
-        raise SubmissionError(path, f"unknown fields {extra}; allowed: {list(required) + list(optional)}")
+        raise SubmissionError(path, f"unknown fields {_show(extra)}; allowed: {list(required) + list(optional)}")
     return obj
 
 
 def _int(v: Any, path: str, low: int | None = None, high: int | None = None) -> int:
     if isinstance(v, bool) or not isinstance(v, int):
-        raise SubmissionError(path, f"must be an integer, got {v!r:.60}")
+        raise SubmissionError(path, f"must be an integer, got {_show(v)}")
     if (low is not None and v < low) or (high is not None and v > high):
-        raise SubmissionError(path, f"{v} is outside {low}..{high}")
+        raise SubmissionError(path, f"{_show(v)} is outside {low}..{high}")
     return v
 
 
 def _number(v: Any, path: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise SubmissionError(path, f"must be a finite number, got {v!r:.60}")
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or (isinstance(v, int) and v.bit_length() > 1000) \
+            or not math.isfinite(v):  # an int past float's range would raise OverflowError in isfinite
+        raise SubmissionError(path, f"must be a finite number, got {_show(v)}")
     return float(v)
 
 
@@ -259,16 +291,16 @@ def _same(stored: Any, recomputed: Any, path: str) -> None:
     """Stored aggregate equals the recomputed one (floats to 1e-9)."""
     if isinstance(recomputed, list):
         if not isinstance(stored, list) or len(stored) != len(recomputed):
-            raise SubmissionError(path, f"is {stored!r:.80}; recomputed from the episodes it is {recomputed!r}")
+            raise SubmissionError(path, f"is {_show(stored)}; recomputed from the episodes it is {recomputed!r}")
         for i, (a, b) in enumerate(zip(stored, recomputed)):
             _same(a, b, f"{path}[{i}]")
         return
     if isinstance(recomputed, int):
         if _int(stored, path) != recomputed:
-            raise SubmissionError(path, f"is {stored}; recomputed from the episodes it is {recomputed}")
+            raise SubmissionError(path, f"is {_show(stored)}; recomputed from the episodes it is {recomputed}")
         return
     if not math.isclose(_number(stored, path), recomputed, rel_tol=1e-9, abs_tol=1e-9):
-        raise SubmissionError(path, f"is {stored!r}; recomputed from the episodes it is {recomputed!r}")
+        raise SubmissionError(path, f"is {_show(stored)}; recomputed from the episodes it is {recomputed!r}")
 
 
 def validate_metadata(meta: Any, protocol: Protocol = PROTOCOL) -> None:
@@ -289,9 +321,9 @@ def validate_metadata(meta: Any, protocol: Protocol = PROTOCOL) -> None:
         url = _text(meta["url"], "metadata.url", 1, 300)
         parsed = urlparse(url)
         if parsed.scheme not in ("http", "https") or not parsed.netloc or any(c in url for c in " \"'<>`\\"):
-            raise SubmissionError("metadata.url", f"{url!r:.80} is not an http(s) link")
+            raise SubmissionError("metadata.url", f"{_show(url)} is not an http(s) link")
     if not isinstance(meta["code_commit"], str) or not _COMMIT.match(meta["code_commit"]):
-        raise SubmissionError("metadata.code_commit", f"{meta['code_commit']!r:.60} is not a git commit (7-40 lowercase hex) or 'unknown'")
+        raise SubmissionError("metadata.code_commit", f"{_show(meta['code_commit'])} is not a git commit (7-40 lowercase hex) or 'unknown'")
     _int(meta["training_frames"], "metadata.training_frames", 0, 10**15)
     if meta["advice_budget"] is not None:
         b = _number(meta["advice_budget"], "metadata.advice_budget")
@@ -302,17 +334,17 @@ def validate_metadata(meta: Any, protocol: Protocol = PROTOCOL) -> None:
     if not isinstance(seeds, list) or not 1 <= len(seeds) <= MAX_SEEDS:
         raise SubmissionError("metadata.training_seeds", f"must be a list of 1-{MAX_SEEDS} ints")
     for i, s in enumerate(seeds):
-        _int(s, f"metadata.training_seeds[{i}]", 0, 2**63)
+        _int(s, f"metadata.training_seeds[{i}]", 0, MAX_TRAINING_SEED)
     if len(set(seeds)) != len(seeds):
         raise SubmissionError("metadata.training_seeds", f"duplicate training seeds in {seeds}")
     pv = meta["package_versions"]
     if not isinstance(pv, dict) or len(pv) > 50:
         raise SubmissionError("metadata.package_versions", "must be an object of at most 50 name -> version strings")
     for k, v in pv.items():
-        _text(k, f"metadata.package_versions[{k!r:.40}]", 1, 64)
-        _text(v, f"metadata.package_versions[{k!r:.40}]", 1, 64)
-    if isinstance(meta["protocol_version"], bool) or meta["protocol_version"] != protocol.version:
-        raise SubmissionError("metadata.protocol_version", f"is {meta['protocol_version']!r:.40}; this leaderboard uses protocol v{protocol.version}")
+        _text(k, f"metadata.package_versions[{_show(k)}]", 1, 64)
+        _text(v, f"metadata.package_versions[{_show(k)}]", 1, 64)
+    if _int(meta["protocol_version"], "metadata.protocol_version") != protocol.version:
+        raise SubmissionError("metadata.protocol_version", f"is {_show(meta['protocol_version'])}; this leaderboard uses protocol v{protocol.version}")
     date = _text(meta["date"], "metadata.date", 10, 10)
     try:
         dt.date.fromisoformat(date)
@@ -326,7 +358,7 @@ def validate(data: Any, protocol: Protocol = PROTOCOL) -> None:
     """Reject anything but a complete, self-consistent submission on ``protocol``'s episodes."""
     _keys(data, "<root>", ("format", "metadata", "results"), ("learning_curves",))
     if data["format"] != FORMAT:
-        raise SubmissionError("format", f"is {data['format']!r:.60}; expected {FORMAT!r}")
+        raise SubmissionError("format", f"is {_show(data['format'])}; expected {FORMAT!r}")
     meta = data["metadata"]
     validate_metadata(meta, protocol)
     seeds = meta["training_seeds"]
@@ -334,7 +366,7 @@ def validate(data: Any, protocol: Protocol = PROTOCOL) -> None:
     if not isinstance(results, dict) or not results:
         raise SubmissionError("results", "must be an object with at least one env id")
     for env_id, env in results.items():
-        where = f"results[{env_id!r:.80}]"
+        where = f"results[{_show(env_id)}]"
         try:
             family(env_id)
             facts = env_facts(env_id)
@@ -342,7 +374,7 @@ def validate(data: Any, protocol: Protocol = PROTOCOL) -> None:
             raise SubmissionError(where, str(err)) from None
         _keys(env, where, ("max_steps", "splits"))
         if env["max_steps"] != facts.max_steps:
-            raise SubmissionError(f"{where}.max_steps", f"is {env['max_steps']!r:.40}; the env's step limit is {facts.max_steps}")
+            raise SubmissionError(f"{where}.max_steps", f"is {_show(env['max_steps'])}; the env's step limit is {facts.max_steps}")
         splits = _keys(env["splits"], f"{where}.splits", SPLIT_NAMES)
         for split in SPLIT_NAMES:
             _validate_split(splits[split], f"{where}.splits[{split!r}]", env_id, split, seeds, facts.max_steps, protocol)
@@ -381,7 +413,7 @@ def _validate_split(block: Any, where: str, env_id: str, split: str, seeds: list
             if row["seed"] != ep.seed:
                 raise SubmissionError(f"{ew}.seed", f"is {row['seed']}; protocol v{protocol.version} episode {i} has seed {ep.seed}")
             if row["instruction"] != ep.instruction:
-                raise SubmissionError(f"{ew}.instruction", f"is {row['instruction']!r:.80}; protocol v{protocol.version} episode {i} has {ep.instruction!r}")
+                raise SubmissionError(f"{ew}.instruction", f"is {_show(row['instruction'])}; protocol v{protocol.version} episode {i} has {ep.instruction!r}")
             if not isinstance(row["success"], bool):
                 raise SubmissionError(f"{ew}.success", "must be true or false")
             _int(row["length"], f"{ew}.length", 1, steps)
@@ -404,7 +436,7 @@ def _validate_curves(curves: Any, results: Mapping[str, Any], seeds: list[int]) 
     if not isinstance(curves, dict):
         raise SubmissionError("learning_curves", "must be an object env id -> list of curves")
     for env_id, items in curves.items():
-        where = f"learning_curves[{env_id!r:.80}]"
+        where = f"learning_curves[{_show(env_id)}]"
         if env_id not in results:
             raise SubmissionError(where, "is not an env of the results")
         if not isinstance(items, list):
@@ -456,9 +488,9 @@ SCHEMA: dict[str, Any] = {
                 "training_frames": {"type": "integer", "minimum": 0},
                 "advice_budget": {"type": ["number", "null"], "minimum": 0, "maximum": 1},
                 "encoder": {"type": "string", "minLength": 1, "maxLength": 64},
-                "training_seeds": {"type": "array", "minItems": 1, "maxItems": MAX_SEEDS, "uniqueItems": True, "items": {"type": "integer", "minimum": 0}},
+                "training_seeds": {"type": "array", "minItems": 1, "maxItems": MAX_SEEDS, "uniqueItems": True, "items": {"type": "integer", "minimum": 0, "maximum": MAX_TRAINING_SEED}},
                 "package_versions": {"type": "object", "maxProperties": 50, "additionalProperties": {"type": "string", "maxLength": 64}},
-                "protocol_version": {"const": PROTOCOL.version},
+                "protocol_version": {"type": "integer", "const": PROTOCOL.version},
                 "date": {"type": "string", "format": "date"},
                 "privileged": {"type": "boolean"},
             },
