@@ -169,6 +169,23 @@ def test_a_copy_continues_like_the_original(env_id, how):
     fresh.close()
 
 
+@pytest.mark.parametrize("how", sorted(COPIES))
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_a_copy_of_a_never_reset_env_resets_like_the_original(env_id, how):
+    env = gym.make(env_id)
+    clone = COPIES[how](env)
+    actions = np.random.default_rng(2).integers(env.action_space.n, size=40)
+    # first unseeded reset, then the episodes after it
+    assert _same([clone.reset(), *_play_on(clone, actions)], [env.reset(), *_play_on(env, actions)])
+    env.close()
+    clone.close()
+    # ... while envs made apart still draw their own first layouts (no fixed default seed)
+    first, second = gym.make(env_id), gym.make(env_id)
+    assert not _same([first.reset()[0] for _ in range(3)], [second.reset()[0] for _ in range(3)])
+    first.close()
+    second.close()
+
+
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_spec_json_round_trip(env_id):
     env = gym.make(env_id)

@@ -149,3 +149,27 @@ def test_a_copy_mid_episode_continues_like_the_original(how):
     original = [envs.step(a) for a in actions]
     for a, theirs in zip(actions, original):
         assert_same_step(clone.step(a), theirs)
+
+
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_a_copy_of_a_never_reset_batched_env_resets_like_the_original(how):
+    envs = gym.make_vec("LangGoal/KGW-Single-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    clone = pickle.loads(pickle.dumps(envs)) if how == "pickle" else copy.deepcopy(envs)
+    assert_same_reset(clone.reset(), envs.reset())
+    actions = np.random.default_rng(0).integers(0, 4, size=(30, 3))
+    for a in actions:
+        assert_same_step(clone.step(a), envs.step(a))
+    assert_same_reset(clone.reset(), envs.reset())
+
+
+def test_unseeded_resets_continue_each_sub_env_like_the_single_envs():
+    """As in ``SyncVectorEnv``: ``reset()`` after ``reset(seed=s)`` goes on with each sub-env's stream."""
+    batched = gym.make_vec("LangGoal/KGW-Compose-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    sync = gym.make_vec("LangGoal/KGW-Compose-v0", num_envs=3, vectorization_mode="sync")
+    rng = np.random.default_rng(4)
+    for seed in (9, None, None, [1, None, 3], None):
+        assert_same_reset(batched.reset(seed=seed), sync.reset(seed=seed))
+        for _ in range(30):
+            a = rng.integers(0, 5, 3)
+            assert_same_step(batched.step(a), sync.step(a))
+    sync.close()

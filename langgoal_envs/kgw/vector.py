@@ -4,7 +4,9 @@ Reach it with ``gymnasium.make_vec(env_id, num_envs=N,
 vectorization_mode="vector_entry_point")``. Sub-env ``i`` of a reset with
 ``seed=s`` follows exactly the trajectory of ``KrazyGridEnv`` reset with seed
 ``s + i`` (as ``SyncVectorEnv`` seeds its sub-envs), including every later
-autoreset, because both step through :mod:`langgoal_envs.kgw.rules`.
+autoreset and unseeded ``reset()`` (each sub-env goes on with its own layout
+stream, as a single env does), because both step through
+:mod:`langgoal_envs.kgw.rules`.
 
 Autoreset follows Gymnasium 1.x ``NEXT_STEP``: the step after an episode ends
 resets that sub-env, ignores its action and returns the first observation of
@@ -81,6 +83,7 @@ class KrazyGridVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
         self.action_names: tuple[str, ...] = rules.ACTIONS[:n_actions]
         self._keys = np.zeros(n, dtype=np.uint64)
         self._episode = np.zeros(n, dtype=np.uint64)
+        self._keyed = np.zeros(n, dtype=bool)  # sub-envs that have a layout stream
         # State is kept flat so every rule is one gather over all sub-envs:
         # cell c of sub-env i is element i * 81 + c, its channel k element (i * 81 + c) * 7 + k.
         self._kinds = np.zeros(n * rules.N_CELLS, dtype=np.uint8)
@@ -113,10 +116,18 @@ class KrazyGridVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
             if len(given) != self.num_envs:
                 raise ValueError(f"options['mission'] has {len(given)} missions for {self.num_envs} envs")
             rows_given = [self.language.index(m) for m in given]  # a clear error before any state changes
+        # Each sub-env as a single env resets: a seed starts a new layout stream, no seed goes on
+        # with the sub-env's stream (the first one drawn from this env's np_random), as in SyncVectorEnv.
         for i, s in enumerate(seeds):
-            rng, _ = seeding.np_random(s)
-            self._keys[i] = rules.draw_keys(rng)[0]
-        self._episode[:] = 0
+            if s is not None:
+                self._keys[i] = rules.draw_keys(seeding.np_random(s)[0])[0]
+                self._episode[i] = 0
+            elif not self._keyed[i]:
+                self._keys[i] = rules.draw_keys(self.np_random)[0]
+                self._episode[i] = 0
+            else:
+                self._episode[i] += np.uint64(1)
+        self._keyed[:] = True
         # fresh arrays: earlier infos may still hold the old ones
         self._mask, self._t, self._mission_index = self._mask.copy(), self._t.copy(), self._mission_index.copy()
         self._reset_rows(np.arange(self.num_envs))

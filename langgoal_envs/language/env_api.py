@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from gymnasium.utils import seeding
 
 from langgoal_envs.language.base import COMPUTE_REWARD_RENAMED, Language
 
@@ -19,6 +20,14 @@ class LanguageGoalMixin:
 
     language: Language
     _window: Any = None
+
+    def __new__(cls, *args: Any, **kwargs: Any):
+        env = super().__new__(cls)
+        # The generator is drawn (from OS entropy) when the env is made, not lazily at the first
+        # reset: a copy or pickle of a never-reset env then carries it, so its first unseeded
+        # reset gives the same episode as the original's. Pickling restores the original's state.
+        env._np_random, env._np_random_seed = seeding.np_random()
+        return env
 
     def instruction_reward(self, instruction: str, infos: Sequence[dict[str, Any]]) -> np.ndarray:
         """Per-step rewards of one (sub-)env's recorded step infos as if ``instruction`` were the mission.
