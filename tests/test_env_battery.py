@@ -323,3 +323,31 @@ def test_step_before_reset_is_refused(env_id):
         envs.step([0, 0])
     finally:
         envs.close()
+
+
+HUGE_MISSION = "Reach " + "x" * 10_000_000
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_a_huge_mission_is_refused_in_a_short_message(env_id):
+    env = gym.make(env_id)
+    for bad in (HUGE_MISSION, HUGE_MISSION + " and Reach red goal"):
+        with pytest.raises(ValueError, match=f"{len(bad)} characters") as err:
+            env.reset(seed=0, options={"mission": bad})
+        assert len(str(err.value)) < 600 and "'Reach xxx" in str(err.value)
+    with pytest.raises(ValueError, match=f"{len(HUGE_MISSION)} characters") as err:
+        gym.make(env_id, instructions=HUGE_MISSION)
+    assert len(str(err.value)) < 600
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_instructions_that_are_not_strings_are_refused_by_position(env_id):
+    first = gym.make(env_id).unwrapped.language.instructions("train")[0]
+    for bad, where in (([first, 3], "instructions[1] is 3 (int)"), ((None,), "instructions[0] is None"),
+                       ([first, b"Reach"], "instructions[1] is b'Reach' (bytes)")):
+        with pytest.raises(ValueError, match=re.escape(where)):
+            gym.make(env_id, instructions=bad)
+    for bad in (3, None, {first: 1}):
+        with pytest.raises(ValueError, match="instructions="):
+            gym.make(env_id, instructions=bad)

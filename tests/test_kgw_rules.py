@@ -6,6 +6,7 @@ that the other KGW tests import.
 
 from __future__ import annotations
 
+import re
 from collections import deque
 
 import gymnasium as gym
@@ -433,3 +434,28 @@ def test_info_carries_success_and_achievements():
     _, info = env.reset(seed=0)
     assert {"success", "achieved_mask", "achieved", "ended", "step", "mission"} <= set(info)
     assert info["success"] is False and info["achieved"] == () and info["step"] == 0
+
+
+@pytest.mark.parametrize("make", [
+    lambda **kw: gym.make(SINGLE, **kw),
+    lambda **kw: gym.make_vec(SINGLE, num_envs=2, vectorization_mode="vector_entry_point", **kw),
+])
+def test_bad_arguments_are_refused_by_name(make):
+    for kwargs, name in (
+        ({"tile_size": 0}, "tile_size=0"), ({"tile_size": -3}, "tile_size=-3"), ({"tile_size": 2.5}, "tile_size=2.5"),
+        ({"tile_size": True}, "tile_size=True"), ({"max_steps": True}, "max_steps=True"),
+        ({"max_steps": 7.0}, "max_steps=7.0"), ({"n_lava": True}, "n_lava=True"), ({"n_lava": np.True_}, f"n_lava={np.True_!r}"),
+    ):
+        with pytest.raises(ValueError, match=re.escape(name)):
+            make(**kwargs)
+    env = make(tile_size=1, render_mode="rgb_array", max_steps=np.int64(3))  # the smallest tile still draws
+    env.reset(seed=0)
+    frames = env.render()
+    assert (frames if isinstance(frames, np.ndarray) else frames[0]).shape == (9, 9, 3)
+
+
+def test_num_envs_must_be_a_positive_int():
+    for bad in (True, False, 0, -1, 2.0, "2", None):
+        with pytest.raises(ValueError, match=re.escape(f"num_envs={bad!r}")):
+            gym.make_vec(SINGLE, num_envs=bad, vectorization_mode="vector_entry_point")
+    assert gym.make_vec(SINGLE, num_envs=np.int64(2), vectorization_mode="vector_entry_point").num_envs == 2

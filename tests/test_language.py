@@ -46,6 +46,9 @@ def test_resolve_and_instructions():
         language.resolve([])
     with pytest.raises(ValueError, match="not a split"):
         language.resolve("Reach red goal")
+    # a set's order follows string hashing, which changes between runs: it would change every seed's missions
+    with pytest.raises(ValueError, match=r"\(set\); pass a split name"):
+        language.resolve({"Reach red goal", "Reach blue goal"})
     with pytest.raises(ValueError, match="unknown split"):
         language.instructions("dev")
     everything = set(language.instructions("all"))

@@ -116,3 +116,11 @@ def test_stable_baselines3_learns_on_the_tokenized_env():
     assert env.action_space.contains(int(action))
     dqn = sb3.DQN("MultiInputPolicy", env, learning_starts=32, buffer_size=500, seed=0, device="cpu", verbose=0)
     dqn.learn(total_timesteps=128)
+
+
+def test_a_huge_mission_is_refused_in_a_short_message():
+    tokenizer = Tokenizer.for_language(kgw_language("single"))
+    for bad in ("reach " * 2_000_000, "Reach " + "x" * 10_000_000):
+        with pytest.raises(ValueError, match=f"{len(bad)} characters") as err:
+            tokenizer.encode(bad)
+        assert len(str(err.value)) < 600

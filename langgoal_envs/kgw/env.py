@@ -14,7 +14,8 @@ from langgoal_envs.kgw import rules
 from langgoal_envs.kgw.language import kgw_language
 from langgoal_envs.kgw.render import draw
 from langgoal_envs.language.actions import check_action
-from langgoal_envs.language.env_api import LanguageGoalMixin
+from langgoal_envs.language.base import brief_repr
+from langgoal_envs.language.env_api import LanguageGoalMixin, check_int
 from langgoal_envs.language.mission_space import MissionText
 
 MISSION_CHARSET = string.ascii_letters + " "
@@ -31,17 +32,15 @@ def observation_space(variant: str, mission_length: int) -> spaces.Dict:
     return spaces.Dict(obs)
 
 
-def check_config(variant: str, n_lava: int, max_steps: int | None) -> int:
+def check_config(variant: str, n_lava: int, max_steps: int | None, tile_size: int) -> int:
     """Validate constructor arguments shared by both envs; return the step limit."""
-    if variant not in rules.MAX_STEPS:
-        raise ValueError(f"variant={variant!r}; choose one of {tuple(rules.MAX_STEPS)}")
-    most = rules.N_CELLS - 1 - rules.N_GOALS
-    if not isinstance(n_lava, (int, np.integer)) or not 3 <= n_lava <= most:
-        raise ValueError(f"n_lava={n_lava!r}; it must be an int from 3 (one lava per colour) to {most}")
-    limit = rules.MAX_STEPS[variant] if max_steps is None else max_steps
-    if not isinstance(limit, (int, np.integer)) or limit < 1:
-        raise ValueError(f"max_steps={max_steps!r}; it must be a positive int (or None for the paper's T)")
-    return int(limit)
+    if not isinstance(variant, str) or variant not in rules.MAX_STEPS:
+        raise ValueError(f"variant={brief_repr(variant)}; choose one of {tuple(rules.MAX_STEPS)}")
+    check_int("n_lava", n_lava, 3, rules.N_CELLS - 1 - rules.N_GOALS, " (at least one lava per colour)")
+    check_int("tile_size", tile_size, 1, None, " (pixels per cell when rendering)")
+    if max_steps is None:
+        return rules.MAX_STEPS[variant]
+    return check_int("max_steps", max_steps, 1, None, " (or None for the paper's T)")
 
 
 class KrazyGridEnv(LanguageGoalMixin, gym.Env):
@@ -110,9 +109,9 @@ class KrazyGridEnv(LanguageGoalMixin, gym.Env):
         render_mode: str | None = None,
         tile_size: int = 32,
     ) -> None:
-        self.max_steps = check_config(variant, n_lava, max_steps)
+        self.max_steps = check_config(variant, n_lava, max_steps, tile_size)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode={render_mode!r}; choose one of {self.metadata['render_modes']} or None")
+            raise ValueError(f"render_mode={brief_repr(render_mode)}; choose one of {self.metadata['render_modes']} or None")
         self.variant = variant
         self.n_lava = int(n_lava)
         self.language = kgw_language(variant)

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from langgoal_envs.language.base import Language, SplitData
+from langgoal_envs.language.base import Language, SplitData, brief_repr
 from langgoal_envs.kgw.rules import COLOURS, ENDED_BIT, FLAG, GOAL_BITS, LAVA_BITS, N_CODES, TERMINATES
 
 #: Synonyms for KGW words, taken from the paper's table (appendix B.4) where a
@@ -125,7 +125,7 @@ class KGWLanguage(Language):
 
     def __init__(self, variant: str) -> None:
         if variant not in ("single", "compose"):
-            raise ValueError(f"unknown KGW variant {variant!r}; choose 'single' or 'compose'")
+            raise ValueError(f"unknown KGW variant {brief_repr(variant)}; choose 'single' or 'compose'")
         self.variant = variant
         self.goal_space, self.desired, self.table = _grammar(variant == "compose")
         super().__init__(SplitData.load(f"kgw-{variant}"))

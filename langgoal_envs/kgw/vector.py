@@ -29,7 +29,8 @@ from langgoal_envs.kgw.env import KrazyGridEnv, check_config, observation_space
 from langgoal_envs.kgw.language import kgw_language
 from langgoal_envs.kgw.render import draw
 from langgoal_envs.language.actions import check_actions
-from langgoal_envs.language.env_api import LanguageGoalMixin, sub_env_seeds
+from langgoal_envs.language.base import brief_repr
+from langgoal_envs.language.env_api import LanguageGoalMixin, check_int, sub_env_seeds
 
 
 class KrazyGridVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
@@ -62,12 +63,10 @@ class KrazyGridVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
         tile_size: int = 32,
         copy: bool = True,
     ) -> None:
-        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs={num_envs!r}; it must be a positive int")
+        self.num_envs = check_int("num_envs", num_envs, 1)
         if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode={render_mode!r}; the batched env supports 'rgb_array' or None")
-        self.max_steps = check_config(variant, n_lava, max_steps)
-        self.num_envs = int(num_envs)
+            raise ValueError(f"render_mode={brief_repr(render_mode)}; the batched env supports 'rgb_array' or None")
+        self.max_steps = check_config(variant, n_lava, max_steps, tile_size)
         self.variant, self.n_lava, self.copy = variant, int(n_lava), copy
         self.render_mode, self.tile_size = render_mode, int(tile_size)
         self.language = kgw_language(variant)

@@ -207,18 +207,28 @@ class Language(ABC):
                 seen.update(dict.fromkeys(self.split_data.splits[s]))
             return tuple(seen)
         if split not in self.split_data.splits:
-            raise ValueError(f"unknown split {split!r}; choose one of {SPLIT_NAMES + ('goal_space', 'all')}")
+            raise ValueError(f"unknown split {brief_repr(split)}; choose one of {SPLIT_NAMES + ('goal_space', 'all')}")
         return self.split_data.splits[split]
 
     def resolve(self, instructions: "str | Sequence[str]") -> tuple[str, ...]:
         """Missions an env samples from: a split name or an explicit list (each validated)."""
+        splits = SPLIT_NAMES + ("goal_space", "all")
         if isinstance(instructions, str):
-            if instructions in SPLIT_NAMES or instructions in ("goal_space", "all"):
+            if instructions in splits:
                 return self.instructions(instructions)
             raise ValueError(
-                f"instructions={instructions!r} is not a split; pass one of "
-                f"{SPLIT_NAMES + ('goal_space', 'all')} or a list of instructions"
+                f"instructions={brief_repr(instructions)} is not a split; pass one of {splits} or a list of instructions"
             )
+        # a sequence, for a fixed order: a set's order changes with the interpreter's string hashing,
+        # and with it which mission every seed samples
+        if not isinstance(instructions, (Sequence, np.ndarray)) or isinstance(instructions, (bytes, bytearray)):
+            raise ValueError(
+                f"instructions={brief_repr(instructions)} ({type(instructions).__name__}); "
+                f"pass a split name {splits} or a list of instructions"
+            )
+        for i, t in enumerate(instructions):
+            if not isinstance(t, str):
+                raise ValueError(f"instructions[{i}] is {brief_repr(t)} ({type(t).__name__}); every instruction must be a str")
         items = tuple(normalise(t) for t in instructions)
         if not items:
             raise ValueError("instructions is empty; give a split name or at least one instruction")
@@ -234,7 +244,7 @@ class Language(ABC):
             return self._canonical[normalise(instruction)]
         except KeyError:
             raise UnknownInstructionError(
-                f"unknown instruction {instruction!r} for {self.split_data.name}; "
+                f"unknown instruction {brief_repr(instruction)} for {self.split_data.name}; "
                 "list the valid ones with env.unwrapped.language.instructions('all') "
                 f"(e.g. {self.goal_space[0]!r})"
             ) from None

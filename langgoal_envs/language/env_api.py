@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from gymnasium.utils import seeding
 
-from langgoal_envs.language.base import COMPUTE_REWARD_RENAMED, Language
+from langgoal_envs.language.base import COMPUTE_REWARD_RENAMED, Language, brief_repr
 
 
 class LanguageGoalMixin:
@@ -47,7 +47,7 @@ class LanguageGoalMixin:
             return None
         unknown = set(options) - {"mission"}
         if unknown:
-            raise ValueError(f"unknown reset options {sorted(unknown)}; the only option is 'mission'")
+            raise ValueError(f"unknown reset options {brief_repr(sorted(unknown, key=str))}; the only option is 'mission'")
         if "mission" not in options:
             return None
         self.language.canonical(options["mission"])  # a clear error for an unknown one
@@ -66,6 +66,22 @@ class LanguageGoalMixin:
         if self._window is not None:
             self._window.close()
             self._window = None
+
+
+def check_int(name: str, value: Any, low: int, high: int | None = None, note: str = "") -> int:
+    """A constructor argument that must be an integer from ``low`` to ``high``, as an int.
+
+    Python and numpy integers are accepted; bools are not (``True`` is 1 to
+    Python, so ``num_envs=True`` would otherwise quietly mean one env), nor floats.
+
+    Raises:
+        ValueError: naming the argument, its value and what is allowed (``note`` is appended).
+    """
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+        if low <= value and (high is None or value <= high):
+            return int(value)
+    allowed = f"an int from {low} to {high}" if high is not None else f"an int >= {low}"
+    raise ValueError(f"{name}={brief_repr(value)} ({type(value).__name__}); it must be {allowed}{note}")
 
 
 def sub_env_seeds(seed: int | Sequence[int] | None, num_envs: int) -> list[int | None]:

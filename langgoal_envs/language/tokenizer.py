@@ -15,7 +15,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from langgoal_envs.language.base import words
+from langgoal_envs.language.base import brief_repr, words
 
 PAD, UNK = "<pad>", "<unk>"
 
@@ -55,14 +55,14 @@ class Tokenizer:
         """``int64`` ids of ``text``, right-padded with 0 to :attr:`length`."""
         toks = words(text)
         if len(toks) > self.length:
-            raise ValueError(f"mission {text!r} has {len(toks)} words; this tokenizer holds at most {self.length}")
+            raise ValueError(f"mission {brief_repr(text)} has {len(toks)} words; this tokenizer holds at most {self.length}")
         out = np.zeros(self.length, dtype=np.int64)
         for i, w in enumerate(toks):
             idx = self.ids.get(w)
             if idx is None:
                 if self.on_unknown == "error":
                     raise ValueError(
-                        f"word {w!r} of mission {text!r} is not in the vocabulary "
+                        f"word {brief_repr(w)} of mission {brief_repr(text)} is not in the vocabulary "
                         f"({', '.join(self.tokens[2:])}); use on_unknown='unk' to map it to {UNK}"
                     )
                 idx = 1
