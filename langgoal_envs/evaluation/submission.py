@@ -114,6 +114,8 @@ def loads(raw: bytes | str) -> dict[str, Any]:
 
     try:
         data = json.loads(raw, object_pairs_hook=pairs, parse_constant=constant)
+    except SubmissionError:  # from the hooks above (a ValueError too, so caught before the others)
+        raise
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise SubmissionError("<json>", f"not valid JSON: {err}") from None
     except RecursionError:
