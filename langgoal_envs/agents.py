@@ -3,10 +3,15 @@
 An agent is any object with ``act(observation) -> action``. Optional:
 
 * ``reset()`` or ``reset(seed=...)``: called at every episode start; an agent
-  that accepts ``seed`` gets the episode's reset seed, so a stochastic agent
-  can be made reproducible (``langgoal leaderboard verify`` needs that);
+  that accepts ``seed`` gets the episode's *agent seed* (derived by the
+  protocol apart from the env's reset seed, so it says nothing about the
+  layout), so a stochastic agent can be made reproducible (``langgoal
+  leaderboard verify`` needs that);
 * ``bind(env)``: called once with the env as made by ``gymnasium.make``
-  before its episodes. Only *privileged* agents (oracles) use it.
+  before its episodes. An agent that has it is *privileged*: privilege is what
+  an agent is given (the env, not just observations), never its name, so
+  ``evaluate_submission``, ``langgoal evaluate`` and ``langgoal leaderboard
+  verify`` mark or check it from the agent itself (:func:`binds`).
 
 An agent spec is a registered name or ``"package.module:factory"``. A factory
 is a callable returning an agent (a class works). It is called with the
@@ -32,18 +37,16 @@ import gymnasium as gym
 import numpy as np
 
 ENTRY_POINT_GROUP = "langgoal.agents"
-#: Built-in agents: name -> (factory spec, privileged).
+#: Built-in agents: name -> factory spec.
 BUILTIN: dict[str, str] = {
     "random": "langgoal_envs.agents:RandomAgent",
     "oracle": "langgoal_envs.agents:oracle",
 }
-#: Names whose agents read more than a normal agent may (the env, or plan with its rules).
-PRIVILEGED: frozenset[str] = frozenset({"oracle"})
 OFFERED_KWARGS = ("env_id", "observation_space", "action_space", "training_seed")
 
 
 class RandomAgent:
-    """Uniformly random actions from the action space, reseeded with each episode's reset seed."""
+    """Uniformly random actions from the action space, reseeded with each episode's agent seed."""
 
     def __init__(self, action_space: gym.Space) -> None:
         self.action_space = action_space
@@ -118,9 +121,9 @@ def resolve_factory(spec: str) -> Callable[..., Any]:
     return obj
 
 
-def is_privileged(spec: Any) -> bool:
-    """Whether a spec names a built-in privileged agent (the oracle)."""
-    return isinstance(spec, str) and spec in PRIVILEGED
+def binds(agent: Any) -> bool:
+    """Whether ``agent`` takes the env (a callable ``bind``), which makes it privileged, whatever its name or spec."""
+    return callable(getattr(agent, "bind", None))
 
 
 def make_agent(
@@ -136,7 +139,7 @@ def make_agent(
     A ready agent (an object, not a class, with ``act``) is used as it is.
     """
     if not isinstance(spec, str) and not inspect.isclass(spec) and callable(getattr(spec, "act", None)):
-        if callable(getattr(spec, "bind", None)):
+        if binds(spec):
             spec.bind(env)
         return spec
     factory = resolve_factory(spec) if isinstance(spec, str) else spec
@@ -157,7 +160,7 @@ def make_agent(
             kwargs[name] = value
     agent = factory(**kwargs)
     check_agent(agent)
-    if callable(getattr(agent, "bind", None)):
+    if binds(agent):
         agent.bind(env)
     return agent
 
@@ -168,8 +171,8 @@ def check_agent(agent: Any) -> None:
         raise TypeError(f"{type(agent).__name__} is not an agent: it needs a method act(observation) -> action")
 
 
-def reset_agent(agent: Any, seed: int) -> None:
-    """Call the agent's optional ``reset``, passing the episode seed if it accepts ``seed``."""
+def reset_agent(agent: Any, seed: int | None) -> None:
+    """Call the agent's optional ``reset``, passing ``seed`` (the episode's agent seed) if it accepts ``seed``."""
     reset = getattr(agent, "reset", None)
     if not callable(reset):
         return
@@ -178,7 +181,7 @@ def reset_agent(agent: Any, seed: int) -> None:
     except (TypeError, ValueError):
         params = {}
     if "seed" in params or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
-        reset(seed=int(seed))
+        reset(seed=None if seed is None else int(seed))
     else:
         reset()
 

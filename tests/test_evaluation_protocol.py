@@ -44,14 +44,29 @@ def _by_the_docstring(version, env_id, split, split_version, instructions, n):
             j += 1
         taken.add(h("seed", i, j) % 2**31)
         seeds.append(h("seed", i, j) % 2**31)
-    return list(zip(seeds, missions))
+    agent_seeds = [h("agent", i, 0) % 2**31 for i in range(n)]
+    return list(zip(seeds, missions)), agent_seeds
 
 
 def test_derivation_matches_the_documented_recipe():
     env_id, split = "LangGoal/KGW-Compose-v0", "train-syn"
     facts = env_facts(env_id)
-    expected = _by_the_docstring(1, env_id, split, facts.split_version, facts.splits[split], 1000)
+    expected, agent_seeds = _by_the_docstring(1, env_id, split, facts.split_version, facts.splits[split], 1000)
     assert [tuple(e) for e in PROTOCOL.episodes(env_id, split)] == expected
+    assert list(PROTOCOL.agent_seeds(env_id, split)) == agent_seeds
+
+
+def test_agent_seeds_are_not_reset_seeds():
+    """What the agent is handed says nothing about the layout: no agent seed is a reset seed of the env's lists."""
+    for env_id in KGW:
+        resets = {e.seed for split in SPLIT_NAMES for e in PROTOCOL.episodes(env_id, split)}
+        for split in SPLIT_NAMES:
+            agent_seeds = PROTOCOL.agent_seeds(env_id, split)
+            assert len(agent_seeds) == 1000 and all(0 <= s < 2**31 for s in agent_seeds)
+            assert not resets & set(agent_seeds)
+    assert PROTOCOL.agent_seeds("LangGoal/KGW-Single-v0", "train")[:2] == (2040442012, 1755159385)  # pinned, like the episodes
+    with pytest.raises(ValueError, match="unknown split"):
+        PROTOCOL.agent_seeds("LangGoal/KGW-Single-v0", "valid")
 
 
 def test_v1_is_pinned():

@@ -73,7 +73,10 @@ def test_bind_and_reset_seed():
     Recorder.log = []
     evaluate(Recorder, "LangGoal/KGW-Single-v0", "train", protocol=SMALL, progress=False)
     assert Recorder.log[0] == ("bind", "LangGoal/KGW-Single-v0", "KrazyGridEnv")
-    assert [x[1] for x in Recorder.log[1:]] == [e.seed for e in SMALL.episodes("LangGoal/KGW-Single-v0", "train")]
+    # reset gets the protocol's agent seeds, never the env's reset seeds
+    agent_seeds = list(SMALL.agent_seeds("LangGoal/KGW-Single-v0", "train"))
+    assert [x[1] for x in Recorder.log[1:]] == agent_seeds
+    assert not set(agent_seeds) & {e.seed for e in SMALL.episodes("LangGoal/KGW-Single-v0", "train")}
 
 
 def test_evaluate_errors():

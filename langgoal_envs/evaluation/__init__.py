@@ -15,7 +15,7 @@ Modules: :mod:`.protocol` (episode lists), :mod:`.metrics`, :mod:`.runner`,
 """
 
 from langgoal_envs.evaluation.protocol import PROTOCOL, PROTOCOL_VERSION, Protocol, ProtocolEpisode, suite
-from langgoal_envs.evaluation.runner import evaluate, evaluate_submission
+from langgoal_envs.evaluation.runner import ProtocolRun, evaluate, evaluate_submission, run_protocol
 from langgoal_envs.evaluation.submission import SubmissionError, validate
 
 __all__ = [
@@ -23,9 +23,11 @@ __all__ = [
     "PROTOCOL_VERSION",
     "Protocol",
     "ProtocolEpisode",
+    "ProtocolRun",
     "SubmissionError",
     "evaluate",
     "evaluate_submission",
+    "run_protocol",
     "suite",
     "validate",
 ]

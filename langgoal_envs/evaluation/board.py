@@ -24,10 +24,10 @@ from typing import Any
 
 from langgoal_envs.evaluation import submission
 from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, suite
-from langgoal_envs.evaluation.runner import evaluate
+from langgoal_envs.evaluation.runner import run_protocol
 from langgoal_envs.evaluation.site import slug
 
-#: Reference agents of ``reproduce``: spec -> metadata.
+#: Reference agents of ``reproduce``: spec -> metadata (``privileged`` is set from the agent: the oracle binds).
 REFERENCE_AGENTS: dict[str, dict[str, Any]] = {
     "random": {
         "agent": "random",
@@ -36,7 +36,6 @@ REFERENCE_AGENTS: dict[str, dict[str, Any]] = {
         "training_frames": 0,
         "advice_budget": None,
         "encoder": "none",
-        "privileged": False,
     },
     "oracle": {
         "agent": "oracle",
@@ -45,7 +44,6 @@ REFERENCE_AGENTS: dict[str, dict[str, Any]] = {
         "training_frames": 0,
         "advice_budget": None,
         "encoder": "none",
-        "privileged": True,
     },
 }
 
@@ -113,7 +111,8 @@ def verify(
     """Re-run ``agent`` on a submission's episodes; ``(differences, record path or None)``.
 
     When every episode matches and the file is a stored entry (or byte-identical
-    to one), the entry's verification record gains these training seeds.
+    to one), the entry's verification record gains these training seeds. An
+    agent that takes the env (``bind``) verifies only an entry marked privileged.
     """
     raw = Path(path).read_bytes()
     data = submission.loads(raw)
@@ -123,9 +122,12 @@ def verify(
     if unknown:
         raise ValueError(f"training seeds {unknown} are not in the submission's {data['metadata']['training_seeds']}")
     envs = list(data["results"])
-    outcomes = {s: evaluate(agent, envs, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
-                            workers=workers, progress=progress) for s in seeds}
-    problems = compare(data, outcomes)
+    played = {s: run_protocol(agent, envs, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
+                              workers=workers, progress=progress) for s in seeds}
+    problems = compare(data, {s: p.outcomes for s, p in played.items()})
+    if any(p.privileged for p in played.values()) and not data["metadata"]["privileged"]:
+        problems.insert(0, "the agent takes the env through bind(env), which makes it privileged, but the submission "
+                           "says privileged=false; resubmit it marked privileged")
     if problems:
         return problems, None
     digest = hashlib.sha256(raw).hexdigest()
@@ -164,8 +166,8 @@ def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: P
     for spec, meta in REFERENCE_AGENTS.items():
         # One entry per agent and suite: "random" is the KGW suite's, "random (doom)" the Doom suite's.
         meta = dict(meta, agent=spec if env == "kgw" else f"{spec} ({env})")
-        runs = {0: evaluate(spec, env, "all", training_seed=0, protocol=protocol, workers=workers, progress=progress)}
-        data = submission.build(meta, runs, protocol=protocol)
+        played = run_protocol(spec, env, "all", training_seed=0, protocol=protocol, workers=workers, progress=progress)
+        data = submission.build(dict(meta, privileged=played.privileged), {0: played.outcomes}, protocol=protocol)
         stored = root / "submissions" / f"{entry_name(data)}.json"
         if stored.exists():
             old = submission.loads(stored.read_bytes())

@@ -61,17 +61,17 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--training-frames", type=int, default=0)
     g.add_argument("--advice-budget", type=_advice, default=None, help="fraction of frames with advice, or none")
     g.add_argument("--encoder", default="none")
-    g.add_argument("--privileged", action="store_true", help="the agent reads more than observations (oracle is marked anyway)")
+    g.add_argument("--privileged", action="store_true",
+                   help="the agent reads more than observations (an agent that takes the env through bind is marked anyway)")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run ``langgoal evaluate``; returns the exit status."""
     args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
-    from langgoal_envs.agents import is_privileged
     from langgoal_envs.evaluation import metrics, submission
     from langgoal_envs.evaluation.protocol import env_facts, split_list
-    from langgoal_envs.evaluation.runner import evaluate
+    from langgoal_envs.evaluation.runner import run_protocol
 
     try:
         splits = split_list(args.split)
@@ -79,8 +79,9 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--out writes a submission, which needs every split; use --split all (got {args.split!r})")
         kwargs = parse_agent_args(args.agent_arg)
         seeds = args.training_seed or [0]
-        runs = {s: evaluate(args.agent, args.env, splits, training_seed=s, agent_kwargs=kwargs,
-                            workers=args.workers, progress=not args.no_progress) for s in seeds}
+        played = {s: run_protocol(args.agent, args.env, splits, training_seed=s, agent_kwargs=kwargs,
+                                  workers=args.workers, progress=not args.no_progress) for s in seeds}
+        runs = {s: p.outcomes for s, p in played.items()}
         print(f"{'env':<30} {'split':<10} {'seed':>4} {'success':>8} {'95% Wilson':>16} {'length':>7} {'CSR area':>8}")
         for s, outcomes in runs.items():
             for env_id, by_split in outcomes.items():
@@ -97,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
                 "training_frames": args.training_frames,
                 "advice_budget": args.advice_budget,
                 "encoder": args.encoder,
-                "privileged": bool(args.privileged or is_privileged(args.agent)),
+                "privileged": args.privileged or any(p.privileged for p in played.values()),  # bind(env) = privileged
             }
             if args.url:
                 meta["url"] = args.url

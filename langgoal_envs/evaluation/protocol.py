@@ -17,10 +17,15 @@ Derivation (documented so anyone can re-derive it without this code):
 * The reset seed of (shuffled) episode ``i`` is ``h("seed", i, j) mod 2**31``
   for the smallest ``j >= 0`` not already taken by an earlier episode of the
   list, so seeds are distinct within a split.
-* An episode is ``env.reset(seed=seed, options={"mission": instruction})``
-  followed by ``agent.act`` until ``terminated or truncated``. Its outcome is
-  the last step's ``info["success"]``, the number of steps, and the sum of
-  rewards.
+* The agent's seed of episode ``i`` (what its ``reset(seed=...)`` gets) is
+  ``h("agent", i, 0) mod 2**31``: drawn apart from the reset seed, so an
+  agent cannot rebuild the episode's layout from it. (Agents used to get the
+  reset seed itself; an agent without ``bind`` could then replay each layout
+  in an env of its own.)
+* An episode is ``agent.reset(seed=agent_seed)``, then
+  ``env.reset(seed=seed, options={"mission": instruction})`` followed by
+  ``agent.act`` until ``terminated or truncated``. Its outcome is the last
+  step's ``info["success"]``, the number of steps, and the sum of rewards.
 
 Only ``hashlib`` is involved, so the lists never depend on the numpy version.
 KGW-Single's ``test`` split lists the same instructions as ``train`` by
@@ -96,6 +101,13 @@ class Protocol:
             raise ValueError(f"unknown split {split!r}; choose one of {SPLIT_NAMES}")
         return _derive(self.version, env_id, split, facts.split_version, facts.splits[split], self.n_episodes(env_id))
 
+    def agent_seeds(self, env_id: str, split: str) -> tuple[int, ...]:
+        """The seed handed to the agent's ``reset(seed=...)`` in each episode of :meth:`episodes` (same order)."""
+        facts = env_facts(env_id)
+        if split not in SPLIT_NAMES:
+            raise ValueError(f"unknown split {split!r}; choose one of {SPLIT_NAMES}")
+        return _derive_agent_seeds(_key(self.version, env_id, split, facts.split_version), self.n_episodes(env_id))
+
     def describe(self) -> str:
         """Plain-text description (shown on the leaderboard page)."""
         counts = ", ".join(f"{n:,} per {fam.upper() if fam == 'kgw' else fam.capitalize()} split" for fam, n in self.episodes_per_split.items())
@@ -104,7 +116,8 @@ class Protocol:
             "each split: train (multitask, MT), test (zero-shot, ZSL: held-out instructions), train-syn and "
             "test-syn (one word replaced by a synonym). An episode is a reset seed and an instruction, both "
             "derived from the protocol version, the env id and the split with SHA-256; instructions are "
-            "balanced within a split. Success is the mission being satisfied when the episode ends. Reported: "
+            "balanced within a split; the seed an agent gets for its own randomness is derived apart from the "
+            "reset seed, so it does not reveal the layout. Success is the mission being satisfied when the episode ends. Reported: "
             "success rate with a 95% Wilson interval, mean episode length, and the area under the cumulative "
             "success rate curve (appendix F of the ACTRCE paper: CSR(x) = fraction of episodes that succeeded "
             "in at most x steps; area = mean of CSR(x) for x = 1..T, so 1 means every episode succeeded in one "
@@ -188,7 +201,7 @@ def _h(key: str, tag: str, i: int, j: int) -> int:
 def _derive(version: int, env_id: str, split: str, split_version: int, instructions: tuple[str, ...], n: int) -> tuple[ProtocolEpisode, ...]:
     if not instructions:
         raise ValueError(f"split {split!r} of {env_id} holds no instructions")
-    key = f"langgoal/protocol-v{version}/{env_id}/{split}/splits-v{split_version}"
+    key = _key(version, env_id, split, split_version)
     order = sorted(range(n), key=lambda i: _h(key, "order", i, 0))
     balanced = [instructions[i % len(instructions)] for i in order]
     seeds: list[int] = []
@@ -200,3 +213,12 @@ def _derive(version: int, env_id: str, split: str, split_version: int, instructi
         taken.add(s)
         seeds.append(s)
     return tuple(ProtocolEpisode(s, m) for s, m in zip(seeds, balanced))
+
+
+@cache
+def _derive_agent_seeds(key: str, n: int) -> tuple[int, ...]:
+    return tuple(_h(key, "agent", i, 0) % 2**31 for i in range(n))
+
+
+def _key(version: int, env_id: str, split: str, split_version: int) -> str:
+    return f"langgoal/protocol-v{version}/{env_id}/{split}/splits-v{split_version}"

@@ -8,7 +8,9 @@ Every episode starts from its own reset seed, so episodes are independent:
 a suite is cut into chunks of :data:`CHUNK` episodes that run on a pool of
 ``workers`` processes (spawned, so torch/vizdoom state is never forked) and
 the outcomes are identical to a single-process run for any agent that is a
-function of its observations (and of the ``seed`` given to ``reset``).
+function of its observations (and of the agent seed given to ``reset``).
+:func:`run_protocol` also reports whether the agent was privileged (it took
+the env through ``bind``).
 With ``workers > 1`` the agent must be a spec string or a picklable factory,
 and each worker computes on one thread (OpenMP, MKL, OpenBLAS and torch set
 to 1), so ``workers`` is the number of cores an evaluation uses.
@@ -21,12 +23,13 @@ import os
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 
-from langgoal_envs.agents import as_action, is_privileged, make_agent, reset_agent
+from langgoal_envs.agents import as_action, binds, make_agent, reset_agent
 from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, ProtocolEpisode, env_facts, family, split_list, suite
 
 #: Episodes per work unit of a parallel evaluation.
@@ -37,9 +40,23 @@ Outcomes = dict[str, dict[str, list[dict[str, Any]]]]
 AgentSpec = "str | Callable[..., Any]"
 
 
-def run_episode(agent: Any, env: gym.Env, episode: ProtocolEpisode, max_steps: int) -> dict[str, Any]:
-    """Play one protocol episode; the row stored in submissions."""
-    reset_agent(agent, episode.seed)
+@dataclass(frozen=True)
+class ProtocolRun:
+    """What :func:`run_protocol` returns: the outcomes, and whether the agent took the env (``bind``)."""
+
+    outcomes: Outcomes
+    privileged: bool
+
+
+def run_episode(agent: Any, env: gym.Env, episode: ProtocolEpisode, max_steps: int,
+                agent_seed: int | None = None) -> dict[str, Any]:
+    """Play one protocol episode; the row stored in submissions.
+
+    ``agent_seed`` goes to the agent's ``reset(seed=...)`` (the protocol's agent
+    seed of the episode; ``None``: not reseeded). The env's reset seed is never
+    handed to the agent.
+    """
+    reset_agent(agent, agent_seed)
     obs, info = env.reset(seed=episode.seed, options={"mission": episode.instruction})
     length, total = 0, 0.0
     while True:
@@ -71,19 +88,30 @@ def _one_thread_per_worker() -> None:
         torch.set_num_threads(1)
 
 
+def _play_split(bot: Any, env: gym.Env, env_id: str, split: str, protocol: Protocol, start: int = 0,
+                stop: int | None = None, bar: Any = None) -> list[dict[str, Any]]:
+    """Episodes ``start:stop`` of one split, each with its agent seed."""
+    steps = env_facts(env_id).max_steps
+    rows = []
+    for ep, agent_seed in zip(protocol.episodes(env_id, split)[start:stop], protocol.agent_seeds(env_id, split)[start:stop]):
+        rows.append(run_episode(bot, env, ep, steps, agent_seed))
+        if bar is not None:
+            bar.update(1)
+    return rows
+
+
 def _run_chunk(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed: int | None, env_id: str, split: str,
-               start: int, stop: int, protocol: Protocol) -> tuple[str, str, int, list[dict[str, Any]]]:
-    """Worker: build env and agent, play episodes ``start:stop`` of one split."""
+               start: int, stop: int, protocol: Protocol) -> tuple[str, str, int, list[dict[str, Any]], bool]:
+    """Worker: build env and agent, play episodes ``start:stop`` of one split; the last item: the agent bound the env."""
     import langgoal_envs  # noqa: F401  (registers the envs in a spawned worker)
 
     env = gym.make(env_id)
     try:
         bot = make_agent(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
-        steps = env_facts(env_id).max_steps
-        rows = [run_episode(bot, env, ep, steps) for ep in protocol.episodes(env_id, split)[start:stop]]
+        rows = _play_split(bot, env, env_id, split, protocol, start, stop)
     finally:
         env.close()
-    return env_id, split, start, rows
+    return env_id, split, start, rows, binds(bot)
 
 
 def evaluate(
@@ -97,6 +125,25 @@ def evaluate(
     workers: int | None = 1,
     progress: bool = True,
 ) -> Outcomes:
+    """Play ``agent`` on the protocol's episodes of ``env`` (id, suite or list) and ``splits``; the outcomes.
+
+    The same as ``run_protocol(...).outcomes`` (see :func:`run_protocol`).
+    """
+    return run_protocol(agent, env, splits, training_seed=training_seed, agent_kwargs=agent_kwargs, protocol=protocol,
+                        workers=workers, progress=progress).outcomes
+
+
+def run_protocol(
+    agent: "str | Callable[..., Any]",
+    env: str | Sequence[str] = "kgw",
+    splits: str | Sequence[str] = "all",
+    *,
+    training_seed: int | None = None,
+    agent_kwargs: Mapping[str, Any] | None = None,
+    protocol: Protocol = PROTOCOL,
+    workers: int | None = 1,
+    progress: bool = True,
+) -> ProtocolRun:
     """Play ``agent`` on the protocol's episodes of ``env`` (id, suite or list) and ``splits``.
 
     ``agent`` is a spec (registered name or ``module:factory``), a factory, or
@@ -107,7 +154,8 @@ def evaluate(
     :mod:`langgoal_envs.agents`). ``workers=None`` picks: 1 for KGW-only
     evaluations (process start-up outweighs microsecond episodes), every CPU
     otherwise. A tqdm bar
-    counts episodes unless ``progress=False``.
+    counts episodes unless ``progress=False``. ``privileged`` in the result is
+    true if any agent it built took the env through ``bind(env)``.
     """
     env_ids = suite(env) if isinstance(env, str) else tuple(e for item in env for e in suite(item))
     split_names = split_list(splits)
@@ -125,19 +173,16 @@ def evaluate(
     bar = tqdm(total=total, desc=f"evaluate {agent if isinstance(agent, str) else getattr(agent, '__name__', 'agent')}",
                unit="ep", disable=not progress, dynamic_ncols=True)
     pieces: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
+    privileged = False
     try:
         if workers == 1:
             for env_id in env_ids:
                 e = gym.make(env_id)
                 try:
                     bot = make_agent(agent, e, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
-                    steps = env_facts(env_id).max_steps
+                    privileged |= binds(bot)
                     for s in split_names:
-                        rows = []
-                        for ep in protocol.episodes(env_id, s):
-                            rows.append(run_episode(bot, e, ep, steps))
-                            bar.update(1)
-                        pieces[(env_id, s, 0)] = rows
+                        pieces[(env_id, s, 0)] = _play_split(bot, e, env_id, s, protocol, bar=bar)
                 finally:
                     e.close()
         else:
@@ -146,15 +191,16 @@ def evaluate(
                                      initializer=_one_thread_per_worker) as pool:
                 futures = [pool.submit(_run_chunk, agent, agent_kwargs, training_seed, *u, protocol) for u in units]
                 for fut in as_completed(futures):
-                    env_id, s, start, rows = fut.result()
+                    env_id, s, start, rows, bound = fut.result()
                     pieces[(env_id, s, start)] = rows
+                    privileged |= bound
                     bar.update(len(rows))
     finally:
         bar.close()
     out: Outcomes = {e: {s: [] for s in split_names} for e in env_ids}
     for (env_id, s, _start), rows in sorted(pieces.items()):
         out[env_id][s].extend(rows)
-    return out
+    return ProtocolRun(out, privileged)
 
 
 def evaluate_submission(
@@ -176,19 +222,35 @@ def evaluate_submission(
     seed's checkpoint. ``metadata`` holds the fields of
     :data:`langgoal_envs.evaluation.submission.METADATA_FIELDS` except
     ``training_seeds``, ``protocol_version`` and, optionally, ``date``,
-    ``package_versions``, ``code_commit``, ``privileged`` (filled in when
-    absent). ``learning_curves`` maps env id -> training seed -> ``[(frames,
+    ``package_versions``, ``code_commit`` (filled in when absent).
+    ``privileged`` is set from the agent: true if it took the env
+    (``bind``); ``privileged=True`` may be claimed for an agent that reads more
+    than observations some other way, ``False`` for one that binds is an
+    error. ``learning_curves`` maps env id -> training seed -> ``[(frames,
     success rate), ...]``. The file is validated before it is written; returns
     the submission dict.
     """
     from langgoal_envs.evaluation import submission
 
     seeds = [int(s) for s in training_seeds]
-    meta = submission.complete_metadata({"privileged": is_privileged(agent), **metadata}, seeds, protocol)
+    meta = submission.complete_metadata(metadata, seeds, protocol)
     # bad metadata (a name too long, say) fails now, not after the whole evaluation
     submission.validate_metadata(meta, protocol)
-    runs = {s: evaluate(agent, env, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
-                        workers=workers, progress=progress) for s in seeds}
+    played = {s: run_protocol(agent, env, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
+                              workers=workers, progress=progress) for s in seeds}
+    meta["privileged"] = privileged_claim(metadata.get("privileged"), any(p.privileged for p in played.values()))
+    runs = {s: p.outcomes for s, p in played.items()}
     data = submission.build(meta, runs, learning_curves=learning_curves, protocol=protocol)
     submission.write(out, data, protocol=protocol)
     return data
+
+
+def privileged_claim(claimed: bool | None, bound: bool) -> bool:
+    """The ``privileged`` flag of a submission: what was claimed (``None``: nothing), checked against binding.
+
+    Raises ``ValueError`` when an agent that took the env (``bound``) is claimed unprivileged.
+    """
+    if bound and claimed is False:
+        raise ValueError("the agent took the env through bind(env), which makes it privileged; metadata says "
+                         "privileged=False: drop that field (it is set from the agent) or remove bind")
+    return bool(claimed) or bound
