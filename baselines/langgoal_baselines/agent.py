@@ -1,8 +1,9 @@
-"""Trained Q-agents for evaluation: ``act(observation) -> action``, greedy.
+"""Trained agents for evaluation: ``act(observation) -> action``, greedy.
 
-An agent is built from a saved network (:func:`load_agent`) or from the
-reference checkpoints shipped in ``langgoal_baselines/checkpoints/``. The
-factories :func:`actrce_dqn` and :func:`dqn` are registered in the
+An agent is built from a saved network (:func:`load_agent`: Q-nets of DQN and
+ACTRCE-DQN, actor-critic nets of A3C, told apart by the file's metadata) or
+from the reference checkpoints shipped in ``langgoal_baselines/checkpoints/``.
+The factories :func:`actrce_dqn`, :func:`dqn` and :func:`a3c` are registered in the
 ``langgoal.agents`` entry-point group, so::
 
     langgoal evaluate --agent actrce-dqn --env LangGoal/KGW-Single-v0 ...
@@ -27,7 +28,7 @@ from torch import nn
 import langgoal_envs  # noqa: F401  (registers the envs)
 from langgoal_baselines.checkpoints import load_checkpoint, save_checkpoint
 from langgoal_baselines.encoders import GoalEncoding, InstructionTable
-from langgoal_baselines.networks import make_network
+from langgoal_baselines.networks import action_scores, make_network
 
 
 def env_kind(observation_space: gym.spaces.Dict) -> str:
@@ -39,20 +40,35 @@ def env_kind(observation_space: gym.spaces.Dict) -> str:
     return "kgw-compose" if "history" in spaces else "kgw-single"
 
 
-def env_info(env_id: str) -> tuple[Any, str, int]:
-    """``(language, net kind, n_actions)`` of a registered env, read through its public attributes."""
+def env_facts(env_id: str) -> dict[str, Any]:
+    """What a net for ``env_id`` needs to know: language, net kind, n_actions, step limit, image shape (public attributes)."""
     env = gym.make(env_id)
     try:
-        return env.unwrapped.language, env_kind(env.observation_space), int(env.action_space.n)
+        return {"language": env.unwrapped.language, "kind": env_kind(env.observation_space), "n_actions": int(env.action_space.n),
+                "max_steps": int(env.unwrapped.max_steps), "image_shape": tuple(env.observation_space["image"].shape)}
     finally:
         env.close()
 
 
-def build_network(env_id: str, encoder: str, instructions: Sequence[str] | None = None) -> tuple[nn.Module, InstructionTable]:
-    """A fresh Q-net for ``env_id`` with goal encoder ``encoder``, and its instruction table."""
-    language, kind, n_actions = env_info(env_id)
-    table = InstructionTable(language, instructions)
-    return make_network(kind, encoder, table, n_actions), table
+def env_info(env_id: str) -> tuple[Any, str, int]:
+    """``(language, net kind, n_actions)`` of a registered env."""
+    facts = env_facts(env_id)
+    return facts["language"], facts["kind"], facts["n_actions"]
+
+
+def build_network(env_id: str, encoder: str, instructions: Sequence[str] | None = None, head: str = "q",
+                  frame: Sequence[int] | None = None) -> tuple[nn.Module, InstructionTable]:
+    """A fresh net for ``env_id`` with goal encoder ``encoder``, and its instruction table.
+
+    ``head``: ``"q"`` (DQN) or ``"actor-critic"`` (A3C); ``frame``: the (H, W) a Doom net
+    shrinks frames to. Saved agents record both under ``metadata["net"]``.
+    """
+    facts = env_facts(env_id)
+    table = InstructionTable(facts["language"], instructions)
+    net = make_network(facts["kind"], encoder, table, facts["n_actions"], head=head,
+                       frame=None if frame is None else tuple(frame), max_steps=facts["max_steps"],
+                       image_shape=facts["image_shape"])
+    return net, table
 
 
 def obs_tensors(obs: Mapping[str, Any]) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -75,9 +91,11 @@ def batch_of_one(observation: Mapping[str, Any]) -> dict[str, Any]:
 
 
 class QAgent:
-    """Greedy agent over a trained Q-network; ``act`` takes one observation of ``gymnasium.make(env_id)``.
+    """Greedy agent over a trained net; ``act`` takes one observation of ``gymnasium.make(env_id)``.
 
-    Recurrent nets (ViZDoom) keep their LSTM state between ``act`` calls;
+    Greedy is the action of highest Q-value, or, for an actor-critic net (A3C), of
+    highest policy probability (as Chaplot et al.'s ``a3c_test.py`` evaluates).
+    Recurrent nets (ViZDoom) keep their state between ``act`` calls;
     ``reset()`` clears it at the start of each episode.
 
     ``epsilon`` > 0 takes a uniformly random action with that probability
@@ -134,16 +152,23 @@ class QAgent:
         return int(self._greedy(batch_of_one(observation), goal)[0])
 
     @torch.no_grad()
-    def act_batch(self, obs: Mapping[str, Any]) -> np.ndarray:
-        """Greedy actions for a batched observation (``"mission"`` a sequence of strings)."""
+    def act_batch(self, obs: Mapping[str, Any], starts: np.ndarray | None = None) -> np.ndarray:
+        """Greedy actions for a batched observation (``"mission"`` a sequence of strings).
+
+        ``starts (B,)``: rows that begin a new episode (a recurrent net's state is reset
+        there; a batched env's autoreset starts episodes without a ``reset()`` call).
+        """
+        if starts is not None and getattr(self.net, "recurrent", False):
+            self._state = self.net.reset_state(self._state, torch.as_tensor(np.asarray(starts, dtype=bool)))
         return self._greedy(obs, self.encode(obs["mission"]))
 
     def _greedy(self, obs: Mapping[str, Any], goal: GoalEncoding) -> np.ndarray:
         image, history = obs_tensors(obs)
         if getattr(self.net, "recurrent", False):
-            q, self._state = self.net(image, goal, self._state)
+            out, self._state = self.net(image, goal, self._state)
         else:
-            q = self.net(image, goal, history)
+            out = self.net(image, goal, history)
+        q = action_scores(out)
         actions = q.argmax(1).numpy()
         if self.epsilon > 0.0:
             explore = self._rng.random(len(actions)) < self.epsilon
@@ -177,7 +202,7 @@ def load_agent(path: str | Path, name: str | None = None, epsilon: float | None 
     """
     data = load_checkpoint(path)
     meta = data["metadata"]
-    net, table = build_network(meta["env_id"], meta["encoder"], data["instructions"])
+    net, table = build_network(meta["env_id"], meta["encoder"], data["instructions"], **meta.get("net", {}))
     net.load_state_dict(float_weights(data["model"]))
     eps = meta.get("eval_epsilon", 0.0) if epsilon is None else epsilon
     return QAgent(net, table, name or meta.get("name", Path(path).stem), meta, epsilon=eps)
@@ -224,3 +249,12 @@ def actrce_dqn(env_id: str, training_seed: int | None = None) -> QAgent:
 def dqn(env_id: str, training_seed: int | None = None) -> QAgent:
     """Entry point ``dqn``: the shipped DQN (GRU, no advice) agent of ``env_id`` (training seed 0 by default)."""
     return load_agent(shipped_checkpoint(env_id, "dqn", seed=training_seed or 0), name="dqn")
+
+
+def a3c(env_id: str, training_seed: int | None = None) -> QAgent:
+    """Entry point ``a3c``: the shipped GA-A3C (GRU) agent of ``env_id`` (training seed 0 by default), greedy."""
+    return load_agent(shipped_checkpoint(env_id, "a3c", seed=training_seed or 0), name="a3c")
+
+
+#: The agent class under its general name (it is greedy over Q-values or policy logits).
+GreedyAgent = QAgent

@@ -29,12 +29,9 @@ frame), so at most the unfinished episodes' frames are played again.
 
 from __future__ import annotations
 
-import csv
-import json
-import time
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -49,8 +46,7 @@ from langgoal_envs.teachers import teacher_group
 
 from langgoal_baselines.agent import QAgent, build_network, env_kind, float_weights, obs_tensors, save_agent
 from langgoal_baselines.buffer import ReplayBuffer
-from langgoal_baselines.checkpoints import load_checkpoint, save_checkpoint
-from langgoal_baselines.evaluate import evaluate_split
+from langgoal_baselines.run import Run
 
 ALGOS: dict[str, str | None] = {"actrce": "actrce", "actrce-minus": "actrce-minus", "pessimistic": "pessimistic", "dqn": None}
 
@@ -112,19 +108,6 @@ def advice_teachers(cfg: Config) -> tuple:
     if name is None:
         return ()
     return tuple(type(t)(k=(cfg.teacher_k if t.speaks_of_achieved else cfg.discouraging_k) or None) for t in teacher_group(name))
-
-
-def load_init(cfg: Config) -> dict[str, Any]:
-    """The saved agent or checkpoint named by ``cfg.init_from`` whose weights start a run (pre-training).
-
-    Its encoder must be the run's, and the run takes over its instruction
-    table, so instruction ids (one-hot rows, cached sentence embeddings) line up.
-    """
-    data = load_checkpoint(cfg.init_from)
-    saved = data["metadata"].get("encoder")
-    if saved != cfg.encoder:
-        raise ValueError(f"init_from={cfg.init_from!r} holds a {saved!r} goal encoder; this run has encoder={cfg.encoder!r}")
-    return data
 
 
 def build_learner(cfg: Config, instructions: Sequence[str] | None = None) -> tuple[torch.nn.Module, torch.nn.Module, Any, torch.optim.Optimizer]:
@@ -229,49 +212,23 @@ class EpisodeRecorder:
         return arrays, episode
 
 
-class CSVLog:
-    """Append-only CSV whose rows after a resume point can be dropped (no duplicated frames)."""
-
-    def __init__(self, path: Path, columns: list[str], resume_frame: int | None) -> None:
-        self.path, self.columns = path, columns
-        rows = []
-        if resume_frame is not None and path.exists():
-            with path.open() as f:
-                rows = [r for r in csv.DictReader(f) if int(float(r["frame"])) <= resume_frame]
-        with path.open("w", newline="") as f:
-            w = csv.DictWriter(f, columns)
-            w.writeheader()
-            w.writerows(rows)
-
-    def write(self, row: dict[str, Any]) -> None:
-        with self.path.open("a", newline="") as f:
-            csv.DictWriter(f, self.columns).writerow({k: row.get(k, "") for k in self.columns})
+PROGRESS_COLUMNS = ["frame", "wall", "fps", "episodes", "train_success", "epsilon", "loss", "q", "advice", "buffer", "updates"]
 
 
 def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool = True) -> dict[str, Any]:
-    """Train one agent; logs, checkpoints, curves and the final agent go to ``run_dir``.
+    """Train one agent; logs, checkpoints, curves and the final agent go to ``run_dir`` (:class:`~langgoal_baselines.run.Run`).
 
     Returns a summary dict (frames, wall time, frames/s, last MT evaluation).
     """
-    run_dir = Path(run_dir)
-    ckpt_path = run_dir / "checkpoint.pt"
-    state = None
-    if resume:  # before anything is written: a wrong --run-dir must not leave a new folder behind
-        if not ckpt_path.exists():
-            raise FileNotFoundError(f"--resume: no checkpoint at {ckpt_path}" + ("" if run_dir.is_dir() else f" (no folder {run_dir})"))
-        state = load_checkpoint(ckpt_path, required=("config", "counters", "model"))
-        saved = Config(**state["config"])
-        # only the frame budget may change on resume; everything else comes from the checkpoint
-        saved.total_frames = cfg.total_frames
-        cfg = saved
-    init = load_init(cfg) if cfg.init_from and not state else None
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
+    meta = {"env_id": cfg.env_id, "encoder": cfg.encoder, "algo": cfg.algo, "seed": cfg.seed}
+    run = Run.open(Config, cfg, run_dir, resume, PROGRESS_COLUMNS, meta)
+    cfg, state, init, c = run.cfg, run.state, run.init, run.counters
     torch.set_num_threads(cfg.threads)
 
     envs = gym.make_vec(cfg.env_id, num_envs=cfg.num_envs, vectorization_mode="vector_entry_point")
     language = envs.unwrapped.language if hasattr(envs.unwrapped, "language") else gym.make(cfg.env_id).unwrapped.language
     kind = env_kind(envs.single_observation_space)
+    run.meta.update(kind=kind)
     layout = obs_layout(envs.single_observation_space)
     instructions = state["instructions"] if state else (init["instructions"] if init else None)
     net, target, table, optimizer = build_learner(cfg, instructions)
@@ -281,7 +238,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     rng = np.random.default_rng(cfg.seed)  # actions, minibatches
     advice_rng = np.random.default_rng([cfg.seed, 1])  # teachers' sampling
     torch.manual_seed(cfg.seed)
-    c = {"frame": 0, "updates": 0, "episodes": 0, "advice": 0, "wall": 0.0, "last_eval": None}
+    c.setdefault("advice", 0)
     if state:
         net.load_state_dict(state["model"])
         target.load_state_dict(state["target"])
@@ -290,7 +247,6 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
         rng.bit_generator.state = state["rng"]
         advice_rng.bit_generator.state = state["advice_rng"]
         torch.set_rng_state(state["torch_rng"])
-        c.update(state["counters"])
     else:
         if init:
             net.load_state_dict(float_weights(init["model"]))
@@ -298,40 +254,20 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     recurrent = getattr(net, "recurrent", False)
     loss_fn = recurrent_dqn_loss if recurrent else dqn_loss
 
-    resume_frame = c["frame"] if state else None
-    progress_log = CSVLog(run_dir / "progress.csv", ["frame", "wall", "fps", "episodes", "train_success", "epsilon", "loss", "q", "advice", "buffer", "updates"], resume_frame)
-    eval_log = CSVLog(run_dir / "eval.csv", ["frame", "wall", "split", "episodes", "success", "mean_length"], resume_frame)
-    from torch.utils.tensorboard import SummaryWriter
-
-    writer = SummaryWriter(str(run_dir / "tb"), purge_step=resume_frame)
-    meta = {"env_id": cfg.env_id, "encoder": cfg.encoder, "algo": cfg.algo, "kind": kind, "seed": cfg.seed}
-
     def checkpoint() -> None:
-        save_checkpoint(
-            {
-                "config": asdict(cfg),
-                "metadata": {**meta, "frames": c["frame"]},
-                "instructions": list(table.strings),
-                "model": net.state_dict(),
-                "target": target.state_dict(),
-                "optimizer": optimizer.state_dict(),
-                "buffer": buffer.state_dict(),
-                "rng": rng.bit_generator.state,
-                "advice_rng": advice_rng.bit_generator.state,
-                "torch_rng": torch.get_rng_state(),
-                "counters": dict(c),
-            },
-            ckpt_path,
-        )
+        run.checkpoint({
+            "model": net.state_dict(),
+            "target": target.state_dict(),
+            "optimizer": optimizer.state_dict(),
+            "buffer": buffer.state_dict(),
+            "rng": rng.bit_generator.state,
+            "advice_rng": advice_rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+        }, table.strings)
 
     def run_eval() -> None:
-        agent = QAgent(net, table)
-        result = evaluate_split(agent, cfg.env_id, "train", cfg.eval_episodes)
+        run.evaluate(QAgent(net, table))
         net.train()
-        c["last_eval"], c["last_eval_frame"] = result.success, c["frame"]
-        eval_log.write({"frame": c["frame"], "wall": round(c["wall"], 1), **asdict(result)})
-        writer.add_scalar("eval/mt_success", result.success, c["frame"])
-        writer.add_scalar("eval/mt_length", result.mean_length, c["frame"])
 
     keys = tuple(layout)
     recorder = EpisodeRecorder(cfg.num_envs, keys)
@@ -340,25 +276,17 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     for i in range(cfg.num_envs):
         recorder.start(i, obs)
     autoreset = np.zeros(cfg.num_envs, dtype=bool)
+    starts = np.ones(cfg.num_envs, dtype=bool)  # sub-envs whose observation begins an episode
     recent = deque(maxlen=10 * cfg.num_envs)
     losses, qs = deque(maxlen=100), deque(maxlen=100)
     n_actions = int(envs.single_action_space.n)
-    next_log = (c["frame"] // cfg.log_every + 1) * cfg.log_every
-    next_eval = (c["frame"] // cfg.eval_every + 1) * cfg.eval_every
-    next_ckpt = (c["frame"] // cfg.checkpoint_every + 1) * cfg.checkpoint_every
     next_sync = c.get("next_sync", cfg.target_sync_frames)
     train_credit = c.get("train_credit", 0)
     rnn_state = None
     if c["frame"] == 0 and c["last_eval"] is None:
         run_eval()
 
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=cfg.total_frames, initial=c["frame"], unit="frame", unit_scale=True, dynamic_ncols=True, desc=f"{cfg.algo}/{cfg.encoder}")
-    start_wall, start_frame = time.time() - c["wall"], c["frame"]
-    seg_start = time.time()
+    bar = run.progress_bar(f"{cfg.algo}/{cfg.encoder}") if progress else None
     net.train()
     while c["frame"] < cfg.total_frames:
         # ---- act (epsilon-greedy over the 16 sub-envs)
@@ -367,9 +295,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
         with torch.inference_mode():
             image, history = obs_tensors(obs)
             if recurrent:
-                if rnn_state is not None:
-                    keep = torch.as_tensor(~autoreset).float()[:, None]
-                    rnn_state = tuple(s * keep for s in rnn_state)
+                rnn_state = net.reset_state(rnn_state, torch.as_tensor(starts))
                 q, rnn_state = net(image, net.encoder(ids), rnn_state)
             else:
                 q = net(image, net.encoder(ids), history)
@@ -398,6 +324,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
                     c["advice"] += 1
                 recent.append(float(sum(episode.rewards) > 0))
                 c["episodes"] += 1
+        starts = autoreset  # this step reset those sub-envs: their next observation begins an episode
         autoreset = term | trunc
         new_frames = int(live.sum())
         c["frame"] += new_frames
@@ -425,30 +352,22 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
         obs = next_obs
 
         # ---- report
-        c["wall"] = time.time() - start_wall
         if bar is not None:
             bar.update(new_frames)
-        if c["frame"] >= next_log:
-            fps = (c["frame"] - start_frame) / max(time.time() - seg_start, 1e-9)
+        if run.log_due.due(c["frame"]):
             row = {
-                "frame": c["frame"], "wall": round(c["wall"], 1), "fps": round(fps, 1), "episodes": c["episodes"],
+                "fps": round(run.fps(), 1), "episodes": c["episodes"],
                 "train_success": round(float(np.mean(recent)) if recent else 0.0, 4), "epsilon": round(eps, 4),
                 "loss": round(float(np.mean(losses)), 6) if losses else "", "q": round(float(np.mean(qs)), 4) if qs else "",
                 "advice": c["advice"], "buffer": len(buffer), "updates": c["updates"],
             }
-            progress_log.write(row)
-            for k in ("fps", "train_success", "epsilon", "loss", "q"):
-                if row[k] != "":
-                    writer.add_scalar(f"train/{k}", row[k], c["frame"])
+            run.log_progress(row, ("fps", "train_success", "epsilon", "loss", "q"))
             if bar is not None:
-                bar.set_postfix(fps=f"{fps:.0f}", success=f"{row['train_success']:.2f}", mt=c["last_eval"], eps=f"{eps:.2f}")
-            next_log += cfg.log_every
-        if c["frame"] >= next_eval:
+                bar.set_postfix(fps=f"{row['fps']:.0f}", success=f"{row['train_success']:.2f}", mt=c["last_eval"], eps=f"{eps:.2f}")
+        if run.eval_due.due(c["frame"]):
             run_eval()
-            next_eval += cfg.eval_every
-        if c["frame"] >= next_ckpt:
+        if run.checkpoint_due.due(c["frame"]):
             checkpoint()
-            next_ckpt += cfg.checkpoint_every
 
     if bar is not None:
         bar.close()
@@ -456,14 +375,8 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     if c.get("last_eval_frame") != c["frame"]:
         run_eval()
     checkpoint()
-    save_agent(run_dir / "agent.pt", net, table, {**meta, "frames": c["frame"], "name": f"{cfg.algo}-dqn-{cfg.encoder}"})
-    writer.close()
-    summary = {
-        "frames": c["frame"], "wall_s": round(c["wall"], 1), "fps": round(c["frame"] / max(c["wall"], 1e-9), 1),
-        "updates": c["updates"], "episodes": c["episodes"], "advice_episodes": c["advice"], "mt_success": c["last_eval"],
-    }
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
-    return summary
+    return run.finish(lambda path, m: save_agent(path, net, table, {**m, "name": f"{cfg.algo}-dqn-{cfg.encoder}"}),
+                      {"advice_episodes": c["advice"]})
 
 
 def config_fields() -> list[str]:

@@ -29,6 +29,9 @@ class EvalResult:
 def evaluate_split(agent, env_id: str, split: str = "train", episodes: int = 240, seed: int = EVAL_SEED, num_envs: int = 16) -> EvalResult:
     """Run ``agent.act_batch`` greedily on ``episodes`` episodes of ``split`` (missions drawn by the env).
 
+    ``act_batch(obs, starts=)`` is told which sub-envs begin an episode, so a recurrent
+    agent's state never runs on from one episode into the next.
+
     Each of the ``num_envs`` sub-envs plays ``ceil(episodes / num_envs)``
     episodes; exactly ``episodes`` are counted (the first ones to finish per env).
     """
@@ -40,8 +43,9 @@ def evaluate_split(agent, env_id: str, split: str = "train", episodes: int = 240
         successes: list[list[bool]] = [[] for _ in range(num_envs)]
         lengths: list[list[int]] = [[] for _ in range(num_envs)]
         autoreset = np.zeros(num_envs, dtype=bool)
+        starts = np.ones(num_envs, dtype=bool)
         while (done_count < per_env).any():
-            actions = agent.act_batch(obs)
+            actions = agent.act_batch(obs, starts=starts)
             obs, _, term, trunc, info = envs.step(actions)
             ended = (term | trunc) & ~autoreset
             for i in np.flatnonzero(ended):
@@ -49,6 +53,7 @@ def evaluate_split(agent, env_id: str, split: str = "train", episodes: int = 240
                     successes[i].append(bool(info["success"][i]))
                     lengths[i].append(int(info["step"][i]))
                     done_count[i] += 1
+            starts = autoreset  # this step reset those sub-envs: their observation begins an episode
             autoreset = term | trunc
     finally:
         envs.close()

@@ -36,9 +36,26 @@ Choices where appendix C is silent or contradicts itself:
   recurrent: ``forward`` takes and returns the LSTM state, and
   ``unroll`` runs it over a sequence of consecutive frames (sequential
   minibatches, appendix E).
+
+Heads (``head=``): ``"q"`` gives action values (DQN); ``"actor-critic"``
+gives a :class:`PolicyValue` (action logits and a state value, A3C) from the
+same body. The KGW nets keep their FC 256 and put an actor and a critic
+layer on it. On the Doom net it is Chaplot et al.'s A3C head
+(``DeepRL-Grounding/models.py``): a 32-d embedding of the episode's step
+(1 on the first action) concatenated with the LSTM output, then linear
+actor and critic layers; the step count travels in the recurrent state.
+The heads' initial weights follow that code (normalised columns, std 0.01
+for the actor so the first policy is near uniform, 1.0 for the critic); the
+bodies keep the He initialisation above.
+
+``frame=(H, W)`` (Doom) shrinks each frame to ``H x W`` by area averaging
+inside the forward pass, so an agent trained on small frames is evaluated
+on the protocol's full frames with the same preprocessing.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import torch
 from torch import nn
@@ -66,12 +83,71 @@ def _image(x: torch.Tensor) -> torch.Tensor:
     return x.permute(0, 3, 1, 2).float()
 
 
+HEADS: tuple[str, ...] = ("q", "actor-critic")
+
+
+class PolicyValue(NamedTuple):
+    """Output of an actor-critic head: action ``logits (B, A)`` and state ``value (B,)``."""
+
+    logits: torch.Tensor
+    value: torch.Tensor
+
+
+def action_scores(out: torch.Tensor | PolicyValue) -> torch.Tensor:
+    """What a greedy agent maximises: Q-values, or an actor-critic's logits (its most probable action)."""
+    return out.logits if isinstance(out, PolicyValue) else out
+
+
+def normalized_columns_(weight: torch.Tensor, std: float) -> None:
+    """Gaussian rows scaled to norm ``std`` (the A3C heads' init in Chaplot et al.'s code)."""
+    with torch.no_grad():
+        weight.normal_()
+        weight.mul_(std / weight.pow(2).sum(1, keepdim=True).sqrt())
+
+
+class ActorCritic(nn.Module):
+    """Actor and critic layers on a shared input (optionally through a hidden ReLU layer first)."""
+
+    def __init__(self, in_features: int, n_actions: int, hidden: int | None = None) -> None:
+        super().__init__()
+        self.hidden = nn.Sequential(nn.Linear(in_features, hidden), nn.ReLU()) if hidden else nn.Identity()
+        width = hidden or in_features
+        self.actor = nn.Linear(width, n_actions)
+        self.critic = nn.Linear(width, 1)
+        normalized_columns_(self.actor.weight, 0.01)
+        normalized_columns_(self.critic.weight, 1.0)
+        nn.init.zeros_(self.actor.bias)
+        nn.init.zeros_(self.critic.bias)
+
+    def forward(self, x: torch.Tensor) -> PolicyValue:
+        x = self.hidden(x)
+        return PolicyValue(self.actor(x), self.critic(x).squeeze(1))
+
+
+def kgw_head(kind: str, in_features: int, n_actions: int) -> nn.Module:
+    """Appendix C's KGW head on the gated features: FC 256, then Q-values or actor and critic.
+
+    Its FC layer is He-initialised by the net (:func:`hidden_layer`), after the convs, in
+    the order the Q-nets always drew their initial weights (same seed, same net).
+    """
+    if kind == "q":
+        return nn.Sequential(nn.Linear(in_features, 256), nn.ReLU(), nn.Linear(256, n_actions))
+    if kind == "actor-critic":
+        return ActorCritic(in_features, n_actions, hidden=256)
+    raise ValueError(f"head={kind!r}; choose one of {HEADS}")
+
+
+def hidden_layer(head: nn.Module) -> nn.Module:
+    """The FC 256 ReLU layer of a :func:`kgw_head`."""
+    return head[0] if isinstance(head, nn.Sequential) else head.hidden
+
+
 class KGWSingleNet(nn.Module):
     """KrazyGrid single-goal gated-attention Q-net (appendix C, "Singleton")."""
 
     recurrent = False
 
-    def __init__(self, encoder: GoalEncoder, n_actions: int = 4, channels: int = 7, size: int = 9) -> None:
+    def __init__(self, encoder: GoalEncoder, n_actions: int = 4, channels: int = 7, size: int = 9, head: str = "q") -> None:
         super().__init__()
         self.encoder = encoder
         self.convs = nn.Sequential(
@@ -83,10 +159,10 @@ class KGWSingleNet(nn.Module):
         with torch.no_grad():
             flat = self.convs(torch.zeros(1, channels, size, size)).numel()
         self.gate = nn.Linear(encoder.summary_dim, 128)
-        self.head = nn.Sequential(nn.Linear(flat, 256), nn.ReLU(), nn.Linear(256, n_actions))
-        he_init(self.convs, self.head[0])
+        self.head = kgw_head(head, flat, n_actions)
+        he_init(self.convs, hidden_layer(self.head))
 
-    def forward(self, image: torch.Tensor, goal: GoalEncoding, history: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(self, image: torch.Tensor, goal: GoalEncoding, history: torch.Tensor | None = None) -> torch.Tensor | PolicyValue:
         x = self.convs(_image(image))
         x = x * torch.sigmoid(self.gate(goal.summary))[:, :, None, None]
         return self.head(x.flatten(1))
@@ -97,7 +173,8 @@ class KGWComposeNet(nn.Module):
 
     recurrent = False
 
-    def __init__(self, encoder: GoalEncoder, n_actions: int = 5, channels: int = 7, size: int = 9, history: int = 6) -> None:
+    def __init__(self, encoder: GoalEncoder, n_actions: int = 5, channels: int = 7, size: int = 9, history: int = 6,
+                 head: str = "q") -> None:
         super().__init__()
         self.encoder = encoder
         self.pre = nn.Sequential(
@@ -115,8 +192,8 @@ class KGWComposeNet(nn.Module):
         with torch.no_grad():
             flat = self.conv2(self.conv1(self.pre(torch.zeros(1, channels, size, size)))).numel()
         # the history also feeds the Q head (see the module docstring)
-        self.head = nn.Sequential(nn.Linear(flat + history, 256), nn.ReLU(), nn.Linear(256, n_actions))
-        he_init(self.pre, self.conv1, self.conv2, self.head[0])
+        self.head = kgw_head(head, flat + history, n_actions)
+        he_init(self.pre, self.conv1, self.conv2, hidden_layer(self.head))
 
     def attend(self, x: torch.Tensor, goal: GoalEncoding, history: torch.Tensor) -> torch.Tensor:
         """Context vector: Luong attention over the word states, queried by (observation, history)."""
@@ -125,7 +202,7 @@ class KGWComposeNet(nn.Module):
         scores = scores.masked_fill(~goal.mask, float("-inf"))
         return torch.einsum("bl,bls->bs", torch.softmax(scores, dim=1), goal.states)
 
-    def forward(self, image: torch.Tensor, goal: GoalEncoding, history: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(self, image: torch.Tensor, goal: GoalEncoding, history: torch.Tensor | None = None) -> torch.Tensor | PolicyValue:
         if history is None:
             raise ValueError("KGWComposeNet needs the observation's 'history' vector")
         x = self.pre(_image(image))
@@ -136,70 +213,130 @@ class KGWComposeNet(nn.Module):
 
 
 class DoomNet(nn.Module):
-    """ViZDoom gated-attention recurrent Q-net (appendix C; Chaplot et al. 2018 with a linear Q head)."""
+    """ViZDoom gated-attention recurrent net (appendix C; Chaplot et al. 2018): linear Q head, or their A3C head.
+
+    ``head="q"``: the recurrent state is the LSTM's ``(h, c)``. ``head="actor-critic"``:
+    it is ``(h, c, t)``, ``t`` the steps taken in the episode, which the time embedding
+    reads (1 on the first action, up to ``max_steps``). ``frame=(H, W)`` shrinks frames
+    inside the forward pass (see the module docstring).
+    """
 
     recurrent = True
 
-    def __init__(self, encoder: GoalEncoder, n_actions: int = 3, height: int = 168, width: int = 300) -> None:
+    def __init__(self, encoder: GoalEncoder, n_actions: int = 3, height: int = 168, width: int = 300, head: str = "q",
+                 frame: tuple[int, int] | None = None, max_steps: int = 30) -> None:
         super().__init__()
+        if head not in HEADS:
+            raise ValueError(f"head={head!r}; choose one of {HEADS}")
+        if frame is not None:
+            if len(frame) != 2 or not all(isinstance(v, int) and 0 < v for v in frame) or frame[0] > height or frame[1] > width:
+                raise ValueError(f"frame={frame!r}; it must be (H, W) with 0 < H <= {height} and 0 < W <= {width} (or None)")
+            frame = (int(frame[0]), int(frame[1]))
         self.encoder = encoder
+        self.frame = frame
+        self.head_kind = head
+        self.max_steps = int(max_steps)
         self.convs = nn.Sequential(
             nn.Conv2d(3, 128, 8, 4), nn.ReLU(),
             nn.Conv2d(128, 64, 4, 2), nn.ReLU(),
             nn.Conv2d(64, 64, 4, 2), nn.ReLU(),
         )
         with torch.no_grad():
-            flat = self.convs(torch.zeros(1, 3, height, width)).numel()
+            flat = self.convs(torch.zeros(1, 3, *(frame or (height, width)))).numel()
         self.gate = nn.Linear(encoder.summary_dim, 64)
         self.fc = nn.Linear(flat, 256)
         self.lstm = nn.LSTMCell(256, 256)
-        self.q = nn.Linear(256, n_actions)
+        if head == "q":
+            self.q = nn.Linear(256, n_actions)
+        else:
+            self.time_embedding = nn.Embedding(self.max_steps + 1, 32)
+            self.head = ActorCritic(256 + 32, n_actions)
         he_init(self.convs, self.fc)
 
-    def initial_state(self, batch: int, device: torch.device | str = "cpu") -> tuple[torch.Tensor, torch.Tensor]:
-        """Zero LSTM state for ``batch`` episodes."""
+    @property
+    def timed(self) -> bool:
+        """Whether the net reads the episode's step (then a time-out is a terminal state for it)."""
+        return self.head_kind == "actor-critic"
+
+    def initial_state(self, batch: int, device: torch.device | str = "cpu") -> tuple[torch.Tensor, ...]:
+        """The recurrent state at the start of ``batch`` episodes (zeros)."""
         z = torch.zeros(batch, 256, device=device)
+        if self.timed:
+            return z, z.clone(), torch.zeros(batch, dtype=torch.long, device=device)
         return z, z.clone()
 
+    def reset_state(self, state: tuple[torch.Tensor, ...] | None, starts: torch.Tensor) -> tuple[torch.Tensor, ...] | None:
+        """``state`` with the rows where ``starts (B,)`` is true back at the start of an episode."""
+        if state is None:
+            return None
+        return tuple(torch.where(starts.view(-1, *([1] * (s.dim() - 1))), torch.zeros_like(s), s) for s in state)
+
     def features(self, image: torch.Tensor, goal: GoalEncoding) -> torch.Tensor:
-        x = self.convs(_image(image) / 255.0)
+        x = _image(image) / 255.0
+        if self.frame is not None:
+            x = F.interpolate(x, size=self.frame, mode="area")
+        x = self.convs(x)
         x = x * torch.sigmoid(self.gate(goal.summary))[:, :, None, None]
         return F.relu(self.fc(x.flatten(1)))
 
-    def forward(self, image: torch.Tensor, goal: GoalEncoding, state: tuple[torch.Tensor, torch.Tensor] | None = None):
-        """One step: ``(q (B, A), new_state)``."""
+    def _step(self, feats: torch.Tensor, state: tuple[torch.Tensor, ...]):
+        h, c = self.lstm(feats, (state[0], state[1]))
+        if not self.timed:
+            return self.q(h), (h, c)
+        t = state[2] + 1
+        if int(t.max()) > self.max_steps:
+            raise ValueError(f"an episode reached step {int(t.max())}, past the {self.max_steps} steps this net's time "
+                             "embedding covers: play it on an env with the step limit it was trained with")
+        return self.head(torch.cat([h, self.time_embedding(t)], dim=1)), (h, c, t)
+
+    def forward(self, image: torch.Tensor, goal: GoalEncoding, state: tuple[torch.Tensor, ...] | None = None):
+        """One step: ``(q (B, A) or PolicyValue, new_state)``."""
         if state is None:
             state = self.initial_state(image.shape[0], image.device)
-        h, c = self.lstm(self.features(image, goal), state)
-        return self.q(h), (h, c)
+        return self._step(self.features(image, goal), state)
 
-    def unroll(self, images: torch.Tensor, goal: GoalEncoding, starts: torch.Tensor) -> torch.Tensor:
-        """Q-values over ``T`` consecutive frames of ``B`` sequences.
+    def unroll(self, images: torch.Tensor, goal: GoalEncoding, starts: torch.Tensor,
+               state: tuple[torch.Tensor, ...] | None = None) -> torch.Tensor | PolicyValue:
+        """Outputs over ``T`` consecutive frames of ``B`` sequences.
 
         ``images (T, B, H, W, 3)``; ``starts (T, B)`` is true where a new
-        episode begins (the LSTM state is reset there); ``goal`` has one row
+        episode begins (the state is reset there); ``goal`` has one row
         per frame, time-major (``T * B`` rows), since a sequence may run into
-        an episode with another mission. Returns ``(T, B, A)``.
+        an episode with another mission; ``state`` is the state before the first
+        frame (None: an episode start). Returns Q-values ``(T, B, A)``, or a
+        :class:`PolicyValue` of ``(T, B, A)`` logits and ``(T, B)`` values.
         """
         steps, batch = images.shape[:2]
         feats = self.features(images.flatten(0, 1), goal).view(steps, batch, -1)
-        h, c = self.initial_state(batch, images.device)
+        state = self.initial_state(batch, images.device) if state is None else state
         out = []
         for t in range(steps):
-            keep = (~starts[t]).float()[:, None]
-            h, c = self.lstm(feats[t], (h * keep, c * keep))
-            out.append(self.q(h))
+            y, state = self._step(feats[t], self.reset_state(state, starts[t]))
+            out.append(y)
+        if self.timed:
+            return PolicyValue(torch.stack([o.logits for o in out]), torch.stack([o.value for o in out]))
         return torch.stack(out)
 
 
-def make_network(kind: str, encoder_name: str, table, n_actions: int) -> nn.Module:
-    """Build appendix C's net for an env kind (``"kgw-single"``, ``"kgw-compose"``, ``"doom"``) with its encoder."""
+def make_network(kind: str, encoder_name: str, table, n_actions: int, head: str = "q", frame: tuple[int, int] | None = None,
+                 max_steps: int = 30, image_shape: tuple[int, ...] = (168, 300, 3)) -> nn.Module:
+    """Build appendix C's net for an env kind (``"kgw-single"``, ``"kgw-compose"``, ``"doom"``) with its encoder.
+
+    ``head``: one of :data:`HEADS`. ``frame`` (Doom only): the size frames are shrunk to
+    in the forward pass. ``max_steps``: the env's step limit (the Doom A3C head's time
+    embedding). ``image_shape``: the env's frame (Doom).
+    """
     from langgoal_baselines.encoders import make_encoder
 
+    if head not in HEADS:
+        raise ValueError(f"head={head!r}; choose one of {HEADS}")
+    if frame is not None and kind != "doom":
+        raise ValueError(f"frame={frame!r} applies to the ViZDoom nets only; {kind!r} observations are used whole")
     if kind == "kgw-single":
-        return KGWSingleNet(make_encoder(encoder_name, table, 128), n_actions)
+        return KGWSingleNet(make_encoder(encoder_name, table, 128), n_actions, head=head)
     if kind == "kgw-compose":
-        return KGWComposeNet(make_encoder(encoder_name, table, 80, compositional=True), n_actions)
+        return KGWComposeNet(make_encoder(encoder_name, table, 80, compositional=True), n_actions, head=head)
     if kind == "doom":
-        return DoomNet(make_encoder(encoder_name, table, 256), n_actions)
+        return DoomNet(make_encoder(encoder_name, table, 256), n_actions, height=image_shape[0], width=image_shape[1],
+                       head=head, frame=None if frame is None else tuple(frame), max_steps=max_steps)
     raise ValueError(f"unknown network kind {kind!r}; choose 'kgw-single', 'kgw-compose' or 'doom'")

@@ -1,0 +1,192 @@
+"""What every training run needs, whatever its algorithm (``dqn.py``, ``a3c.py``): one :class:`Run`.
+
+A run folder holds ``config.json``, ``progress.csv`` and ``eval.csv``,
+TensorBoard events under ``tb/``, ``checkpoint.pt`` (written atomically),
+``agent.pt`` (the final agent) and ``summary.json``; the training command adds
+``curve.png`` and the leaderboard submission (:mod:`langgoal_baselines.submit`).
+
+:meth:`Run.open` does the start: on ``resume`` it reads the folder's
+checkpoint before it writes anything (a wrong ``--run-dir`` leaves nothing
+behind) and takes the run's config from it, where only the frame budget
+may change; ``init_from`` (pre-trained weights) is read and checked likewise.
+Rows of the logs after the checkpoint's frame are dropped, so a killed and
+resumed run has each frame once. The algorithm keeps its own loop and says
+what its checkpoint holds; the run adds the config, metadata, instruction
+table and counters, and schedules logging, MT evaluation and checkpoints
+every ``log_every`` / ``eval_every`` / ``checkpoint_every`` frames.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from langgoal_baselines.checkpoints import load_checkpoint, save_checkpoint
+from langgoal_baselines.evaluate import EvalResult, evaluate_split
+
+EVAL_COLUMNS = ["frame", "wall", "split", "episodes", "success", "mean_length"]
+
+
+class CSVLog:
+    """Append-only CSV whose rows after a resume point can be dropped (no duplicated frames)."""
+
+    def __init__(self, path: Path, columns: list[str], resume_frame: int | None) -> None:
+        self.path, self.columns = path, columns
+        rows = []
+        if resume_frame is not None and path.exists():
+            with path.open() as f:
+                rows = [r for r in csv.DictReader(f) if int(float(r["frame"])) <= resume_frame]
+        with path.open("w", newline="") as f:
+            w = csv.DictWriter(f, columns)
+            w.writeheader()
+            w.writerows(rows)
+
+    def write(self, row: dict[str, Any]) -> None:
+        with self.path.open("a", newline="") as f:
+            csv.DictWriter(f, self.columns).writerow({k: row.get(k, "") for k in self.columns})
+
+
+class Every:
+    """A periodic event every ``period`` frames, due at the first multiple past ``frame`` (so it resumes in step)."""
+
+    def __init__(self, period: int, frame: int) -> None:
+        self.period = int(period)
+        self.next = (frame // self.period + 1) * self.period
+
+    def due(self, frame: int) -> bool:
+        """True once per period reached (a jump over several periods fires once)."""
+        if frame < self.next:
+            return False
+        self.next = (frame // self.period + 1) * self.period
+        return True
+
+
+def load_init(cfg: Any, head: str) -> dict[str, Any]:
+    """The saved agent or checkpoint named by ``cfg.init_from`` whose weights start a run (pre-training).
+
+    Its encoder and head must be the run's, and the run takes over its instruction
+    table, so instruction ids (one-hot rows, cached sentence embeddings) line up.
+    """
+    data = load_checkpoint(cfg.init_from)
+    saved = data["metadata"].get("encoder")
+    if saved != cfg.encoder:
+        raise ValueError(f"init_from={cfg.init_from!r} holds a {saved!r} goal encoder; this run has encoder={cfg.encoder!r}")
+    saved_head = data["metadata"].get("net", {}).get("head", "q")
+    if saved_head != head:
+        raise ValueError(f"init_from={cfg.init_from!r} holds a net with a {saved_head!r} head; this run trains a {head!r} head")
+    return data
+
+
+class Run:
+    """One training run's folder, logs, counters and schedule (see the module docstring).
+
+    Attributes:
+        cfg: the run's config (the checkpoint's on resume, with the new ``total_frames``).
+        state: the loaded checkpoint on resume, else None.
+        init: the ``init_from`` agent's saved dict, else None.
+        counters: ``frame``, ``episodes``, ``updates``, ``wall`` (seconds), ``last_eval`` and
+            whatever the algorithm adds; saved in every checkpoint and restored on resume.
+        meta: the agent metadata (``env_id``, ``encoder``, ``algo``, ``kind``, ``seed``, ``net``).
+    """
+
+    def __init__(self, cfg: Any, run_dir: Path, state: dict | None, init: dict | None, progress_columns: list[str],
+                 meta: dict[str, Any]) -> None:
+        self.cfg, self.dir, self.state, self.init, self.meta = cfg, run_dir, state, init, dict(meta)
+        self.counters: dict[str, Any] = {"frame": 0, "updates": 0, "episodes": 0, "wall": 0.0, "last_eval": None}
+        if state:
+            self.counters.update(state["counters"])
+        self.resume_frame = self.counters["frame"] if state else None
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
+        self.progress_log = CSVLog(run_dir / "progress.csv", progress_columns, self.resume_frame)
+        self.eval_log = CSVLog(run_dir / "eval.csv", EVAL_COLUMNS, self.resume_frame)
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.writer = SummaryWriter(str(run_dir / "tb"), purge_step=self.resume_frame)
+        frame = self.counters["frame"]
+        self.log_due, self.eval_due, self.checkpoint_due = (Every(cfg.log_every, frame), Every(cfg.eval_every, frame),
+                                                            Every(cfg.checkpoint_every, frame))
+        self._clock = time.time() - self.counters["wall"]
+        self._segment = (time.time(), frame)
+
+    @classmethod
+    def open(cls, config_type: type, cfg: Any, run_dir: str | Path, resume: bool, progress_columns: list[str],
+             meta: dict[str, Any], head: str = "q") -> "Run":
+        """Start or resume a run in ``run_dir`` (nothing is written before the checkpoint has loaded)."""
+        run_dir = Path(run_dir)
+        ckpt = run_dir / "checkpoint.pt"
+        state = None
+        if resume:
+            if not ckpt.exists():
+                raise FileNotFoundError(f"--resume: no checkpoint at {ckpt}" + ("" if run_dir.is_dir() else f" (no folder {run_dir})"))
+            state = load_checkpoint(ckpt, required=("config", "counters", "model"))
+            saved = config_type(**state["config"])
+            # only the frame budget may change on resume; everything else comes from the checkpoint
+            saved.total_frames = cfg.total_frames
+            cfg = saved
+        init = load_init(cfg, head) if cfg.init_from and not state else None
+        return cls(cfg, run_dir, state, init, progress_columns, meta)
+
+    # ------------------------------------------------------------------ time
+    @property
+    def wall(self) -> float:
+        """Seconds of training so far, over every segment of a resumed run."""
+        return time.time() - self._clock
+
+    def fps(self) -> float:
+        """Frames per second since this segment (process) started."""
+        start, frame = self._segment
+        return (self.counters["frame"] - frame) / max(time.time() - start, 1e-9)
+
+    # ------------------------------------------------------------------ logs
+    def log_progress(self, row: dict[str, Any], scalars: tuple[str, ...]) -> None:
+        """One ``progress.csv`` row (``frame`` and ``wall`` added) and its ``scalars`` to TensorBoard under ``train/``."""
+        row = {"frame": self.counters["frame"], "wall": round(self.wall, 1), **row}
+        self.progress_log.write(row)
+        for k in scalars:
+            if row.get(k, "") != "":
+                self.writer.add_scalar(f"train/{k}", row[k], row["frame"])
+
+    def evaluate(self, agent: Any) -> EvalResult:
+        """The training-time MT monitor on ``agent`` (greedy, ``eval_episodes`` fixed episodes), logged."""
+        result = evaluate_split(agent, self.cfg.env_id, "train", self.cfg.eval_episodes)
+        c = self.counters
+        c["last_eval"], c["last_eval_frame"] = result.success, c["frame"]
+        self.eval_log.write({"frame": c["frame"], "wall": round(self.wall, 1), **asdict(result)})
+        self.writer.add_scalar("eval/mt_success", result.success, c["frame"])
+        self.writer.add_scalar("eval/mt_length", result.mean_length, c["frame"])
+        return result
+
+    def progress_bar(self, desc: str):
+        """A tqdm bar over the run's frames, starting where the run stands."""
+        from tqdm import tqdm
+
+        return tqdm(total=self.cfg.total_frames, initial=self.counters["frame"], unit="frame", unit_scale=True,
+                    dynamic_ncols=True, desc=desc)
+
+    # ----------------------------------------------------------- checkpoints
+    def checkpoint(self, algorithm_state: dict[str, Any], instructions: list[str]) -> None:
+        """Write ``checkpoint.pt``: the algorithm's state plus config, metadata, instruction table and counters."""
+        self.counters["wall"] = self.wall
+        save_checkpoint({
+            **algorithm_state,
+            "config": asdict(self.cfg),
+            "metadata": {**self.meta, "frames": self.counters["frame"]},
+            "instructions": list(instructions),
+            "counters": dict(self.counters),
+        }, self.dir / "checkpoint.pt")
+
+    def finish(self, save_agent: Any, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+        """Close the logs, write ``agent.pt`` (through ``save_agent(path, metadata)``) and ``summary.json``; returns the summary."""
+        c = self.counters
+        c["wall"] = self.wall
+        save_agent(self.dir / "agent.pt", {**self.meta, "frames": c["frame"]})
+        self.writer.close()
+        summary = {"frames": c["frame"], "wall_s": round(c["wall"], 1), "fps": round(c["frame"] / max(c["wall"], 1e-9), 1),
+                   "updates": c["updates"], "episodes": c["episodes"], **(extra or {}), "mt_success": c["last_eval"]}
+        (self.dir / "summary.json").write_text(json.dumps(summary, indent=1))
+        return summary
