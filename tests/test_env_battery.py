@@ -147,39 +147,33 @@ def _play_on(env: gym.Env, actions: np.ndarray) -> list:
 COPIES = {"pickle": lambda env: pickle.loads(pickle.dumps(env)), "deepcopy": copy.deepcopy}
 
 
-@pytest.mark.parametrize("how", sorted(COPIES))
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_a_copy_continues_like_the_original(env_id, how):
+def test_copies_go_on_like_the_original(env_id):
     env = gym.make(env_id)
-    fresh = COPIES[how](env)
-    assert _same(_rollout(fresh, 3, 20), _rollout(env, 3, 20))
+    # never reset: a copy's first unseeded reset, and the episodes after it, are the original's
+    clones = {how: copy_of(env) for how, copy_of in COPIES.items()}
+    actions = np.random.default_rng(2).integers(env.action_space.n, size=40)
+    original_run = [env.reset(), *_play_on(env, actions)]
+    for how, clone in clones.items():
+        assert _same([clone.reset(), *_play_on(clone, actions)], original_run), how
+        clone.close()
 
-    # mid-episode: the copy goes on exactly as the original itself goes on (observations, the
+    # mid-episode: a copy goes on exactly as the original itself goes on (observations, the
     # image's agent plane included, rewards, flags, infos), and stepping one leaves the other alone
     env.reset(seed=11)
     env.step(1)
-    clone = COPIES[how](env)
+    clones = {how: copy_of(env) for how, copy_of in COPIES.items()}
     actions = np.random.default_rng(5).integers(env.action_space.n, size=ROLLOUT)
     original_run = _play_on(env, actions)
-    assert _same(_play_on(clone, actions), original_run)
     first = original_run[0][0]["image"]
     assert not all(np.array_equal(first, obs["image"]) for obs, *_ in original_run)  # not a frozen frame
+    for how, clone in clones.items():
+        assert _same(_play_on(clone, actions), original_run), how
+        assert _same(_rollout(clone, 3, 20), _rollout(env, 3, 20)), how  # and seeded resets agree too
+        clone.close()
     env.close()
-    clone.close()
-    fresh.close()
 
-
-@pytest.mark.parametrize("how", sorted(COPIES))
-@pytest.mark.parametrize("env_id", ENV_IDS)
-def test_a_copy_of_a_never_reset_env_resets_like_the_original(env_id, how):
-    env = gym.make(env_id)
-    clone = COPIES[how](env)
-    actions = np.random.default_rng(2).integers(env.action_space.n, size=40)
-    # first unseeded reset, then the episodes after it
-    assert _same([clone.reset(), *_play_on(clone, actions)], [env.reset(), *_play_on(env, actions)])
-    env.close()
-    clone.close()
-    # ... while envs made apart still draw their own first layouts (no fixed default seed)
+    # ... while envs made apart draw their own first layouts (no fixed default seed)
     first, second = gym.make(env_id), gym.make(env_id)
     assert not _same([first.reset()[0] for _ in range(3)], [second.reset()[0] for _ in range(3)])
     first.close()
