@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 
 import langgoal_envs
-from langgoal_envs.doom.env import ACTION_NAMES, DoomRoomEnv, screen_plan
+from langgoal_envs.doom.env import ACTION_NAMES, DoomRoomEnv
 from langgoal_envs.doom.expert import DoomExpert
 from langgoal_envs.doom.game import DoomEngineError
 from langgoal_envs.doom.hud import PAD, thumbnails
 from langgoal_envs.doom.language import PHRASES
-from langgoal_envs.doom.objects import OBJECT_NAMES
+from langgoal_envs.doom.objects import OBJECT_NAMES, OBJECTS
 from langgoal_envs.relabel import Episode, relabel
 from langgoal_envs.teachers import ACTRCE
 
@@ -169,7 +169,7 @@ def test_objects_stand_exactly_where_the_room_says():
             engine.start([(c, x, y) for c, (x, y) in zip(room.objects, room.positions)], room.agent)
             found = {(o.name, round(o.position_x, 3), round(o.position_y, 3))
                      for o in engine.game.get_state().objects if o.name != "DoomPlayer"}
-            assert found == {(OBJECT_NAMES[c], float(x), float(y)) for c, (x, y) in zip(room.objects, room.positions)}
+            assert found == {(OBJECTS[c].engine_name, float(x), float(y)) for c, (x, y) in zip(room.objects, room.positions)}
     finally:
         engine.close()
 
@@ -214,9 +214,12 @@ def test_hud_shows_thumbnails_of_reached_objects(compose):
 
 
 def test_frame_shape_is_configurable():
-    assert screen_plan(168, 300)[0] == (320, 180)
-    assert screen_plan(120, 160) == ((160, 120), (slice(0, 120), slice(0, 160)))
-    assert screen_plan(84, 84)[1] is None  # resized, not cropped
+    from langgoal_envs.doom.game import RESOLUTIONS
+    from langgoal_envs.doom.screen import screen_mode
+
+    modes = tuple(RESOLUTIONS)
+    assert screen_mode(168, 300, modes) == screen_mode(84, 84, modes) == (400, 225)  # the original's mode
+    assert screen_mode(300, 500, modes) == (640, 360)  # the smallest 16:9 mode that covers the frame
     env = DoomRoomEnv(frame_shape=(84, 84))
     obs, _ = env.reset(seed=0)
     assert obs["image"].shape == (84, 84, 3) and env.observation_space.contains(obs)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import string
 from collections.abc import Sequence
 from typing import Any
@@ -10,11 +11,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from langgoal_envs.doom.game import RESOLUTIONS, DoomEngine
-from langgoal_envs.doom.hud import Hud, resize_nearest
+from langgoal_envs.doom.game import DEFAULT_TIMEOUT_S, RESOLUTIONS, DoomEngine, check_timeout
+from langgoal_envs.doom.hud import Hud
 from langgoal_envs.doom.language import PHRASES, doom_language
-from langgoal_envs.doom.objects import OBJECTS, reach_distance
+from langgoal_envs.doom.objects import OBJECTS, REACH_DISTANCE
 from langgoal_envs.doom.rooms import MODES, Room, sample_room
+from langgoal_envs.doom.screen import ORIGINAL_FRAME, area_resize, screen_mode
 from langgoal_envs.language.actions import check_action
 from langgoal_envs.language.mission_space import MissionText
 from langgoal_envs.language.env_api import LanguageGoalMixin
@@ -25,48 +27,10 @@ TURN_LEFT, TURN_RIGHT, FORWARD = range(3)
 #: Degrees turned per tic: Doom's own walking turn rate (640/65536 of a circle).
 TURN_DEGREES_PER_TIC = 640 * 360 / 65536
 DEFAULT_TICS = 5
-DEFAULT_FRAME = (168, 300)
+DEFAULT_FRAME = ORIGINAL_FRAME
 #: Step limits T: 30 for single targets (appendix B.1); the paper gives none for compositions, so
 #: like KrazyGrid's compositional variant (25 -> 50) the composition env doubles it.
 MAX_STEPS = {"single": 30, "compose": 60}
-#: A requested frame is centre-cropped from the smallest engine mode that holds
-#: it when that mode is at most this much larger in each dimension, else resized.
-CROP_SLACK = 1.1
-
-
-def screen_plan(height: int, width: int) -> tuple[tuple[int, int], tuple[slice, slice] | None]:
-    """Engine mode ``(w, h)`` for a requested frame and the centre crop (``None``: resize instead)."""
-    if not all(isinstance(v, (int, np.integer)) and v >= 16 for v in (height, width)):
-        raise ValueError(f"frame_shape=({height!r}, {width!r}); height and width must be ints >= 16")
-    covering = [m for m in RESOLUTIONS if m[0] >= width and m[1] >= height]
-    if not covering:
-        raise ValueError(f"frame_shape=({height}, {width}) is larger than every ViZDoom mode (max {max(RESOLUTIONS)})")
-    mode = min(covering, key=lambda m: (m[0] * m[1], m))
-    if mode[0] <= CROP_SLACK * width and mode[1] <= CROP_SLACK * height:
-        top, left = (mode[1] - height) // 2, (mode[0] - width) // 2
-        return mode, (slice(top, top + height), slice(left, left + width))
-    return mode, None
-
-
-def swept_entry(x0: float, y0: float, x1: float, y1: float, ox: float, oy: float, half: float) -> float | None:
-    """Fraction of the move (x0, y0) -> (x1, y1) at which the player enters the square of half-side ``half``
-    around (ox, oy), or ``None`` if it never does (Liang-Barsky clipping)."""
-    t0, t1 = 0.0, 1.0
-    for p, q in ((x0 - x1, x0 - (ox - half)), (x1 - x0, (ox + half) - x0), (y0 - y1, y0 - (oy - half)), (y1 - y0, (oy + half) - y0)):
-        if p == 0.0:
-            if q < 0.0:
-                return None
-        else:
-            r = q / p
-            if p < 0.0:
-                t0 = max(t0, r)
-            else:
-                t1 = min(t1, r)
-            if t0 > t1:
-                return None
-    return t0
-
-
 class DoomRoomEnv(LanguageGoalMixin, gym.Env):
     """Go to the object the English instruction describes, in a ViZDoom room seen in first person.
 
@@ -80,11 +44,11 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
     ## Observation
     ``Dict``:
     - ``"image"``: ``Box(0, 255, (H, W, 3), uint8)``, the first-person RGB view,
-      ``frame_shape=(H, W)`` (default ``(168, 300)`` as in the paper). The
-      engine renders at the smallest ViZDoom mode that holds the frame
-      (320x180 by default) and the frame is its centre crop when the mode is
-      within 10% of it, otherwise a nearest-neighbour resize. The engine's own
-      HUD, weapon, crosshair, messages and screen flashes are off.
+      ``frame_shape=(H, W)`` (default ``(168, 300)`` as in the paper). As in
+      the original, the engine renders the whole view at 400x225 and the
+      frame is that view resized with area interpolation
+      (:mod:`langgoal_envs.doom.screen`). The engine's own HUD, weapon,
+      crosshair, messages and screen flashes are off.
       Composition env: a black rectangle at the bottom left shows a thumbnail
       of each object reached so far (up to 2; :mod:`langgoal_envs.doom.hud`).
     - ``"mission"``: ``Text`` (:class:`~langgoal_envs.language.mission_space.MissionText`,
@@ -111,10 +75,14 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
     ``env.unwrapped.instruction_reward``.
 
     ## Episode end
-    An object counts as *reached* when the player's path during a step enters
-    the square of half-side ``16 + radius + 8`` around it (Doom collides
-    axis-aligned squares; keys and armor vanish when touched, torches and
-    pillars stop the player at ``16 + radius``).
+    An object counts as *reached* when the player's position at the end of a
+    step is within 40 map units (Euclidean) of its centre, the original's
+    rule; every object within 40 then counts, nearest first. Torches and
+    pillars stop the player at ``16 + 16`` units along an axis (Doom collides
+    axis-aligned squares), so they are reached from in front of a face, not
+    at a corner (45 units). Keys and armor are walked through and do not
+    vanish when touched (in Doom they would, possibly out of reach: see
+    :mod:`langgoal_envs.doom.wad`).
     - ``terminated``: single envs when any object is reached (correct or not);
       the composition env when a second, different object is reached;
     - ``truncated``: after ``max_steps`` steps unless terminated then: T = 30
@@ -148,6 +116,9 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
     - ``frame_shape``: ``(height, width)`` of the image. ``hud``: draw the HUD
       (default: only for ``variant="compose"``).
     - ``render_mode``: ``"rgb_array"`` (the observation's frame) or ``"human"``.
+    - ``engine_timeout``: seconds one call into the engine may take before the
+      engine is killed and :class:`~langgoal_envs.doom.game.DoomEngineError`
+      raised (default 60; a step takes under a millisecond).
 
     The env holds one ViZDoom engine process: :meth:`close` frees it (and its
     shared memory and temp files) and may be called any number of times. A
@@ -169,10 +140,12 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
         frame_shape: tuple[int, int] = DEFAULT_FRAME,
         hud: bool | None = None,
         render_mode: str | None = None,
+        engine_timeout: float = DEFAULT_TIMEOUT_S,
     ) -> None:
         self._kwargs = dict(mode=mode, n_objects=n_objects, room_side=room_side, variant=variant,
                             instructions=instructions, max_steps=max_steps, tics=tics,
-                            frame_shape=frame_shape, hud=hud, render_mode=render_mode)
+                            frame_shape=frame_shape, hud=hud, render_mode=render_mode,
+                            engine_timeout=engine_timeout)
         self._engine: DoomEngine | None = None
         self._window = None
         if mode not in MODES:
@@ -196,7 +169,8 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
         self.language = doom_language(variant)  # validates variant
         self.missions = self.language.resolve(instructions)
         self.frame_shape = (int(frame_shape[0]), int(frame_shape[1]))
-        (self._mode_w, self._mode_h), self._crop = screen_plan(*self.frame_shape)
+        self._mode_w, self._mode_h = screen_mode(*self.frame_shape, modes=tuple(RESOLUTIONS))
+        self.engine_timeout = check_timeout(engine_timeout)
         self.hud = Hud(*self.frame_shape) if (variant == "compose" if hud is None else hud) else None
         self._needed = 2 if variant == "compose" else 1
         self.observation_space = spaces.Dict({
@@ -207,7 +181,7 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
         self.action_space = spaces.Discrete(len(ACTION_NAMES))
         turn = TURN_DEGREES_PER_TIC
         self._buttons = ([0.0, -turn], [0.0, turn], [1.0, 0.0])  # delta v turns by -v degrees
-        self._engine = DoomEngine(self.room_side, self._mode_w, self._mode_h)
+        self._engine = DoomEngine(self.room_side, self._mode_w, self._mode_h, timeout_s=self.engine_timeout)
         self._room: Room | None = None
         self._actions: list[int] = []
         self._ended = True
@@ -234,7 +208,8 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
         # Which objects each mission part describes in this room (the language's rule, fixed per episode).
         self._described = [frozenset(i for i in range(len(present)) if PHRASES[p].describes(i, present))
                            for p in self.language.parts(mission)]
-        self._boxes = [(float(x), float(y), float(reach_distance(OBJECTS[c]))) for c, (x, y) in zip(room.objects, room.positions)]
+        # (x, y, reach distance) per object; the expert plans with them too.
+        self._boxes = [(float(x), float(y), REACH_DISTANCE) for x, y in room.positions]
         self._reached: list[int] = []
         self._t = 0
         self._ended = False
@@ -251,19 +226,18 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
         self._actions.append(a)
         frame, pose = self.engine.act(self._buttons[a], self.tics)
         self._t += 1
-        x0, y0 = self._pos
-        x1, y1 = float(pose[0]), float(pose[1])
-        self._pos = (x1, y1)
+        x, y = float(pose[0]), float(pose[1])
+        self._pos = (x, y)
+        # The original's rule: where the agent stands at the end of the step, within 40 units (Euclidean).
         hits = []
-        for i, (ox, oy, half) in enumerate(self._boxes):
+        for i, (ox, oy, reach) in enumerate(self._boxes):
             if i not in self._reached:
-                t = swept_entry(x0, y0, x1, y1, ox, oy, half)
-                if t is not None:
-                    hits.append((t, i))
+                d = math.hypot(x - ox, y - oy)
+                if d <= reach:
+                    hits.append((d, i))
         reward = 0.0
         if hits:
-            # In order of entry; the episode ends at the object that completes it, later ones do not count.
-            self._reached.extend(i for _, i in sorted(hits)[: self._needed - len(self._reached)])
+            self._reached.extend(i for _, i in sorted(hits))  # nearest first
             if not self._success and self._satisfied():
                 self._success, reward = True, 1.0
         terminated = len(self._reached) >= self._needed
@@ -282,10 +256,7 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
         return any(r in a and s in b for r in self._reached for s in self._reached if r != s)
 
     def _observation(self, frame: np.ndarray) -> dict[str, Any]:
-        if self._crop is not None:
-            image = frame[self._crop].copy()
-        else:
-            image = resize_nearest(frame, *self.frame_shape)
+        image = area_resize(frame, *self.frame_shape)
         if self.hud is not None:
             self.hud.draw(image, tuple(self._room.objects[i] for i in self._reached))
         self._image = image

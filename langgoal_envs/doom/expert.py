@@ -31,14 +31,14 @@ from typing import Any
 
 import gymnasium as gym
 
-from langgoal_envs.doom.env import FORWARD, TURN_DEGREES_PER_TIC, TURN_LEFT, TURN_RIGHT, swept_entry
+from langgoal_envs.doom.env import FORWARD, TURN_DEGREES_PER_TIC, TURN_LEFT, TURN_RIGHT
 from langgoal_envs.doom.game import FRICTION, THRUST
 from langgoal_envs.doom.objects import OBJECTS, PLAYER_RADIUS
 
 #: Extra clearance (map units) kept from other objects' reach squares.
 #: Per placement mode: in a row the squares nearly touch and threading between them needs a wide
 #: margin; in random rooms a narrower one saves detours (measured: both >= 95% success).
-CLEARANCE = {"easy": 14.0, "medium": 14.0, "hard": 8.0}
+CLEARANCE = {"easy": 14.0, "medium": 14.0, "hard": 2.0}
 #: Narrower clearances the planner falls back to when the wide one closes every passage.
 FALLBACK_CLEARANCES = (6.0, 2.0)
 #: Corner nodes sit this much further out than the inflated squares.
@@ -47,10 +47,13 @@ CORNER_OFFSET = 4.0
 BLOCKED_CLEARANCE = 3.0
 #: A waypoint counts as passed within this distance.
 WAYPOINT_TOLERANCE = 28.0
-#: The expert aims this far inside the target's reach square, at its point nearest the agent.
+#: The expert aims this far inside the target's reach circle, at its point nearest the agent.
 AIM_DEPTH = 10.0
+#: A solid target is aimed at in front of the middle of its face nearest the agent, this far from
+#: its centre: the player stops at 32 along an axis, and only near a face's middle is it within 40.
+FACE_AIM = 34.0
 WALL_CLEARANCE = 20.0
-#: Margin (map units) the lookahead keeps from other objects' reach squares.
+#: Margin (map units) the lookahead keeps, where a step ends, from other objects' reach circles.
 SAFETY = 2.0
 #: Walking speed per step used to estimate steps to go (map units, 5-tic steps near top speed).
 WALK_SPEED = 38.0
@@ -59,6 +62,25 @@ COAST_STEPS = 2
 #: Longest "turn, then walk" primitive the lookahead tries (10 turns: about 180 degrees).
 MAX_TURNS = 10
 HEADING_WEIGHT = 6
+
+
+def swept_entry(x0: float, y0: float, x1: float, y1: float, ox: float, oy: float, half: float) -> float | None:
+    """Fraction of the move (x0, y0) -> (x1, y1) at which the player enters the square of half-side ``half``
+    around (ox, oy), or ``None`` if it never does (Liang-Barsky clipping)."""
+    t0, t1 = 0.0, 1.0
+    for p, q in ((x0 - x1, x0 - (ox - half)), (x1 - x0, (ox + half) - x0), (y0 - y1, y0 - (oy - half)), (y1 - y0, (oy + half) - y0)):
+        if p == 0.0:
+            if q < 0.0:
+                return None
+        else:
+            r = q / p
+            if p < 0.0:
+                t0 = max(t0, r)
+            else:
+                t1 = min(t1, r)
+            if t0 > t1:
+                return None
+    return t0
 
 
 class DoomExpert:
@@ -169,10 +191,16 @@ class DoomExpert:
         return True, None
 
     def _aim(self, pos: tuple[float, float], goal: int) -> tuple[float, float]:
-        """The point of the goal's reach square (shrunk by AIM_DEPTH) nearest to ``pos``."""
-        gx, gy, half = self.env.unwrapped._boxes[goal]
-        h = half - AIM_DEPTH
-        near = (min(max(pos[0], gx - h), gx + h), min(max(pos[1], gy - h), gy + h))
+        """Where to head for the goal: a solid one's nearest face middle, else its reach circle's nearest point."""
+        core = self.env.unwrapped
+        gx, gy, reach = core._boxes[goal]
+        dx, dy = pos[0] - gx, pos[1] - gy
+        if OBJECTS[core.room.objects[goal]].solid:
+            near = (gx + math.copysign(FACE_AIM, dx), gy) if abs(dx) >= abs(dy) else (gx, gy + math.copysign(FACE_AIM, dy))
+        else:
+            d = math.hypot(dx, dy)
+            h = reach - AIM_DEPTH
+            near = (gx + dx * h / d, gy + dy * h / d) if d > h else pos
         for ox, oy, oh in self._obstacles(goal):
             if abs(near[0] - ox) <= oh and abs(near[1] - oy) <= oh:
                 return gx, gy  # the near edge is crowded: aim at the centre
@@ -272,7 +300,8 @@ class DoomExpert:
                 or not self._clear(pos, aim, self._obstacles(goal, BLOCKED_CLEARANCE))):
             self._goal, self._waypoint = goal, self._plan(pos, goal)
         tx, ty = self._waypoint if self._waypoint is not None else self._aim(pos, goal)
-        gx, gy, ghalf = core._boxes[goal]
+        gx, gy, greach = core._boxes[goal]
+        tics = core.tics
         others = [b for i, b in enumerate(core._boxes) if i != goal and i not in core._reached]
         step_turn = TURN_DEGREES_PER_TIC * core.tics
         self._solids = [(ox, oy, PLAYER_RADIUS + OBJECTS[c].radius) for c, (ox, oy) in zip(core.room.objects, core.room.positions)
@@ -286,10 +315,12 @@ class DoomExpert:
             main = len(plan) * core.tics
             cost, hit = None, None
             for k, (px, py) in enumerate(points):
-                if any(abs(px - ox) <= half + SAFETY and abs(py - oy) <= half + SAFETY for ox, oy, half in others):
+                if (k + 1) % tics:
+                    continue  # only where a step ends counts (the reach rule)
+                if any(math.hypot(px - ox, py - oy) <= reach + SAFETY for ox, oy, reach in others):
                     cost = 1e6 - k  # unavoidable contact: as late as possible
                     break
-                if hit is None and abs(px - gx) <= ghalf - 2 and abs(py - gy) <= ghalf - 2:
+                if hit is None and math.hypot(px - gx, py - gy) <= greach - 2:
                     hit = k
                     if last:
                         break

@@ -12,23 +12,36 @@ The engine is a separate process talking to Python through shared memory.
   shared memory and the temporary directory; it also runs when the object is
   garbage-collected or the interpreter exits;
 * an engine that died or stopped answering raises :class:`DoomEngineError`
-  with a clear message instead of hanging or segfaulting later.
+  with a clear message instead of hanging or segfaulting later: every call
+  into the engine runs under a deadline (``timeout_s``, 60 s by default, far
+  above the under-a-millisecond a step takes). A watchdog thread per engine
+  kills the engine process (SIGKILL, which also ends a SIGSTOPped one) when
+  a call outlives it; the blocked ViZDoom call then returns with an error,
+  raised as :class:`DoomEngineError` naming the deadline. Reads that do not
+  reach the engine (the agent's pose, velocity) first check that the engine
+  process is alive, so a dead engine never answers with stale values.
 
 Placement uses console commands (``+sv_cheats 1``): ``warp X Y`` moves the
 player and ``summon Class`` spawns an object ``16 + 2 * radius`` units in
 front of it. Right after ``new_episode()`` the player faces 90 degrees, so each
 object at ``(x, y)`` is summoned from ``(x, y - d)``; the agent is then warped
 to its start and turned to its facing with the ``TURN_LEFT_RIGHT_DELTA``
-button, all within the first tic.
+button, all within the first tic. Pickups are spawned as their non-vanishing
+copies (:attr:`~langgoal_envs.doom.objects.DoomObject.engine_name`) unless
+``vanishing_pickups=True`` (the engine's own classes, used to measure what
+vanishing does: :mod:`langgoal_envs.doom.fidelity`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import shutil
+import signal
 import tempfile
 import threading
+import time
 import weakref
 from collections.abc import Sequence
 
@@ -51,8 +64,12 @@ VARIABLES = (vzd.GameVariable.POSITION_X, vzd.GameVariable.POSITION_Y, vzd.GameV
 #: Doom's player physics per tic (measured, tested): v <- FRICTION * v + THRUST * heading while walking.
 FRICTION = 0.90625
 THRUST = 0.78125
-#: Input is ignored for the first tics of an episode; start after them.
-EPISODE_START_TIME = 8
+#: Episodes start after this many tics, as in the original (its ``set_episode_start_time(10)``);
+#: the engine ignores input for the first 7 tics of an episode anyway.
+EPISODE_START_TIME = 10
+#: Default deadline (seconds) of one call into the engine: generous, a step takes under a millisecond.
+DEFAULT_TIMEOUT_S = 60.0
+PID_FILE = "engine.pid"
 SPAWN_ANGLE = 90.0
 _ENGINE_ERRORS = (
     vzd.ViZDoomUnexpectedExitException,
@@ -71,7 +88,15 @@ for _name in dir(vzd.ScreenResolution):
 
 
 class DoomEngineError(RuntimeError):
-    """The ViZDoom engine process died, was closed, or failed to start."""
+    """The ViZDoom engine process died, stopped answering, was closed, or failed to start."""
+
+
+def check_timeout(timeout_s: object) -> float:
+    """``timeout_s`` as a float, or a ``ValueError`` naming it (a positive, finite number of seconds)."""
+    ok = isinstance(timeout_s, (int, float, np.integer, np.floating)) and not isinstance(timeout_s, (bool, np.bool_))
+    if not ok or not math.isfinite(timeout_s) or timeout_s <= 0:
+        raise ValueError(f"timeout_s={timeout_s!r}; give the engine's deadline per call as a positive number of seconds")
+    return float(timeout_s)
 
 
 _CWD_LOCK = threading.Lock()
@@ -137,28 +162,88 @@ def sweep_stale() -> list[str]:
     return removed
 
 
-def _reaped_launcher(directory: str, engine: str) -> str | None:
-    """A launcher that starts the engine with a parent-death signal, or ``None`` where ``setpriv`` is missing.
+def _launcher(directory: str, engine: str) -> str | None:
+    """A launcher script that records the engine's pid and starts it with a parent-death signal.
 
     ViZDoom's engine outlives a Python process that is killed (SIGKILL,
     SIGTERM, a crash) and keeps its shared memory. Started through
-    ``setpriv --pdeathsig KILL`` (util-linux), the kernel kills the engine
-    as soon as the thread that launched it, and so its Python process, dies.
+    ``setpriv --pdeathsig KILL`` (util-linux; skipped where it is missing),
+    the kernel kills the engine as soon as the thread that launched it, and
+    so its Python process, dies. The script writes its pid (which ``exec``
+    keeps) to :data:`PID_FILE`: the watchdog and the liveness check need it.
+    ``None`` if the engine binary is not where ViZDoom says.
     """
-    setpriv = shutil.which("setpriv")
-    if setpriv is None or not os.path.isfile(engine):
+    if not os.path.isfile(engine):
         return None
+    setpriv = shutil.which("setpriv")
+    reaper = f'"{setpriv}" --pdeathsig KILL -- ' if setpriv else ""
     path = os.path.join(directory, "vizdoom-engine")
     with open(path, "w", encoding="utf-8") as f:
-        f.write(f'#!/bin/sh\nexec "{setpriv}" --pdeathsig KILL -- "{engine}" "$@"\n')
+        f.write(f'#!/bin/sh\necho $$ > "{os.path.join(directory, PID_FILE)}"\nexec {reaper}"{engine}" "$@"\n')
     os.chmod(path, 0o700)
     return path
 
 
-def _close(game: "vzd.DoomGame", tmpdir: str) -> None:
+class _Watchdog:
+    """Kills the engine process when a call into it outlives its deadline.
+
+    Shared by the engine and its watchdog thread, which holds no reference to
+    the engine itself (so the engine can still be garbage-collected). A call
+    sets ``busy`` to (deadline, what it does) and clears it when done; the
+    thread looks every ``timeout_s / 10`` seconds (at most 1 s).
+    """
+
+    def __init__(self, tmpdir: str, timeout_s: float) -> None:
+        self.tmpdir, self.timeout_s = tmpdir, timeout_s
+        self.busy: tuple[float, str] | None = None
+        self.expired: str | None = None  # what the engine was doing when it was killed for being late
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="langgoal-doom-watchdog", daemon=True)
+        self._thread.start()
+
+    def pid(self) -> int | None:
+        """The engine's pid (from the launcher's pid file), ``None`` if unknown."""
+        try:
+            with open(os.path.join(self.tmpdir, PID_FILE), encoding="ascii") as f:
+                return int(f.read().strip())
+        except (OSError, ValueError):
+            return None
+
+    def alive(self) -> bool:
+        """Whether the engine process runs (``True`` when its pid is unknown: nothing to check)."""
+        pid = self.pid()
+        if pid is None:
+            return True
+        try:
+            with open(f"/proc/{pid}/stat", encoding="ascii") as f:
+                state = f.read().rpartition(")")[2].split()[0]
+        except (OSError, IndexError):
+            return False
+        return state not in ("Z", "X")
+
+    def _run(self) -> None:
+        interval = min(1.0, self.timeout_s / 10)
+        while not self._stop.wait(interval):
+            busy = self.busy
+            if busy is not None and time.monotonic() > busy[0]:
+                pid = self.pid()
+                if pid is not None:
+                    self.expired = busy[1]
+                    with contextlib.suppress(OSError):
+                        os.kill(pid, signal.SIGKILL)
+                    self.busy = None
+
+    def stop(self) -> None:
+        self._stop.set()
+
+
+def _close(game: "vzd.DoomGame", tmpdir: str, watchdog: _Watchdog) -> None:
+    watchdog.busy = (time.monotonic() + watchdog.timeout_s, "closing")
     try:
         game.close()
     finally:
+        watchdog.busy = None
+        watchdog.stop()
         shutil.rmtree(tmpdir, ignore_errors=True)
 
 
@@ -168,22 +253,30 @@ class DoomEngine:
     ``labels=True`` also enables the labels buffer and the objects' info (used
     once to crop object thumbnails for the HUD, and by tests to check
     placement; they slow rendering, so the envs' engines leave them off).
+    ``timeout_s``: the deadline of each call into the engine (module doc).
+    ``vanishing_pickups``: spawn the engine's own pickup classes, which vanish
+    when touched, instead of their copies that stay.
     """
 
-    def __init__(self, side: int, width: int, height: int, labels: bool = False) -> None:
+    def __init__(self, side: int, width: int, height: int, labels: bool = False,
+                 timeout_s: float = DEFAULT_TIMEOUT_S, vanishing_pickups: bool = False) -> None:
         if (width, height) not in RESOLUTIONS:
             raise ValueError(f"{width}x{height} is not a ViZDoom screen mode; choose one of {sorted(RESOLUTIONS)}")
+        check_timeout(timeout_s)
         self.side, self.width, self.height = side, width, height
+        self.timeout_s = float(timeout_s)
+        self._class_names = [o.name if vanishing_pickups else o.engine_name for o in OBJECTS]
         sweep_stale()
         self.tmpdir = tempfile.mkdtemp(prefix=TMP_PREFIX)
         with _inside(self.tmpdir):
             game = vzd.DoomGame()
         self._game = game
-        self._finalizer = weakref.finalize(self, _close, game, self.tmpdir)
+        self._watchdog = _Watchdog(self.tmpdir, self.timeout_s)
+        self._finalizer = weakref.finalize(self, _close, game, self.tmpdir, self._watchdog)
         try:
             wad = write_room_wad(os.path.join(self.tmpdir, "room.wad"), side)
             engine = game.get_vizdoom_path() or os.path.join(os.path.dirname(vzd.__file__), "vizdoom")
-            launcher = _reaped_launcher(self.tmpdir, engine)
+            launcher = _launcher(self.tmpdir, engine)
             if launcher is not None:
                 game.set_vizdoom_path(launcher)
             game.set_doom_config_path(os.path.join(self.tmpdir, "_vizdoom.ini"))
@@ -203,11 +296,15 @@ class DoomEngine:
             game.set_episode_timeout(0)
             game.set_mode(vzd.Mode.PLAYER)
             game.add_game_args("+sv_cheats 1")
-            with _inside(self.tmpdir):
+            with _inside(self.tmpdir), self._deadline("starting"):
                 game.init()
             _write_owner(self.tmpdir, game.get_instance_id())
         except Exception as error:
+            late = self._watchdog.expired
             self.close()
+            if late is not None:
+                raise DoomEngineError(f"the ViZDoom engine did not start within timeout_s={self.timeout_s:g} s "
+                                      "and was killed") from error
             raise DoomEngineError(f"the ViZDoom engine failed to start: {error}") from error
 
     # ------------------------------------------------------------------ state
@@ -223,12 +320,34 @@ class DoomEngine:
             raise DoomEngineError("the Doom engine is closed; create a new env (close() ends it for good)")
         return self._game
 
+    @contextlib.contextmanager
+    def _deadline(self, doing: str):
+        """Run a call into the engine under the watchdog's deadline."""
+        self._watchdog.busy = (time.monotonic() + self.timeout_s, doing)
+        try:
+            yield
+        finally:
+            self._watchdog.busy = None
+
     def _failed(self, error: BaseException, doing: str) -> DoomEngineError:
+        late = self._watchdog.expired
         self.close()
+        if late is not None:
+            return DoomEngineError(
+                f"the ViZDoom engine did not answer within timeout_s={self.timeout_s:g} s while {late} "
+                "(stopped or hung) and was killed; the env is unusable, create a new one"
+            )
         return DoomEngineError(
             f"the ViZDoom engine process stopped while {doing} ({type(error).__name__}: {error}); "
             "the env is unusable, create a new one"
         )
+
+    def _check_alive(self, doing: str) -> "vzd.DoomGame":
+        """The game, after checking that its engine process still runs (reads that do not reach it)."""
+        game = self.game
+        if not self._watchdog.alive():
+            raise self._failed(RuntimeError("the engine process is gone"), doing)
+        return game
 
     # ------------------------------------------------------------ episodes
     def start(self, objects: Sequence[tuple[int, float, float]], agent: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -238,18 +357,19 @@ class DoomEngine:
         """
         game = self.game
         try:
-            game.new_episode()
-            for index, x, y in objects:
-                obj = OBJECTS[index]
-                offset = PLAYER_RADIUS + 2 * obj.radius
-                game.send_game_command(f"warp {int(round(x))} {int(round(y - offset))}")
-                game.send_game_command(f"summon {obj.name}")
-            ax, ay, angle = agent
-            game.send_game_command(f"warp {int(round(ax))} {int(round(ay))}")
-            # One tic turning from the spawn angle: v turns by -v degrees.
-            turn = (angle - SPAWN_ANGLE + 180.0) % 360.0 - 180.0
-            game.make_action([0, -turn], 1)
-            state = game.get_state()
+            with self._deadline("starting an episode"):
+                game.new_episode()
+                for index, x, y in objects:
+                    obj = OBJECTS[index]
+                    offset = PLAYER_RADIUS + 2 * obj.radius
+                    game.send_game_command(f"warp {int(round(x))} {int(round(y - offset))}")
+                    game.send_game_command(f"summon {self._class_names[index]}")
+                ax, ay, angle = agent
+                game.send_game_command(f"warp {int(round(ax))} {int(round(ay))}")
+                # One tic turning from the spawn angle: v turns by -v degrees.
+                turn = (angle - SPAWN_ANGLE + 180.0) % 360.0 - 180.0
+                game.make_action([0, -turn], 1)
+                state = game.get_state()
             return state.screen_buffer, state.game_variables
         except _ENGINE_ERRORS as error:
             raise self._failed(error, "starting an episode") from error
@@ -257,8 +377,9 @@ class DoomEngine:
     def act(self, buttons: list[float], tics: int) -> tuple[np.ndarray, np.ndarray]:
         """Hold ``buttons`` for ``tics`` tics; the new frame (H, W, 3 uint8) and (x, y, angle)."""
         try:
-            self._game.make_action(buttons, tics)
-            state = self._game.get_state()
+            with self._deadline("stepping"):
+                self._game.make_action(buttons, tics)
+                state = self._game.get_state()
             return state.screen_buffer, state.game_variables
         except _ENGINE_ERRORS as error:
             raise self._failed(error, "stepping") from error
@@ -268,7 +389,7 @@ class DoomEngine:
     def pose(self) -> tuple[float, float, float]:
         """The agent's (x, y, angle degrees)."""
         try:
-            g = self._game
+            g = self._check_alive("reading the agent's pose")
             return (
                 g.get_game_variable(vzd.GameVariable.POSITION_X),
                 g.get_game_variable(vzd.GameVariable.POSITION_Y),
@@ -280,7 +401,7 @@ class DoomEngine:
     def velocity(self) -> tuple[float, float]:
         """The agent's (vx, vy) in map units per tic."""
         try:
-            g = self._game
+            g = self._check_alive("reading the agent's velocity")
             return g.get_game_variable(vzd.GameVariable.VELOCITY_X), g.get_game_variable(vzd.GameVariable.VELOCITY_Y)
         except _ENGINE_ERRORS as error:
             raise self._failed(error, "reading the agent's velocity") from error

@@ -46,7 +46,7 @@ def thumbnails(size: int) -> np.ndarray:
         for c, obj in enumerate(OBJECTS):
             engine.start([(c, 192, 288)], (192.0, 64.0, 90.0))  # far enough that tall torches fit
             state = engine.game.get_state()
-            label = next(lab for lab in state.labels if lab.object_name == obj.name)
+            label = next(lab for lab in state.labels if lab.object_name == obj.engine_name)
             x, y, w, h = label.x, label.y, label.width, label.height
             crop = state.screen_buffer[y : y + h, x : x + w].copy()
             crop[state.labels_buffer[y : y + h, x : x + w] != label.value] = 0

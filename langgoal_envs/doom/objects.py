@@ -9,10 +9,18 @@ command) with the attributes it visibly shows:
 * ``size``: ``"tall"``/``"short"`` for torches and pillars, ``None`` for keys
   and armor. "Tall torch" means the torches whose class name lacks "Short";
 * ``area``: apparent size, the sprite's pixel area (measured, see
-  ``notes/vizdoom-engine.md``; the same numbers as the original's
-  ``object_sizes.txt``). "largest"/"smallest" compare these;
-* ``radius`` (map units) and ``solid``: torches and pillars block the player,
-  keys and armor are pickups that vanish when touched.
+  ``docs/vizdoom-engine.md``; the same numbers as the original's
+  ``data/object_sizes.txt``). "largest"/"smallest" compare these;
+* ``radius`` (map units) and ``solid``: torches and pillars block the player
+  (Doom collides axis-aligned squares: the player, half-side 16, stops at
+  ``16 + radius`` from the centre along an axis); keys and armor are walked
+  through. In Doom they are pickups that vanish when touched; the rooms
+  spawn identical-looking copies that stay (``engine_name``, see
+  :mod:`langgoal_envs.doom.wad`).
+
+An object is *reached* when the agent's position at the end of a step is
+within :data:`REACH_DISTANCE` map units (Euclidean) of its centre: the
+original benchmark's rule (its ``REWARD_THRESHOLD_DISTANCE``).
 """
 
 from __future__ import annotations
@@ -28,6 +36,10 @@ SIZES: tuple[str, ...] = ("short", "tall")
 SIZE_GAP = 100
 #: The player's collision half-width (map units).
 PLAYER_RADIUS = 16
+#: An object is reached when the agent ends a step within this Euclidean distance of it (the original's 40).
+REACH_DISTANCE = 40.0
+#: Engine class names of the non-vanishing pickup copies start with this (``wad.PROP_PREFIX``).
+PROP_PREFIX = "LangGoal"
 
 
 @dataclass(frozen=True)
@@ -41,6 +53,11 @@ class DoomObject:
     area: int
     radius: int
     solid: bool
+
+    @property
+    def engine_name(self) -> str:
+        """The class the engine spawns: the Doom class itself, or for a pickup its non-vanishing copy."""
+        return self.name if self.solid else PROP_PREFIX + self.name
 
 
 def _obj(name: str, kind: str, colour: str, size: str | None, area: int) -> DoomObject:
@@ -72,13 +89,3 @@ OBJECTS: tuple[DoomObject, ...] = (
 OBJECT_NAMES: tuple[str, ...] = tuple(o.name for o in OBJECTS)
 OBJECT_INDEX: dict[str, int] = {o.name: i for i, o in enumerate(OBJECTS)}
 
-
-def reach_distance(obj: DoomObject) -> float:
-    """Chebyshev distance (player centre to object centre) at which an object counts as reached.
-
-    Doom collides axis-aligned squares, so a solid object stops the player at
-    ``16 + radius`` along the square's edge (up to 1.41x that diagonally in
-    Euclidean terms); a pickup is touched at the same distance. The 8-unit
-    slack makes a solid object reached when the player is pushing against it.
-    """
-    return PLAYER_RADIUS + obj.radius + 8

@@ -5,18 +5,25 @@ singleton, two for "A and B"), the others distractors that no part
 describes. Targets and distractors are drawn uniformly; for "largest" and
 "smallest" the distractors are drawn among the classes that keep the target
 clearly the largest/smallest of its colour (area gap above ``SIZE_GAP``), so
-no distractor is described either. Classes are distinct within a room.
+no distractor is described either. Classes are distinct within a room (the
+original can draw a class twice for a coloured superlative; see the README's
+fidelity table). The classes a superlative may target are the original's
+training file's (:data:`SUPERLATIVE_TARGETS`).
 
-Placement, in a square room ``[0, side]^2`` (map units):
+Placement, in a square room ``[0, side]^2`` (map units; the original's room
+is ``[0, 384] x [320, 704]``, the same room shifted by 320 in y):
 
 * ``easy``: the agent at ``(side/3, side/2)`` facing east (0 degrees); the
   objects in a row across the room at ``x = 2 side/3``, 64 units apart, in
   random order;
-* ``medium``: the same agent and rows, each object's ``x`` drawn uniformly in
-  ``[side/2, side - 32]``;
-* ``hard``: agent and objects at random integer positions at least
-  :data:`MARGIN` from the walls and :data:`MIN_DISTANCE` apart; the agent faces
-  a uniform random direction, so objects need not be in view.
+* ``medium``: the same agent and rows, each object's ``x`` drawn uniformly
+  from the integers ``side/2 .. side - 33`` (the original's
+  ``randint(192, 352)``, whose upper end is excluded);
+* ``hard``: agent and objects from a Poisson-disc sampler
+  (:func:`poisson_disc`, the original's algorithm and parameters, with its
+  minimum distance :data:`MIN_DISTANCE` kept for every pair) at least
+  :data:`MARGIN` from the walls; the agent faces one of 0, 90, 180 or 270
+  degrees (the original's ``randint(4)``), so objects need not be in view.
 
 All randomness comes from the ``numpy`` generator passed in (the env's
 ``np_random``).
@@ -37,6 +44,21 @@ MARGIN = 32
 #: Least distance between any two of agent and objects in hard mode (the original's threshold).
 MIN_DISTANCE = 90
 ROW_SPACING = 64
+#: Attempts per active point of the Poisson-disc sampler: the original passes its number of points.
+#: Whole retries (from the same first point) before giving up: the original's 100.
+POISSON_RETRIES = 100
+#: Classes "largest object" / "smallest object" may target: the original's data/instructions_train.json.
+#: Coloured superlatives may target every class of their colour, as there.
+SUPERLATIVE_TARGETS: dict[str, frozenset[str]] = {
+    "largest": frozenset({
+        "ShortBlueTorch", "ShortGreenTorch", "GreenTorch", "RedTorch", "ShortRedTorch", "ShortGreenColumn",
+        "BlueArmor", "TallGreenColumn", "ShortRedColumn", "GreenArmor", "TallRedColumn",
+    }),
+    "smallest": frozenset({
+        "RedSkull", "YellowSkull", "ShortBlueTorch", "ShortGreenTorch", "YellowCard", "ShortRedTorch", "RedCard",
+        "BlueCard", "BlueArmor", "GreenArmor", "BlueSkull",
+    }),
+}
 
 
 @dataclass(frozen=True)
@@ -74,8 +96,15 @@ def _valid_distractors(phrase: Phrase, target: int) -> list[int]:
 
 
 def superlative_targets(phrase: Phrase, n_objects: int) -> list[int]:
-    """Classes that can be the target of a superlative in a room of ``n_objects``."""
-    return sorted(t for t in phrase.targets if len(_valid_distractors(phrase, t)) >= n_objects - 1)
+    """Classes that can be the target of a superlative in a room of ``n_objects``.
+
+    The original training file's classes (:data:`SUPERLATIVE_TARGETS` for a
+    superlative without a colour, every class of the colour otherwise) that
+    leave enough distinct distractors.
+    """
+    allowed = phrase.targets if phrase.colour is not None else {
+        c for c, o in enumerate(OBJECTS) if o.name in SUPERLATIVE_TARGETS[phrase.superlative]}
+    return sorted(t for t in allowed if len(_valid_distractors(phrase, t)) >= n_objects - 1)
 
 
 def choose_objects(rng: np.random.Generator, parts: tuple[str, ...], n_objects: int) -> tuple[list[int], list[int]]:
@@ -118,19 +147,51 @@ def place(rng: np.random.Generator, mode: str, n_objects: int, side: int) -> tup
         if mode == "easy":
             xs = [2 * side // 3] * n_objects
         else:
-            xs = [int(v) for v in rng.integers(side // 2, side - MARGIN + 1, size=n_objects)]
+            xs = [int(v) for v in rng.integers(side // 2, side - MARGIN, size=n_objects)]
         return list(zip(xs, ys)), agent
     if mode != "hard":
         raise ValueError(f"mode={mode!r}; choose one of {MODES}")
-    points: list[tuple[int, int]] = []
-    for _ in range(10_000):
-        p = tuple(int(v) for v in rng.integers(MARGIN, side - MARGIN + 1, size=2))
-        if all((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 >= MIN_DISTANCE**2 for q in points):
-            points.append(p)
-            if len(points) == n_objects + 1:
-                angle = float(rng.uniform(0.0, 360.0))
-                return points[1:], (float(points[0][0]), float(points[0][1]), angle)
-    raise ValueError(f"cannot fit {n_objects} objects {MIN_DISTANCE} apart in a {side}-unit room")
+    points = poisson_disc(rng, MIN_DISTANCE, side - 2 * MARGIN, n_objects + 1)
+    (ax, ay), objects = points[0], [(x + MARGIN, y + MARGIN) for x, y in points[1:]]
+    angle = 90.0 * int(rng.integers(4))
+    return objects, (float(ax + MARGIN), float(ay + MARGIN), angle)
+
+
+def poisson_disc(rng: np.random.Generator, r: float, length: int, n: int) -> list[tuple[int, int]]:
+    """``n`` integer points in ``(0, length)^2``, every two at least ``r`` apart, in the order generated.
+
+    Bridson's Poisson-disc sampling with the original benchmark's choices
+    (its ``utils/points.py``): the first point is uniform in the square; a
+    new point is tried around a random active point, offset uniformly in
+    ``[-2r, 2r]`` along each axis, at most ``n`` times before that point is
+    retired; a try that ends with fewer than ``n`` points starts again from
+    the same first point, up to :data:`POISSON_RETRIES` times. The original
+    compares a new point only with the points in nearby grid cells and so
+    sometimes keeps two points closer than ``r`` (2.9% of its hard layouts);
+    here every pair is checked. Points are truncated to integers (the map
+    positions) before the check. The first point is the agent's: objects
+    grow outwards from it, which is why agent-object distances are shorter
+    than with points drawn independently.
+    """
+    seed = (int(rng.uniform(0, length)), int(rng.uniform(0, length)))
+    for _ in range(POISSON_RETRIES):
+        points, active = [seed], [0]
+        while len(points) < n and active:
+            k = int(rng.integers(len(active)))
+            px, py = points[active[k]]
+            for _ in range(n):
+                dx, dy = rng.uniform(-2 * r, 2 * r, size=2)
+                q = (int(px + dx), int(py + dy))
+                if 0 < px + dx < length and 0 < py + dy < length and all(
+                        (q[0] - a) ** 2 + (q[1] - b) ** 2 >= r * r for a, b in points):
+                    points.append(q)
+                    active.append(len(points) - 1)
+                    break
+            else:
+                active.pop(k)
+        if len(points) == n:
+            return points
+    raise ValueError(f"cannot fit {n} points {r} apart in a {length}-unit square ({POISSON_RETRIES} tries)")
 
 
 def sample_room(rng: np.random.Generator, parts: tuple[str, ...], mode: str, n_objects: int, side: int) -> Room:
