@@ -1,9 +1,25 @@
-"""Build the room map at run time: a one-sector UDMF map in a three-lump PWAD.
+"""Build the room map at run time: a one-sector UDMF map and a DECORATE lump in a PWAD.
 
 No map editor, node builder or download is involved: the engine's own node
-builder accepts a map without nodes (``notes/vizdoom-engine.md``). The room is
+builder accepts a map without nodes (``docs/vizdoom-engine.md``). The room is
 a square ``[0, side] x [0, side]`` box with blocking walls and one player
 start facing north (90 degrees), which is where ``summon`` placement starts.
+
+Its look is the original benchmark's ``maps/room.wad`` (Chaplot et al. 2018):
+walls ``GSTONE1``, floor ``FLAT1``, ceiling ``CEIL4_1`` at height 104, light
+level 210 (all in the freedoom2.wad that ViZDoom ships).
+
+The DECORATE lump defines :data:`PROPS`: for each pickup class (keycards,
+skullkeys, armor) an actor with the same radius, height and spawn animation
+(same sprites, same tics, same bright frames: rendered frames are identical,
+tested) that is *not* an inventory item, so touching it does not remove it.
+In the original a pickup vanishes when the player's box touches it, which
+can happen without the agent's end-of-step position ever coming within the
+reach distance: the target is then gone from view for the rest of the
+episode (measured: ``python -m langgoal_envs.doom.fidelity``). A plain actor
+cannot be told "not a pickup" by inheriting (``Inventory.BeginPlay`` sets the
+``SPECIAL`` flag again), hence the copies. DECORATE needs the multi-line
+syntax used below; a malformed lump crashes the engine process.
 """
 
 from __future__ import annotations
@@ -11,12 +27,30 @@ from __future__ import annotations
 import struct
 from pathlib import Path
 
+from langgoal_envs.doom.objects import PROP_PREFIX
+
 MAP_NAME = "MAP01"
-WALL_TEXTURE = "STARTAN2"
-FLOOR_TEXTURE = "FLOOR0_1"
-CEILING_TEXTURE = "CEIL5_1"
-CEILING_HEIGHT = 128
-LIGHT_LEVEL = 192
+#: The original's room: walls, floor, ceiling, ceiling height and light level (its maps/room.wad).
+WALL_TEXTURE = "GSTONE1"
+FLOOR_TEXTURE = "FLAT1"
+CEILING_TEXTURE = "CEIL4_1"
+CEILING_HEIGHT = 104
+LIGHT_LEVEL = 210
+
+#: Pickup class -> (sprite, tics of frame A, tics of frame B, which is bright): the spawn
+#: animation of each in the engine's own actor definitions.
+PROPS: dict[str, tuple[str, int, int]] = {
+    "RedCard": ("RKEY", 10, 10),
+    "BlueCard": ("BKEY", 10, 10),
+    "YellowCard": ("YKEY", 10, 10),
+    "RedSkull": ("RSKU", 10, 10),
+    "BlueSkull": ("BSKU", 10, 10),
+    "YellowSkull": ("YSKU", 10, 10),
+    "GreenArmor": ("ARM1", 6, 7),
+    "BlueArmor": ("ARM2", 6, 6),
+}
+#: Radius and height of every pickup above (map units).
+PROP_RADIUS, PROP_HEIGHT = 20, 16
 
 
 def room_textmap(side: int) -> str:
@@ -39,6 +73,17 @@ def room_textmap(side: int) -> str:
     return "\n".join(parts) + "\n"
 
 
+def props_decorate() -> str:
+    """DECORATE source of the non-vanishing copies of the pickups (:data:`PROPS`)."""
+    actors = []
+    for name, (sprite, tics_a, tics_b) in PROPS.items():
+        actors.append(
+            f"actor {PROP_PREFIX}{name}\n{{\n  Radius {PROP_RADIUS}\n  Height {PROP_HEIGHT}\n  States\n  {{\n"
+            f"  Spawn:\n    {sprite} A {tics_a}\n    {sprite} B {tics_b} Bright\n    Loop\n  }}\n}}"
+        )
+    return "\n".join(actors) + "\n"
+
+
 def pwad(lumps: list[tuple[str, bytes]]) -> bytes:
     """A PWAD file holding ``lumps`` (name, data) in order."""
     header_size = 12
@@ -54,8 +99,9 @@ def pwad(lumps: list[tuple[str, bytes]]) -> bytes:
 
 
 def write_room_wad(path: str | Path, side: int) -> Path:
-    """Write the room PWAD (``MAP01``, ``TEXTMAP``, ``ENDMAP``) to ``path`` and return it."""
+    """Write the room PWAD (``DECORATE``, ``MAP01``, ``TEXTMAP``, ``ENDMAP``) to ``path`` and return it."""
     path = Path(path)
-    data = pwad([(MAP_NAME, b""), ("TEXTMAP", room_textmap(side).encode("ascii")), ("ENDMAP", b"")])
+    data = pwad([("DECORATE", props_decorate().encode("ascii")), (MAP_NAME, b""),
+                 ("TEXTMAP", room_textmap(side).encode("ascii")), ("ENDMAP", b"")])
     path.write_bytes(data)
     return path
