@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -238,6 +239,9 @@ def test_frame_shape_is_configurable():
         ({"frame_shape": 84}, "frame_shape"),
         ({"variant": "triple"}, "variant"),
         ({"render_mode": "ascii"}, "render_mode"),
+        ({"engine_timeout": 0}, "timeout_s"),
+        ({"engine_timeout": True}, "timeout_s"),
+        ({"engine_timeout": float("inf")}, "timeout_s"),
         ({"instructions": "validation"}, "split"),
         ({"instructions": ["Go to the purple torch"]}, "purple"),
     ],
@@ -296,6 +300,37 @@ def test_a_crashed_engine_is_a_clear_error_not_a_hang():
     with deadline(30), pytest.raises(DoomEngineError, match="stopped"):
         for _ in range(5):
             env.step(2)
+    env.close()
+
+
+def test_a_stopped_engine_is_a_clear_error_within_its_deadline():
+    env = DoomRoomEnv(mode="easy", engine_timeout=2.0)
+    env.reset(seed=0)
+    pid = _engine_pid(env.engine.tmpdir)
+    os.kill(pid, signal.SIGSTOP)  # the engine stops answering; a blocked call would wait for ever
+    try:
+        start = time.monotonic()
+        with deadline(30), pytest.raises(DoomEngineError, match=r"did not answer within timeout_s=2 s while stepping"):
+            env.step(2)
+        assert time.monotonic() - start < 10
+        assert not os.path.exists(f"/proc/{pid}") or open(f"/proc/{pid}/stat").read().split()[2] == "Z"  # killed
+        with pytest.raises(DoomEngineError, match="closed"):
+            env.reset(seed=0)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+        env.close()
+
+
+def test_agent_pose_of_a_killed_engine_is_an_error_not_stale_values():
+    env = gym.make("LangGoal/Doom-Easy-v0")
+    env.reset(seed=0)
+    core = env.unwrapped
+    assert core.agent_pose[:2] == core.room.agent[:2]
+    os.kill(_engine_pid(core.engine.tmpdir), signal.SIGKILL)
+    time.sleep(0.2)
+    with pytest.raises(DoomEngineError, match="stopped while reading the agent's pose"):
+        core.agent_pose
     env.close()
 
 
