@@ -362,7 +362,7 @@ def plot_matrix(result: Mapping[str, Any], path: Path, title: str) -> None:
     fig.colorbar(im, ax=ax, fraction=0.046, label="correlation distance / max")
     fig.tight_layout()
     for ext in ("png", "svg"):
-        fig.savefig(path.with_suffix(f".{ext}"), dpi=130)
+        fig.savefig(path.with_suffix(f".{ext}"), dpi=100)
     plt.close(fig)
 
 
@@ -397,7 +397,7 @@ def plot_tsne(result: Mapping[str, Any], embeddings: np.ndarray, path: Path, tit
     ax.set_yticks([])
     fig.tight_layout()
     for ext in ("png", "svg"):
-        fig.savefig(path.with_suffix(f".{ext}"), dpi=130)
+        fig.savefig(path.with_suffix(f".{ext}"), dpi=100)
     plt.close(fig)
 
 
