@@ -393,3 +393,35 @@ def test_cli_submit_reports_a_deep_file_cleanly(tmp_path, capsys):
     f.write_bytes(b"[" * 100_000 + b"]" * 100_000)
     assert board_main(["submit", str(f), "--root", str(tmp_path / "lb")]) == 1
     assert "nested too deeply" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ unverified entries rank apart
+def test_forged_results_do_not_outrank_verified_ones(tmp_path):
+    """A self-consistent all-success file (aggregates recomputed) ranks below the verified oracle, in its own group."""
+    root = tmp_path / "lb"
+    board.reproduce(root, protocol=SMALL, workers=1, progress=False, log=lambda _: None)
+    runs = {0: evaluate("random", "kgw", progress=False, protocol=SMALL)}
+    for by_split in runs[0].values():
+        for rows in by_split.values():
+            for r in rows:
+                r.update(success=True, length=1, **{"return": 1.0})
+    forged = tmp_path / "forged.json"
+    submission.write(forged, submission.build(dict(META, agent="Forged"), runs, protocol=SMALL), protocol=SMALL)
+    board.submit(forged, root, SMALL)
+    page = site.build(root, SMALL).read_text()
+    for env_id in runs[0]:
+        for split in ("train", "test", "train-syn", "test-syn"):
+            table = page.split(f'id="board-{site.slug(env_id)}-{split}"', 1)[1].split("</table>", 1)[0]
+            verified, unverified = table.split('<tbody class="unverified">', 1)
+            assert '<tbody class="verified">' in verified
+            assert 'data-entry="oracle"' in verified and 'data-entry="random"' in verified and "forged" not in verified
+            assert 'data-entry="forged"' in unverified and "Not verified" in unverified
+            assert verified.index('data-entry="oracle"') < verified.index('data-entry="random"')
+            assert '<td class="rank">1</td>' in unverified  # ranked within its own group
+    for split in ("train", "test"):  # the suite tables too
+        table = page.split(f'id="suite-kgw-{split}"', 1)[1].split("</table>", 1)[0]
+        verified, unverified = table.split('<tbody class="unverified">', 1)
+        assert 'data-agent="oracle"' in verified and 'data-agent="Forged"' in unverified
+    # With every entry verified there is one group and no "Not verified" label.
+    (root / "submissions" / "forged.json").unlink()
+    assert "Not verified" not in site.build(root, SMALL).read_text()

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from langgoal_envs.evaluation import Protocol, evaluate, site, submission
+from langgoal_envs.evaluation import Protocol, board, evaluate, site, submission
 
 pytestmark = pytest.mark.browser
 
@@ -40,6 +40,9 @@ def served(tmp_path):
                                 learning_curves={"LangGoal/KGW-Compose-v0": {s: [(0, 0.0), (500, 0.4), (1000, 0.9)] for s in seeds}},
                                 protocol=SMALL)
         submission.write(root / "submissions" / f"{site.slug(name)}.json", data, protocol=SMALL)
+    # random verified, the (better-scoring) hostile oracle not: the page ranks them in separate groups
+    problems, record = board.verify(root / "submissions" / "random.json", "random", root, protocol=SMALL, progress=False)
+    assert problems == [] and record is not None
     site.build(root, SMALL)
     handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(root))
     handler.log_message = lambda *a, **k: None
@@ -89,8 +92,13 @@ def test_page_in_chromium(served, browser):
     for env_id in hostile["results"]:
         for split in ("train", "test", "train-syn", "test-syn"):
             table = browser.find_element(By.ID, f"board-{site.slug(env_id)}-{split}")
-            rows = table.find_elements(By.CSS_SELECTOR, "tbody tr")
+            rows = table.find_elements(By.CSS_SELECTOR, "tbody tr[data-entry]")
             assert len(rows) == 2
+            # verified first, whatever the scores; the other in its own, labelled group
+            assert [r.get_attribute("data-entry") for r in rows] == ["random", site.slug(HOSTILE)]
+            labels = [g.text for g in table.find_elements(By.CSS_SELECTOR, "tbody tr.group th")]
+            assert len(labels) == 2 and labels[0].startswith("Verified") and labels[1].startswith("Not verified")
+            assert table.find_element(By.CSS_SELECTOR, "tbody.unverified tr[data-entry]").is_displayed()
             by_name = {r.find_element(By.CSS_SELECTOR, "td.agent").text.split("\n")[0].replace("privileged", ""): r for r in rows}
             assert HOSTILE in by_name  # shown as text, exactly as submitted
             for name, entry in ((HOSTILE, hostile), ("random", entries["random"].data)):
@@ -99,8 +107,7 @@ def test_page_in_chromium(served, browser):
                 assert row.find_element(By.CSS_SELECTOR, "td.success").text == f"{agg['success_iqm']:.3f}"
                 assert row.find_element(By.CSS_SELECTOR, "td.csr").text == f"{agg['csr_area_iqm']:.3f}"
                 assert row.find_element(By.CSS_SELECTOR, "td.length").text == f"{agg['mean_length']:.2f}"
-            ranks = [float(r.find_element(By.CSS_SELECTOR, "td.success").get_attribute("data-value")) for r in rows]
-            assert ranks == sorted(ranks, reverse=True)
+            assert [r.find_element(By.CSS_SELECTOR, "td.rank").text for r in rows] == ["1", "1"]  # ranked within each group
     # No element came from a submission's markup.
     assert browser.find_elements(By.CSS_SELECTOR, "table img, table script, script") == []
     link = browser.find_element(By.CSS_SELECTOR, "td.agent a")

@@ -18,8 +18,10 @@ ids and not from submissions, agent names in pictures are drawn as plain
 text (no mathtext), and the page carries a Content-Security-Policy that
 allows no script at all (it needs none).
 
-Ranking: success-rate IQM, then CSR-area IQM (faster successes first), then
-agent name.
+Ranking: entries verified for every training seed first, then the rest in a
+group of their own, clearly labelled (a forged file that adds up must not
+outrank a reproduced one); within a group, success-rate IQM, then CSR-area
+IQM (faster successes first), then agent name.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ import html
 import json
 import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -60,6 +62,10 @@ table.board caption { text-align: left; font-weight: 600; padding: .3rem 0; }
 table.board th, table.board td { border-bottom: 1px solid #e5e5e5; padding: .3rem .5rem; text-align: right; vertical-align: top; }
 table.board th.agent, table.board td.agent { text-align: left; }
 table.board tbody tr:nth-child(odd) { background: #fafafa; }
+table.board tr.group th { text-align: left; font-weight: 600; font-size: .85rem; padding-top: .6rem; background: #eef6f0; }
+table.board tbody.unverified tr.group th { background: #fdf1e1; color: #7a4b00; }
+table.board tbody.unverified td.rank::before { content: "("; }
+table.board tbody.unverified td.rank::after { content: ")"; }
 .authors { color: #666; font-size: .82rem; }
 .badge { background: #fde7c8; border-radius: .3rem; font-size: .75rem; padding: 0 .3rem; margin-left: .3rem; }
 td.interval, td.date, td.frames { white-space: nowrap; }
@@ -80,6 +86,11 @@ class Entry:
     data: dict[str, Any]
     sha256: str
     verified_seeds: tuple[int, ...]
+
+    @property
+    def verified(self) -> bool:
+        """Whether ``verify`` reproduced every training seed's outcomes (only then it ranks with the verified)."""
+        return set(self.data["metadata"]["training_seeds"]) <= set(self.verified_seeds)
 
 
 def slug(text: str) -> str:
@@ -136,13 +147,40 @@ def _env_order(entries: Sequence[Entry]) -> list[str]:
 
 
 def _ranked(entries: Sequence[Entry], env_id: str, split: str) -> list[Entry]:
+    """Entries of ``env_id`` in rank order: the verified first, then the rest, each by success, CSR area, name."""
     have = [e for e in entries if env_id in e.data["results"]]
 
     def key(e: Entry):
         agg = e.data["results"][env_id]["splits"][split]["aggregate"]
-        return (-agg["success_iqm"], -agg["csr_area_iqm"], e.data["metadata"]["agent"].lower())
+        return (not e.verified, -agg["success_iqm"], -agg["csr_area_iqm"], e.data["metadata"]["agent"].lower())
 
     return sorted(have, key=key)
+
+
+#: The two groups of every table, in rank order, and their labels on the page.
+GROUPS = {
+    "verified": "Verified: every training seed's outcomes reproduced by langgoal leaderboard verify",
+    "unverified": "Not verified: outcomes (of some or all training seeds) not reproduced by langgoal leaderboard verify, "
+                  "so unchecked; ranked apart, below every verified entry",
+}
+
+
+def _grouped_body(ranked: Sequence[Entry], columns: int, row: Callable[[int, Entry], str]) -> str:
+    """Table bodies, one per non-empty group (verified, then not), ranks counted within each group.
+
+    An unverified entry never outranks a verified one: its numbers may be anything the
+    validator cannot refute (an all-success file with recomputed aggregates passes it).
+    """
+    groups = {g: [e for e in ranked if e.verified == (g == "verified")] for g in GROUPS}
+    labelled = bool(groups["unverified"])  # a board whose every entry is verified needs no labels
+    out = []
+    for group, members in groups.items():
+        if not members:
+            continue
+        label = (f'<tr class="group"><th colspan="{columns}" scope="rowgroup">{_e(GROUPS[group])}</th></tr>'
+                 if labelled else "")
+        out.append(f'<tbody class="{group}">{label}' + "".join(row(i + 1, e) for i, e in enumerate(members)) + "</tbody>")
+    return "".join(out)
 
 
 def _row(rank: int, entry: Entry, env_id: str, split: str) -> str:
@@ -183,13 +221,13 @@ def _row(rank: int, entry: Entry, env_id: str, split: str) -> str:
 
 
 def _table(entries: Sequence[Entry], env_id: str, split: str) -> str:
-    rows = "".join(_row(i + 1, e, env_id, split) for i, e in enumerate(_ranked(entries, env_id, split)))
+    body = _grouped_body(_ranked(entries, env_id, split), 12, lambda rank, e: _row(rank, e, env_id, split))
     return (
         f'<table class="board" id="board-{slug(env_id)}-{split}" data-env="{_e(env_id)}" data-split="{split}">'
         f"<caption>{_e(SPLIT_TITLES[split])}</caption>"
         '<thead><tr><th>#</th><th class="agent">Agent</th><th>Verified</th><th>Success (IQM)</th>'
         "<th>95% interval</th><th>CSR area</th><th>Mean length</th><th>Seeds</th><th>Training frames</th>"
-        f"<th>Advice</th><th>Encoder</th><th>Date</th></tr></thead><tbody>{rows}</tbody></table>"
+        f"<th>Advice</th><th>Encoder</th><th>Date</th></tr></thead>{body}</table>"
     )
 
 
@@ -204,18 +242,22 @@ def _suite_table(entries: Sequence[Entry], fam: str, env_ids: Sequence[str], spl
         scores = np.array([[run["summary"]["success_rate"] for run in res[e]["splits"][split]["runs"]] for e in env_ids]).T
         point, lo, hi = metrics.iqm_interval(scores)
         rows.append((point, entry, lo, hi, scores.shape[0]))
-    rows.sort(key=lambda r: (-r[0], r[1].data["metadata"]["agent"].lower()))
-    body = "".join(
-        f'<tr data-agent="{_e(e.data["metadata"]["agent"])}"><td class="rank">{i + 1}</td>'
-        f'<td class="agent">{_e(e.data["metadata"]["agent"])}</td>'
-        f'<td class="success" data-value="{p!r}">{_fmt(p)}</td>'
-        f'<td class="interval">{f"[{_fmt(lo)}, {_fmt(hi)}]" if n >= 2 else "&mdash; (one seed)"}</td><td class="seeds">{n}</td></tr>'
-        for i, (p, e, lo, hi, n) in enumerate(rows)
-    )
+    rows.sort(key=lambda r: (not r[1].verified, -r[0], r[1].data["metadata"]["agent"].lower()))
+    by_entry = {id(r[1]): r for r in rows}
+
+    def row(rank: int, e: Entry) -> str:
+        p, _, lo, hi, n = by_entry[id(e)]
+        return (f'<tr data-agent="{_e(e.data["metadata"]["agent"])}" data-entry="{_e(e.name)}"><td class="rank">{rank}</td>'
+                f'<td class="agent">{_e(e.data["metadata"]["agent"])}</td>'
+                f'<td class="success" data-value="{p!r}">{_fmt(p)}</td>'
+                f'<td class="interval">{f"[{_fmt(lo)}, {_fmt(hi)}]" if n >= 2 else "&mdash; (one seed)"}</td>'
+                f'<td class="seeds">{n}</td></tr>')
+
+    body = _grouped_body([r[1] for r in rows], 5, row)
     return (
         f'<table class="board suite" id="suite-{fam}-{split}" data-split="{split}"><caption>{_e(SPLIT_TITLES[split])}</caption>'
         '<thead><tr><th>#</th><th class="agent">Agent</th><th>Success (IQM over seeds &times; envs)</th>'
-        f"<th>95% stratified-bootstrap interval</th><th>Seeds</th></tr></thead><tbody>{body}</tbody></table>"
+        f"<th>95% stratified-bootstrap interval</th><th>Seeds</th></tr></thead>{body}</table>"
     )
 
 
@@ -392,8 +434,10 @@ def _render(entries: Sequence[Entry], out: Path, protocol: Protocol) -> None:
         f'<p class="protocol">{_e(protocol.describe())}</p>'
         "<p>Intervals: with two or more training seeds, the 95% stratified-bootstrap interval of the IQM; with one, "
         "the 95% Wilson interval over its episodes. &#10003; = outcomes reproduced by <code>langgoal leaderboard "
-        "verify</code>. <em>privileged</em> = the agent uses more than the observation (the reference oracle plans "
-        f"with the env's rules). {len(entries)} submission(s).</p>"
+        "verify</code>; entries not verified for every training seed are ranked apart, below the verified ones "
+        "(the validator checks that a file adds up, not that an agent produced it). <em>privileged</em> = the agent "
+        "takes the env (<code>bind</code>) or reads more than the observation (the reference oracle plans with the "
+        f"env's rules). {len(entries)} submission(s).</p>"
         f"<nav>{nav}</nav></header>{body}"
         '<footer>Built by <code>langgoal leaderboard build</code> from <code>leaderboard/submissions/</code>; '
         "format: <code>submission.schema.json</code>.</footer></body></html>\n"
