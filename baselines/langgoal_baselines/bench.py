@@ -1,6 +1,8 @@
-"""Training-speed benchmark: frames/s of the whole ACTRCE-DQN loop, next to references measured in the same run.
+"""Training-speed benchmark: frames/s of the whole ACTRCE-DQN or A3C loop, next to references measured in the same run.
 
     python -m langgoal_baselines.bench --frames 60000 --threads 2 --train-every 32
+    python -m langgoal_baselines.bench --algo a3c --workers 2 --frames 60000
+    python -m langgoal_baselines.bench --algo a3c --env LangGoal/Doom-Easy-v0 --frame 84x150 --frames 6000
 
 Prints, for the same machine and moment: the batched env alone (random
 actions), the loop without gradient steps (acting, recording, relabelling,
@@ -8,6 +10,13 @@ buffer writes), and the full training loop (everything: acting, relabelling,
 learning, logging, evaluation off), each in frames/s; and the milliseconds of
 one gradient step alone (Double-DQN loss, backward, Adam) on a minibatch of
 the env's own observations, which bounds the full loop's rate.
+
+``--algo a3c``: the env alone is one single env per worker process (random
+actions, all workers at once), the loop without learning is
+:func:`langgoal_baselines.a3c.train` with ``learn=False`` (acting with the
+net, sampling, counting; no loss or update), the full loop is training, and
+the step cost is one update on a full rollout (loss on ``rollout`` frames,
+backward, clip, optimizer step on the shared parameters, one thread).
 """
 
 from __future__ import annotations
@@ -20,6 +29,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
+from langgoal_baselines import a3c
 from langgoal_baselines.dqn import Config, build_learner, dqn_loss, train
 
 
@@ -73,24 +83,112 @@ def gradient_step_ms(env_id: str, threads: int, batch_size: int, steps: int = 10
 
 
 def loop(env_id: str, frames: int, threads: int, learn: bool, **overrides) -> tuple[float, float]:
-    """Frames/s of :func:`langgoal_baselines.dqn.train` (with or without gradient steps): (steady, whole run).
+    """Frames/s of :func:`langgoal_baselines.dqn.train` (with or without gradient steps): (steady, whole run)."""
+    cfg = Config(env_id=env_id, total_frames=frames, eval_every=10**12, checkpoint_every=10**12, log_every=max(1, frames // 10),
+                 threads=threads, learning_starts=0 if learn else 10**12, **overrides)
+    return timed_run(train, cfg)
+
+
+def timed_run(train_fn, cfg) -> tuple[float, float]:
+    """``(steady, whole run)`` frames/s of one training run in a temporary folder.
 
     ``steady`` is read from the run's own progress log between its first and
     last rows (a tenth of the frames apart), so it leaves out what a long run
-    pays once: imports, the first and last evaluations, the final checkpoint.
-    ``whole run`` includes them.
+    pays once: imports, worker start-up, the first and last evaluations, the
+    final checkpoint. ``whole run`` includes them.
     """
-    cfg = Config(env_id=env_id, total_frames=frames, eval_every=10**12, checkpoint_every=10**12, log_every=max(1, frames // 10),
-                 threads=threads, learning_starts=0 if learn else 10**12, **overrides)
     with tempfile.TemporaryDirectory() as d:
         start = time.perf_counter()
-        summary = train(cfg, d, progress=False)
+        summary = train_fn(cfg, d, progress=False)
         whole = summary["frames"] / (time.perf_counter() - start)
         with open(f"{d}/progress.csv") as f:
             rows = list(csv.DictReader(f))
     first, last = rows[0], rows[-1]
     steady = (int(last["frame"]) - int(first["frame"])) / max(float(last["wall"]) - float(first["wall"]), 1e-9)
     return steady, whole
+
+
+def _env_alone(env_id: str, steps: int, seed: int) -> float:
+    """Frames/s of one single env with random actions (one A3C worker's env)."""
+    env = gym.make(env_id)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    n = int(env.action_space.n)
+    start = time.perf_counter()
+    for _ in range(steps):
+        _, _, term, trunc, _ = env.step(int(rng.integers(n)))
+        if term or trunc:
+            env.reset()
+    rate = steps / (time.perf_counter() - start)
+    env.close()
+    return rate
+
+
+def envs_alone(env_id: str, frames: int, workers: int) -> float:
+    """Frames/s of ``workers`` processes each stepping its own env at once (the sum of their rates)."""
+    import torch.multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(workers) as pool:
+        return float(sum(pool.starmap(_env_alone, [(env_id, frames // workers, k) for k in range(workers)])))
+
+
+def a3c_update_ms(cfg: a3c.Config, steps: int = 50) -> float:
+    """Milliseconds of one A3C update on a full rollout (loss, backward, clip, optimizer step), one thread."""
+    import copy
+
+    import torch
+
+    torch.set_num_threads(1)
+    net, table = a3c.build_network(cfg.env_id, cfg.encoder, **a3c.net_options(cfg))
+    shared = copy.deepcopy(net)
+    optimizer = a3c.make_optimizer(cfg, shared, a3c.shared_optimizer_state(cfg, shared))
+    env = gym.make(cfg.env_id)
+    obs, _ = env.reset(seed=0)
+    env.close()
+    image, history = a3c.obs_tensors(a3c.batch_of_one(obs))
+    n = cfg.rollout
+    images = image.expand(n, *image.shape[1:]).contiguous()
+    histories = None if history is None else history.expand(n, *history.shape[1:]).contiguous()
+    ids = torch.as_tensor(table.ids([obs["mission"]])).expand(n)
+
+    def update() -> None:
+        net.load_state_dict(shared.state_dict())
+        goal = net.encoder(ids)
+        if net.recurrent:
+            seq = net.unroll(images[:, None], goal, torch.zeros(n, 1, dtype=torch.bool))
+            out = a3c.PolicyValue(seq.logits[:, 0], seq.value[:, 0])
+        else:
+            out = net(images, goal, histories)
+        loss, _ = a3c.a3c_loss(out, torch.zeros(n, dtype=torch.long), [0.0] * n, 0.0, cfg)
+        net.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
+        for p, mine in zip(shared.parameters(), net.parameters()):
+            p.grad = mine.grad
+        optimizer.step()
+
+    for _ in range(5):
+        update()
+    start = time.perf_counter()
+    for _ in range(steps):
+        update()
+    return (time.perf_counter() - start) / steps * 1e3
+
+
+def main_a3c(args: argparse.Namespace) -> int:
+    """The ``--algo a3c`` bench (see the module docstring)."""
+    base = dict(env_id=args.env, total_frames=args.frames, workers=args.workers, frame=args.frame, eval_every=10**12,
+                eval_episodes=min(16, a3c.Config.eval_episodes), checkpoint_every=10**12, log_every=max(1, args.frames // 10))
+    print(f"{args.env}, A3C, {args.frames} frames, {args.workers} workers (one thread each), rollout {a3c.Config.rollout}"
+          + (f", frames shrunk to {args.frame}" if args.frame else ""))
+    print(f"env alone, one per worker (random actions): {envs_alone(args.env, args.frames, args.workers):>10,.0f} frames/s")
+    print("                                    steady frames/s  (whole run, start-up included)")
+    for name, learn in (("loop without learning:", False), ("full A3C training loop:", True)):
+        steady, whole = timed_run(a3c.train, a3c.Config(**base, learn=learn))
+        print(f"{name:<36}{steady:>10,.0f}       ({whole:,.0f})")
+    ms = a3c_update_ms(a3c.Config(**base))
+    print(f"one update alone, rollout of {a3c.Config.rollout}: {ms:>7.1f} ms")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -100,7 +198,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--train-every", type=int, default=Config.train_every)
     p.add_argument("--teacher-k", type=int, default=Config.teacher_k, help="advice per teacher and episode (0 = every description)")
+    p.add_argument("--algo", default="actrce", choices=("actrce", "a3c"), help="which training loop")
+    p.add_argument("--workers", type=int, default=a3c.Config().workers, help="A3C worker processes (default: the CPU count)")
+    p.add_argument("--frame", default="", help="A3C on Doom: HxW frames shrunk to in the agent (default: full)")
     args = p.parse_args(argv)
+    if args.algo == "a3c":
+        return main_a3c(args)
     print(f"{args.env}, {args.frames} frames, torch threads {args.threads}, train every {args.train_every} frames, "
           f"teacher k {args.teacher_k}")
     print(f"batched env alone (random actions): {env_only(args.env, args.frames):>10,.0f} frames/s")

@@ -1,16 +1,18 @@
-"""``langgoal-train``: train ACTRCE-DQN or DQN on a LangGoal env.
+"""``langgoal-train``: train ACTRCE-DQN, DQN or GA-A3C on a LangGoal env.
 
 Examples::
 
     langgoal-train --env LangGoal/KGW-Single-v0 --algo actrce --encoder gru --frames 2000000 --seed 0
+    langgoal-train --env LangGoal/KGW-Single-v0 --algo a3c --workers 2 --frames 2000000 --seed 0
     langgoal-train --run-dir runs/kgw-single-actrce-gru-s0 --resume --frames 3000000
 
 Writes to ``--run-dir`` (default ``runs/{env}-{algo}-{encoder}-s{seed}``):
 ``progress.csv`` and ``eval.csv`` (and TensorBoard events under ``tb/``),
 ``checkpoint.pt`` (every ``--checkpoint-every`` frames; ``--resume`` goes on
-from it), ``agent.pt`` (the final agent), ``curve.png`` (the learning curve),
-``summary.json`` and, when the evaluation protocol is installed, a
-leaderboard submission file.
+from it, with the algorithm the run was started with), ``agent.pt`` (the
+final agent), ``curve.png`` (the learning curve), ``summary.json`` and, when
+the evaluation protocol is installed, a leaderboard submission file.
+The flags after ``--algo`` are that algorithm's (``langgoal-train --algo a3c -h``).
 """
 
 from __future__ import annotations
@@ -18,52 +20,80 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import asdict
 from pathlib import Path
 
+from langgoal_baselines import a3c, dqn
 from langgoal_baselines.checkpoints import CheckpointError
 from langgoal_baselines.dqn import ALGOS, Config, train
 from langgoal_baselines.encoders import ENCODERS
 
-
-#: Config fields exposed as ``--flag`` options with their defaults.
+#: DQN Config fields exposed as ``--flag`` options with their defaults.
 TUNED = ("learning_rate", "buffer_size", "batch_size", "gamma", "train_every", "target_sync_frames", "learning_starts",
          "eps_frames", "teacher_k", "discouraging_k", "eval_every", "eval_episodes", "log_every", "checkpoint_every", "threads",
          "num_envs")
+#: A3C Config fields exposed as ``--flag`` options.
+A3C_TUNED = ("workers", "learning_rate", "optimizer", "gamma", "gae_tau", "rollout", "entropy_coef", "value_coef", "grad_clip",
+             "frame", "eval_every", "eval_episodes", "log_every", "checkpoint_every")
+NOTES = {"teacher_k": "advice per episode from each teacher of achieved goals, 0 = all; KGW-Compose uses 0. ",
+         "discouraging_k": "advice per episode from the discouraging teacher, 0 = all. ",
+         "workers": "Hogwild worker processes, one compute thread each; default: the CPU count. ",
+         "optimizer": "adam (shared state) or sgd (Chaplot et al.'s code). ",
+         "value_coef": "weight of the summed squared value error (their code: 0.25). ",
+         "frame": "Doom: HxW the agent shrinks frames to in its forward pass, e.g. 84x150; empty = full frame. "}
 
 
-def parser() -> argparse.ArgumentParser:
-    d = Config()
-    p = argparse.ArgumentParser(prog="langgoal-train", description="Train ACTRCE-DQN / DQN on a LangGoal env.")
+def parser(algo: str = Config.algo) -> argparse.ArgumentParser:
+    """The flags of ``algo`` (DQN's teacher groups or ``a3c``)."""
+    module = a3c if algo == "a3c" else dqn
+    d = module.Config()
+    p = argparse.ArgumentParser(prog="langgoal-train", description="Train ACTRCE-DQN / DQN / GA-A3C on a LangGoal env.")
     p.add_argument("--env", default=d.env_id, help="registered env id (default %(default)s)")
-    p.add_argument("--algo", default=d.algo, choices=tuple(ALGOS), help="teacher group, or dqn for none")
+    p.add_argument("--algo", default=algo, choices=(*ALGOS, "a3c"), help="a DQN teacher group, dqn for none, or a3c")
     p.add_argument("--encoder", default=d.encoder, choices=ENCODERS, help="goal encoder")
     p.add_argument("--frames", type=int, default=d.total_frames, help="total training frames")
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--run-dir", default=None, help="output folder (default runs/{env}-{algo}-{encoder}-s{seed})")
     p.add_argument("--resume", action="store_true", help="go on from RUN_DIR/checkpoint.pt")
-    p.add_argument("--advice-fraction", type=float, default=d.advice_fraction, help="advice only in this first fraction of frames")
+    if module is dqn:
+        p.add_argument("--advice-fraction", type=float, default=d.advice_fraction, help="advice only in this first fraction of frames")
     p.add_argument("--init-from", default="", help="start from the weights of this agent.pt/checkpoint.pt (pre-training)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-submission", action="store_true", help="skip the final protocol evaluation and submission file")
-    for name in TUNED:
+    for name in (A3C_TUNED if module is a3c else TUNED):
         value = getattr(d, name)
-        note = {"teacher_k": "advice per episode from each teacher of achieved goals, 0 = all; KGW-Compose uses 0. ",
-                "discouraging_k": "advice per episode from the discouraging teacher, 0 = all. "}.get(name, "")
-        p.add_argument("--" + name.replace("_", "-"), type=type(value), default=value, help=f"{note}(default {value})")
+        choices = a3c.OPTIMIZERS if name == "optimizer" else None
+        p.add_argument("--" + name.replace("_", "-"), type=type(value), default=value, choices=choices,
+                       help=f"{NOTES.get(name, '')}(default {value})")
     return p
 
 
+def algo_of(argv: list[str]) -> str:
+    """The algorithm a command line trains: ``--algo``, else on ``--resume`` the run folder's, else the default."""
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--algo", default=None)
+    pre.add_argument("--run-dir", default=None)
+    pre.add_argument("--resume", action="store_true")
+    known, _ = pre.parse_known_args(argv)
+    if known.algo:
+        return known.algo
+    saved = Path(known.run_dir or "") / "config.json"
+    if known.resume and known.run_dir and saved.is_file():
+        return json.loads(saved.read_text()).get("algo", Config.algo)
+    return Config.algo
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
-    cfg = Config(
-        env_id=args.env, algo=args.algo, encoder=args.encoder, total_frames=args.frames, seed=args.seed,
-        advice_fraction=args.advice_fraction, init_from=args.init_from,
-        **{k: getattr(args, k) for k in TUNED},
-    )
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = parser(algo_of(argv)).parse_args(argv)
+    common = dict(env_id=args.env, algo=args.algo, encoder=args.encoder, total_frames=args.frames, seed=args.seed,
+                  init_from=args.init_from)
+    if args.algo == "a3c":
+        cfg, run = a3c.Config(**common, **{k: getattr(args, k) for k in A3C_TUNED}), a3c.train
+    else:
+        cfg, run = Config(**common, advice_fraction=args.advice_fraction, **{k: getattr(args, k) for k in TUNED}), train
     run_dir = Path(args.run_dir or f"runs/{cfg.env_id.split('/')[-1]}-{cfg.algo}-{cfg.encoder}-s{cfg.seed}")
     try:
-        summary = train(cfg, run_dir, resume=args.resume, progress=not args.no_progress)
+        summary = run(cfg, run_dir, resume=args.resume, progress=not args.no_progress)
     except (CheckpointError, FileNotFoundError) as e:  # a bad --resume / --init-from file: say so, no traceback
         print(f"langgoal-train: error: {e}", file=sys.stderr)
         return 2

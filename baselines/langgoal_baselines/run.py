@@ -153,7 +153,8 @@ class Run:
 
     def evaluate(self, agent: Any) -> EvalResult:
         """The training-time MT monitor on ``agent`` (greedy, ``eval_episodes`` fixed episodes), logged."""
-        result = evaluate_split(agent, self.cfg.env_id, "train", self.cfg.eval_episodes)
+        episodes = self.cfg.eval_episodes
+        result = evaluate_split(agent, self.cfg.env_id, "train", episodes, num_envs=min(16, episodes))
         c = self.counters
         c["last_eval"], c["last_eval_frame"] = result.success, c["frame"]
         self.eval_log.write({"frame": c["frame"], "wall": round(self.wall, 1), **asdict(result)})

@@ -23,7 +23,10 @@ from langgoal_baselines.agent import QAgent, load_agent
 from langgoal_baselines.encoders import UnseenInstructionError
 from langgoal_baselines.plots import curve_points
 
-AGENT_NAMES = {"actrce": "ACTRCE-DQN", "actrce-minus": "ACTRCE-minus DQN", "pessimistic": "Pessimistic-DQN", "dqn": "DQN"}
+AGENT_NAMES = {"actrce": "ACTRCE-DQN", "actrce-minus": "ACTRCE-minus DQN", "pessimistic": "Pessimistic-DQN", "dqn": "DQN",
+               "a3c": "GA-A3C"}
+#: Algorithms that take no advice (their submissions have no advice budget).
+NO_ADVICE = ("dqn", "a3c")
 
 
 class RunAgents:
@@ -64,9 +67,9 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     configs = [json.loads((r / "config.json").read_text()) for r in runs]
     first = configs[0]
     for cfg in configs[1:]:
-        for key in ("env_id", "algo", "encoder", "advice_fraction"):
-            if cfg[key] != first[key]:
-                raise ValueError(f"runs differ in {key}: {first[key]!r} vs {cfg[key]!r}; one submission holds one agent")
+        for key in ("env_id", "algo", "encoder", "advice_fraction", "frame"):
+            if cfg.get(key) != first.get(key):
+                raise ValueError(f"runs differ in {key}: {first.get(key)!r} vs {cfg.get(key)!r}; one submission holds one agent")
     pre = [pretraining(c) for c in configs]
     if any((p or {}).get("algo") != (pre[0] or {}).get("algo") for p in pre[1:]):
         raise ValueError(f"runs differ in pre-training: {pre}; one submission holds one agent")
@@ -74,10 +77,12 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     summaries = [json.loads((r / "summary.json").read_text()) for r in runs]
     frames = min(s["frames"] for s in summaries)
     env_id, algo, encoder = first["env_id"], first["algo"], first["encoder"]
-    budget = None if algo == "dqn" else float(first["advice_fraction"])
+    budget = None if algo in NO_ADVICE else float(first["advice_fraction"])
     # One submission per env and agent: the env (and an advice budget under 1, and pre-training)
     # is part of the name, so entries never collide.
     partial = f", advice {budget:g}" if budget is not None and budget < 1.0 else ""
+    if first.get("frame"):
+        partial += f", {first['frame']} frames"  # the agent's own frame size is part of what it is
     if pre[0]:
         partial += f", after {pre[0]['algo']}"  # pre-training (the description says more)
     name = f"{AGENT_NAMES[algo]} ({encoder}, {env_id.split('/')[-1]}{partial})"
@@ -85,6 +90,8 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     meta = {
         "agent": name,
         "description": f"langgoal_baselines {algo}/{encoder}, {frames:,} frames, langgoal-train defaults"
+                       + (f", {first['workers']} workers" if algo == "a3c" else "")
+                       + (f", frames shrunk to {first['frame']} in the agent" if first.get("frame") else "")
                        + (f", advice in the first {budget:g} of frames" if budget is not None else "")
                        + (f", started from {pre_frames:,} frames of {pre[0]['algo']} pre-training (counted in training_frames)"
                           if pre[0] else ""),
