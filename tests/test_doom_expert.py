@@ -7,28 +7,17 @@ import pytest
 
 import langgoal_envs
 from langgoal_envs.agents import oracle
-from langgoal_envs.doom.expert import DoomExpert
+from langgoal_envs.doom.env import MAX_STEPS
+from langgoal_envs.doom.expert import DoomExpert, success
 
 EPISODES = 100
 
 
 @pytest.mark.parametrize("env_id", tuple(langgoal_envs.DOOM_ENVS))
 def test_expert_succeeds_on_95_percent(env_id):
-    env = gym.make(env_id)
-    expert = DoomExpert().bind(env)
-    successes, lengths = 0, []
-    for seed in range(EPISODES):
-        obs, info = env.reset(seed=10_000 + seed)
-        expert.reset()
-        while True:
-            obs, reward, terminated, truncated, info = env.step(expert.act(obs))
-            if terminated or truncated:
-                break
-        successes += info["success"]
-        lengths.append(info["step"])
-    env.close()
+    successes, longest = success(env_id, EPISODES, first_seed=10_000)
     assert successes / EPISODES >= 0.95, f"{env_id}: {successes}/{EPISODES}"
-    assert max(lengths) <= env.unwrapped.max_steps
+    assert longest <= MAX_STEPS[gym.spec(env_id).kwargs.get("variant", "single")]
 
 
 def test_expert_refuses_other_envs_and_unbound_use():

@@ -10,17 +10,20 @@ agent::
     action = expert.act(obs)
 
 Plan: go for the target not yet reached whose order of legs is cheapest
-(compositions: either part first). If the straight path would touch another
+(compositions: either part first), heading for a solid target's nearest
+face middle (only there is it within the 40-unit reach distance) or a
+pickup's reach circle. If the straight path would touch another
 object's reach square (with a margin) or a reached solid object, follow the
 cheapest clear path (walking plus turning, in steps) of the visibility graph
 over those squares' corners, narrowing the margin only when it closes every
 passage. Control: a lookahead through an exact model of Doom's walking
 physics (friction 0.90625 and thrust 0.78125 per tic, measured) picks the
-action whose simulated path, momentum included, touches no other object and
-gets closest to the next corner or the target; when the agent is stuck
-turning on the spot it considers "turn k times, then walk" instead.
-Measured success on 100 episodes (seeds 10000-10099): Easy 100%, Medium 99%,
-Hard 97%, Hard7 96%, Compose 100% (``tests/test_doom_expert.py``).
+action whose simulated steps, momentum included, end within reach of no
+other object and get closest to the next corner or the target; when the
+agent is stuck turning on the spot it considers "turn k times, then walk"
+instead. Success (``python -m langgoal_envs.doom.expert``, 100 episodes,
+seeds 10000-10099, the rooms of the original's rules): see the README's
+ViZDoom section; ``tests/test_doom_expert.py`` requires >= 95% on every env.
 """
 
 from __future__ import annotations
@@ -233,12 +236,17 @@ class DoomExpert:
         """Simulate Doom's walking physics tic by tic: visited points and the end state.
 
         Walls and solid objects stop the velocity component that would enter
-        them (a simple version of Doom's sliding).
+        them; a move into a solid object falls back to the move along y alone,
+        then along x alone, as Doom's does.
         """
         core = self.env.unwrapped
         turn = TURN_DEGREES_PER_TIC
         lo, hi = PLAYER_RADIUS, core.room_side - PLAYER_RADIUS
         solids = self._solids
+
+        def blocked(px: float, py: float) -> bool:
+            return any(abs(px - ox) < h and abs(py - oy) < h for ox, oy, h in solids)
+
         points = []
         for a in actions:
             for _ in range(core.tics):
@@ -250,14 +258,14 @@ class DoomExpert:
                     r = math.radians(heading)
                     vx, vy = vx + THRUST * math.cos(r), vy + THRUST * math.sin(r)
                 nx, ny = x + vx, y + vy
-                for ox, oy, h in solids:
-                    if abs(nx - ox) < h and abs(ny - oy) < h:
-                        if not (abs(nx - ox) < h and abs(y - oy) < h):
-                            ny, vy = y, 0.0
-                        elif not (abs(x - ox) < h and abs(ny - oy) < h):
-                            nx, vx = x, 0.0
-                        else:
-                            nx, ny, vx, vy = x, y, 0.0, 0.0
+                if blocked(nx, ny):
+                    # Doom's fallback when a thing blocks the move: the move along y alone, else along x alone.
+                    if not blocked(x, ny):
+                        nx, vx = x, 0.0
+                    elif not blocked(nx, y):
+                        ny, vy = y, 0.0
+                    else:
+                        nx, ny, vx, vy = x, y, 0.0, 0.0
                 if not lo <= nx <= hi:
                     nx, vx = min(max(nx, lo), hi), 0.0
                 if not lo <= ny <= hi:
@@ -340,3 +348,48 @@ class DoomExpert:
 def _angle_diff(a: float, b: float) -> float:
     """a - b wrapped to (-180, 180] degrees."""
     return (a - b + 180.0) % 360.0 - 180.0
+
+
+def success(env_id: str, episodes: int = 100, first_seed: int = 10_000) -> tuple[int, int]:
+    """(episodes the expert completes, longest episode in steps) over seeds ``first_seed ...``."""
+    import langgoal_envs  # noqa: F401  (registers the ids)
+
+    env = gym.make(env_id)
+    expert = DoomExpert().bind(env)
+    successes, longest = 0, 0
+    try:
+        for seed in range(first_seed, first_seed + episodes):
+            obs, info = env.reset(seed=seed)
+            expert.reset()
+            while True:
+                obs, _, terminated, truncated, info = env.step(expert.act(obs))
+                if terminated or truncated:
+                    break
+            successes += bool(info["success"])
+            longest = max(longest, int(info["step"]))
+    finally:
+        env.close()
+    return successes, longest
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m langgoal_envs.doom.expert [--episodes N] [--first-seed S] [--envs ID ...]``: success per env."""
+    import argparse
+
+    import langgoal_envs
+
+    parser = argparse.ArgumentParser(prog="python -m langgoal_envs.doom.expert", description="The scripted expert's success.")
+    parser.add_argument("--episodes", type=int, default=100, help="episodes per env (default 100)")
+    parser.add_argument("--first-seed", type=int, default=10_000, help="reset seed of the first episode (default 10000)")
+    parser.add_argument("--envs", nargs="+", default=list(langgoal_envs.DOOM_ENVS), help="env ids (default: every Doom env)")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1 (got {args.episodes})")
+    for env_id in args.envs:
+        won, longest = success(env_id, args.episodes, args.first_seed)
+        print(f"{env_id:<28} {won}/{args.episodes} = {won / args.episodes:.0%}  (longest episode {longest} steps)", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
