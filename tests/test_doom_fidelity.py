@@ -163,3 +163,12 @@ def test_the_room_looks_like_the_original():
         assert env.unwrapped.engine.game.get_episode_start_time() == 10
     finally:
         env.close()
+
+
+def test_the_vanishing_pickup_measurement_runs(capsys):
+    from langgoal_envs.doom import fidelity
+
+    result = fidelity.vanishing_pickups("LangGoal/Doom-Hard-v0", 3, "random")
+    assert result["episodes"] == 3 and 0 <= result["target_lost"] <= result["pickup_lost"] <= result["with_pickup"] <= 1
+    assert fidelity.main(["--episodes", "1", "--envs", "LangGoal/Doom-Easy-v0"]) == 0
+    assert "Doom-Easy-v0" in capsys.readouterr().out

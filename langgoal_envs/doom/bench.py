@@ -7,11 +7,13 @@ shared machine only ever slow a round down):
 
 * ``env``: ``gymnasium.make(id)`` (with Gymnasium's default wrappers) under
   random actions, resetting at episode ends;
-* ``raw``: the same engine configuration (room, 5 or 7 objects, screen mode,
-  tics per action, buttons) driven directly with the same actions:
-  ``make_action(a, tics)`` + ``get_state().screen_buffer`` per step, and a
-  new episode with the objects placed at the same steps as the env's resets;
-  ``env/raw`` is the env's share of the raw rate;
+* ``raw``: the same engine configuration (room, 5 or 7 objects, screen mode
+  400x225, tics per action, buttons) driven directly with the same actions,
+  producing the same frames: ``make_action(a, tics)`` +
+  ``get_state().screen_buffer`` resized to 168x300 (``cv2.INTER_AREA``, as
+  the original) per step, and a new episode with the objects placed at the
+  same steps as the env's resets; ``env/raw`` is the env's share of the raw
+  rate; ``engine``: the same loop without the resize (what the resize costs);
 * ``reset``: mean milliseconds per ``env.reset()``;
 * ``vec x2``: ``make_vec(id, 2, vectorization_mode="vector_entry_point")``
   total env steps/s and its ratio to the single env.
@@ -33,26 +35,31 @@ import numpy as np
 DEFAULT_ENVS = ("LangGoal/Doom-Easy-v0", "LangGoal/Doom-Hard-v0", "LangGoal/Doom-Hard7-v0", "LangGoal/Doom-Compose-v0")
 
 
-def raw_loop(env_id: str, actions: np.ndarray, starts: set[int], seed: int = 0) -> float:
-    """Steps/s of the bare engine with the env's configuration.
+def raw_loop(env_id: str, actions: np.ndarray, starts: set[int], seed: int = 0, resize: bool = True) -> float:
+    """Steps/s of the bare engine with the env's configuration, producing the env's frames (``resize=False``: not).
 
     A room drawn by the env is played with the same ``actions`` and started
     anew (``new_episode`` + placement) at the same steps ``starts`` as the
     env's episodes, so both loops do the same engine work.
     """
+    import cv2
+
     env = gym.make(env_id)
     core = env.unwrapped
     try:
         core.reset(seed=seed)
         room, engine, game = core.room, core.engine, core.engine.game
         buttons, tics = core._buttons, core.tics
+        size = core.frame_shape[::-1]
         layout = [(c, x, y) for c, (x, y) in zip(room.objects, room.positions)]
         t0 = time.perf_counter()
         for t, a in enumerate(actions.tolist()):
             if t in starts:
                 engine.start(layout, room.agent)
             game.make_action(buttons[a], tics)
-            game.get_state().screen_buffer
+            screen = game.get_state().screen_buffer
+            if resize:
+                cv2.resize(screen, size, interpolation=cv2.INTER_AREA)
         return len(actions) / (time.perf_counter() - t0)
     finally:
         env.close()
@@ -124,7 +131,7 @@ def bench(env_id: str, steps: int, rounds: int) -> dict[str, float]:
     """Best-of-rounds figures for one env id."""
     import langgoal_envs  # noqa: F401  (registers the ids)
 
-    best = {"raw": 0.0, "env": 0.0, "reset_ms": float("inf"), "vec2": 0.0}
+    best = {"raw": 0.0, "engine": 0.0, "env": 0.0, "reset_ms": float("inf"), "vec2": 0.0}
     env = gym.make(env_id)
     try:
         for r in range(rounds):
@@ -132,6 +139,7 @@ def bench(env_id: str, steps: int, rounds: int) -> dict[str, float]:
             rate, starts = env_loop(env, actions, seed=r)
             best["env"] = max(best["env"], rate)
             best["raw"] = max(best["raw"], raw_loop(env_id, actions, starts, seed=r))
+            best["engine"] = max(best["engine"], raw_loop(env_id, actions, starts, seed=r, resize=False))
             best["reset_ms"] = min(best["reset_ms"], reset_ms(env, max(50, steps // 10), seed=r))
             best["vec2"] = max(best["vec2"], vector_loop(env_id, 2, steps, seed=r))
     finally:
@@ -159,10 +167,11 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for env_id in tqdm(args.envs, desc="doom bench", unit="env"):
         rows.append((env_id, bench(env_id, args.steps, args.rounds)))
-    print(f"{'env':<28} {'raw steps/s':>12} {'env steps/s':>12} {'env/raw':>8} {'reset ms':>9} {'vec x2 /s':>10} {'vec/env':>8}")
+    print(f"{'env':<28} {'engine /s':>10} {'raw steps/s':>12} {'env steps/s':>12} {'env/raw':>8} {'reset ms':>9} "
+          f"{'vec x2 /s':>10} {'vec/env':>8}")
     for env_id, b in rows:
-        print(f"{env_id:<28} {b['raw']:>12.0f} {b['env']:>12.0f} {b['env'] / b['raw']:>8.1%} {b['reset_ms']:>9.2f} "
-              f"{b['vec2']:>10.0f} {b['vec2'] / b['env']:>7.2f}x")
+        print(f"{env_id:<28} {b['engine']:>10.0f} {b['raw']:>12.0f} {b['env']:>12.0f} {b['env'] / b['raw']:>8.1%} "
+              f"{b['reset_ms']:>9.2f} {b['vec2']:>10.0f} {b['vec2'] / b['env']:>7.2f}x")
     load = f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}"
     print(load)
     if args.plot:
