@@ -214,8 +214,7 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
         self._t = 0
         self._ended = False
         self._success = False
-        frame, pose = self.engine.start([(c, x, y) for c, (x, y) in zip(room.objects, room.positions)], room.agent)
-        self._pos = (float(pose[0]), float(pose[1]))
+        frame, _ = self.engine.start([(c, x, y) for c, (x, y) in zip(room.objects, room.positions)], room.agent)
         return self._observation(frame)
 
     # ------------------------------------------------------------------- step
@@ -227,7 +226,6 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
         frame, pose = self.engine.act(self._buttons[a], self.tics)
         self._t += 1
         x, y = float(pose[0]), float(pose[1])
-        self._pos = (x, y)
         # The original's rule: where the agent stands at the end of the step, within 40 units (Euclidean).
         hits = []
         for i, (ox, oy, reach) in enumerate(self._boxes):
