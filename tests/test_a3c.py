@@ -156,7 +156,8 @@ def a3c_run(tmp_path_factory):
     run = tmp_path_factory.mktemp("a3c") / "run"
     first = a3c.train(a3c.Config(env_id=SINGLE, total_frames=2_000, **TINY), run, progress=False)
     saved = load_checkpoint(run / "checkpoint.pt", required=("config", "counters", "model", "optimizer"))
-    resumed = a3c.train(a3c.Config(env_id=SINGLE, total_frames=3_000, **TINY), run, resume=True, progress=False)
+    # the command line of a resume may leave settings at their defaults: the run's own are used (seed 0 here)
+    resumed = a3c.train(a3c.Config(env_id=SINGLE, total_frames=3_000, seed=7, **TINY), run, resume=True, progress=False)
     return run, first, saved, resumed
 
 
@@ -164,13 +165,16 @@ def test_hogwild_workers_train_the_shared_net_then_resume(a3c_run):
     run, first, saved, resumed = a3c_run
     assert first["frames"] >= 2_000 and first["updates"] > 0 and first["episodes"] > 0 and first["workers"] == 2
     assert saved["counters"]["frame"] == first["frames"] and saved["counters"]["updates"] == first["updates"]
-    # Adam's shared state was stepped by the workers, once per update (lost increments are possible, not more)
-    steps = {float(e["step"]) for e in saved["optimizer"].values()}
-    assert len(steps) == 1 and 0 < steps.pop() <= first["updates"]
-    # the checkpoint's weights are the final agent's, and learning moved them from a fresh net
-    agent = torch.load(run / "agent.pt", weights_only=True)
-    fresh = build_network(SINGLE, "gru", head="actor-critic")[0].state_dict()
+    # Adam's shared state was stepped by the workers, once per update (Hogwild may lose an increment, never add one)
+    steps = [float(e["step"]) for e in saved["optimizer"].values()]
+    assert all(0.5 * first["updates"] < s <= first["updates"] for s in steps), (steps[:3], first["updates"])
     assert saved["metadata"]["net"] == {"head": "actor-critic"}
+    assert load_checkpoint(run / "agent.pt")["metadata"]["seed"] == 0 and json.loads((run / "config.json").read_text())["seed"] == 0
+    # the resumed segment's updates reached the shared weights, and the final agent holds them
+    agent = torch.load(run / "agent.pt", weights_only=True)
+    final = torch.load(run / "checkpoint.pt", weights_only=True)
+    assert all(torch.equal(agent["model"][k], v) for k, v in final["model"].items())
+    assert not torch.equal(agent["model"]["head.actor.weight"], saved["model"]["head.actor.weight"])
     rows = _rows(run / "progress.csv")
     frames = [int(r["frame"]) for r in rows]
     assert frames == sorted(set(frames)), "progress rows duplicated or out of order after the resume"
@@ -179,7 +183,6 @@ def test_hogwild_workers_train_the_shared_net_then_resume(a3c_run):
     after = [r for r in rows if int(r["frame"]) > first["frames"]]
     assert after and int(after[0]["updates"]) > first["updates"], "the resumed run restarted its counters"
     assert resumed["frames"] >= 3_000 and resumed["updates"] > first["updates"]
-    assert not torch.equal(agent["model"]["head.actor.weight"], fresh["head.actor.weight"])
     ev = _rows(run / "eval.csv")
     assert int(ev[0]["frame"]) == 0 and int(ev[-1]["frame"]) == resumed["frames"]
     assert any(p.name.startswith("events.") for p in (run / "tb").iterdir())
@@ -235,3 +238,59 @@ def test_doom_easy_smoke_on_shrunk_frames(tmp_path):
     finally:
         env.close()
     assert np.isfinite(json.loads((run / "summary.json").read_text())["fps"])
+
+
+def test_a3c_entry_point_is_registered_and_names_what_is_shipped():
+    from importlib.metadata import entry_points
+
+    from langgoal_baselines.agent import a3c as a3c_entry
+    from langgoal_baselines.agent import shipped_checkpoint
+
+    assert "a3c" in {ep.name for ep in entry_points(group="langgoal.agents")}
+    try:
+        shipped = shipped_checkpoint(SINGLE, "a3c")
+    except FileNotFoundError as e:  # until an A3C checkpoint ships, the entry point says which ones do
+        with pytest.raises(FileNotFoundError, match="no shipped a3c/gru checkpoint for 'LangGoal/KGW-Single-v0'"):
+            a3c_entry(SINGLE)
+        assert "shipped:" in str(e)
+    else:
+        assert a3c_entry(SINGLE).metadata["algo"] == "a3c" and shipped.exists()
+
+
+@pytest.mark.parametrize("optimizer", ["adam", "sgd"])
+def test_an_update_on_a_rewarded_rollout_makes_its_actions_likelier_in_the_shared_net(optimizer):
+    """The worker's update path: loss on the local copy, gradient onto the shared parameters, shared Adam state."""
+    import copy
+
+    cfg = a3c.Config(optimizer=optimizer, workers=1)
+    torch.manual_seed(0)
+    shared_net, table = build_network(SINGLE, "gru", head="actor-critic")
+    shared_net.share_memory()
+    opt_state = a3c.shared_optimizer_state(cfg, shared_net)
+    params = {n: p.data for n, p in shared_net.named_parameters()}
+    # a worker's view: its own copy, and a net whose parameters are the shared tensors
+    local = copy.deepcopy(shared_net)
+    model = copy.deepcopy(shared_net)
+    for name, p in model.named_parameters():
+        p.data = params[name]
+    opt = a3c.make_optimizer(cfg, model, opt_state)
+    env = gym.make(SINGLE)
+    obs, _ = env.reset(seed=3)
+    image = torch.as_tensor(obs["image"])
+    ids = torch.as_tensor(table.ids([obs["mission"]]))
+    rollout = a3c.Rollout(ids, None, [image] * 3, [], [2, 2, 2], [0.0, 0.0, 1.0], 0.0)
+
+    def p_action() -> float:
+        with torch.no_grad():
+            return float(torch.softmax(shared_net(image[None], shared_net.encoder(ids)).logits, 1)[0, 2])
+
+    before, weights = p_action(), shared_net.head.actor.weight.clone()
+    for _ in range(20):
+        local.load_state_dict(model.state_dict())
+        a3c.learn(local, model, opt, rollout, cfg)
+    assert p_action() > before + 0.005, (before, p_action())  # rewarded actions become likelier
+    assert not torch.equal(shared_net.head.actor.weight, weights)  # the update landed in the shared storage
+    if optimizer == "adam":
+        assert all(float(e["step"]) == 20 for e in opt_state.values()) and float(opt_state["head.actor.weight"]["exp_avg_sq"].sum()) > 0
+    else:
+        assert opt_state == {}

@@ -70,7 +70,7 @@ from torch.nn import functional as F
 
 import langgoal_envs  # noqa: F401  (registers the envs)
 
-from langgoal_baselines.agent import QAgent, batch_of_one, build_network, env_kind, float_weights, obs_tensors, save_agent
+from langgoal_baselines.agent import QAgent, batch_of_one, build_network, env_facts, float_weights, obs_tensors, save_agent
 from langgoal_baselines.networks import PolicyValue
 from langgoal_baselines.run import Run
 
@@ -193,6 +193,42 @@ def make_optimizer(cfg: Config, shared: torch.nn.Module, state: dict[str, dict[s
     return optimizer
 
 
+# ------------------------------------------------------------------ update
+@dataclass
+class Rollout:
+    """Up to ``rollout`` consecutive steps of one episode, as a worker played them."""
+
+    ids: torch.Tensor  # (1,) the mission's instruction id
+    first_state: tuple[torch.Tensor, ...] | None  # recurrent state before the first step (None: an episode start)
+    images: list[torch.Tensor]
+    histories: list[torch.Tensor]  # empty where the env has no history vector
+    actions: list[int]
+    rewards: list[float]
+    bootstrap: float  # value of the observation after the last step (0 where the episode ended there)
+
+
+def learn(local: torch.nn.Module, model: torch.nn.Module, optimizer: torch.optim.Optimizer, rollout: Rollout,
+          cfg: Config) -> dict[str, float]:
+    """One asynchronous update: the rollout's loss on the worker's copy ``local``, its clipped gradient
+    applied by ``optimizer`` to the shared ``model``'s parameters. Returns the loss terms."""
+    n = len(rollout.actions)
+    goal = local.encoder(rollout.ids.expand(n))
+    images = torch.stack(rollout.images)
+    if getattr(local, "recurrent", False):  # the LSTM unrolled from the rollout's first state
+        seq = local.unroll(images[:, None], goal, torch.zeros(n, 1, dtype=torch.bool), rollout.first_state)
+        out = PolicyValue(seq.logits[:, 0], seq.value[:, 0])
+    else:
+        out = local(images, goal, torch.stack(rollout.histories) if rollout.histories else None)
+    loss, stats = a3c_loss(out, torch.as_tensor(rollout.actions), rollout.rewards, rollout.bootstrap, cfg)
+    local.zero_grad(set_to_none=True)
+    loss.backward()
+    torch.nn.utils.clip_grad_norm_(local.parameters(), cfg.grad_clip)
+    for p, mine in zip(model.parameters(), local.parameters()):
+        p.grad = mine.grad  # Hogwild: no lock; the shared step reads this worker's gradient
+    optimizer.step()
+    return stats
+
+
 # ------------------------------------------------------------------ worker
 @dataclass
 class Shared:
@@ -218,8 +254,9 @@ def worker(rank: int, cfg: Config, shared: Shared, instructions: list[str], star
 
 def _worker(rank: int, cfg: Config, shared: Shared, instructions: list[str], start_frame: int, parent: int) -> None:
     torch.set_num_threads(1)
-    seed = [cfg.seed, rank, start_frame]  # never the layouts of another worker or of an earlier segment
-    generator = torch.Generator().manual_seed(int(np.random.SeedSequence(seed).generate_state(1)[0]))
+    # never the layouts or samples of another worker or of an earlier segment
+    sampling_seed, env_seed = (int(v) for v in np.random.SeedSequence([cfg.seed, rank, start_frame]).generate_state(2))
+    generator = torch.Generator().manual_seed(sampling_seed)
     local, table = build_network(cfg.env_id, cfg.encoder, instructions, **net_options(cfg))
     model = copy.deepcopy(local)  # the shared weights, seen through a net of the same shape
     for name, p in model.named_parameters():
@@ -228,7 +265,7 @@ def _worker(rank: int, cfg: Config, shared: Shared, instructions: list[str], sta
     recurrent = getattr(local, "recurrent", False)
     bootstrap_truncated = not getattr(local, "timed", False)
     env = gym.make(cfg.env_id)
-    obs, _ = env.reset(seed=int(np.random.SeedSequence(seed).generate_state(1)[0]))
+    obs, _ = env.reset(seed=env_seed)
     ids = torch.as_tensor(table.ids([obs["mission"]]))
     state, episode_return, episode_length = None, 0.0, 0
     try:
@@ -263,21 +300,8 @@ def _worker(rank: int, cfg: Config, shared: Shared, instructions: list[str], sta
                         bootstrap = float(out.value[0])
                 stats = {}
                 if cfg.learn:
-                    n = len(actions)
-                    batch_goal = local.encoder(ids.expand(n))
-                    if recurrent:
-                        starts = torch.zeros(n, 1, dtype=torch.bool)
-                        seq = local.unroll(torch.stack(images)[:, None], batch_goal, starts, first_state)
-                        out = PolicyValue(seq.logits[:, 0], seq.value[:, 0])
-                    else:
-                        out = local(torch.stack(images), batch_goal, torch.stack(histories) if histories else None)
-                    loss, stats = a3c_loss(out, torch.as_tensor(actions), rewards, bootstrap, cfg)
-                    local.zero_grad(set_to_none=True)
-                    loss.backward()
-                    torch.nn.utils.clip_grad_norm_(local.parameters(), cfg.grad_clip)
-                    for p, mine in zip(model.parameters(), local.parameters()):
-                        p.grad = mine.grad
-                    optimizer.step()
+                    rollout = Rollout(ids, first_state, images, histories, actions, rewards, bootstrap)
+                    stats = learn(local, model, optimizer, rollout, cfg)
                     with shared.updates.get_lock():
                         shared.updates.value += 1
                 with shared.frames.get_lock():
@@ -305,13 +329,13 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
 
     Returns a summary dict (frames, wall time, frames/s, updates, last MT evaluation).
     """
-    meta = {"env_id": cfg.env_id, "encoder": cfg.encoder, "algo": "a3c", "seed": cfg.seed, "net": net_options(cfg)}
-    run = Run.open(Config, cfg, run_dir, resume, PROGRESS_COLUMNS, meta, head="actor-critic")
+    run = Run.open(Config, cfg, run_dir, resume, PROGRESS_COLUMNS, head="actor-critic")
     cfg, state, init, c = run.cfg, run.state, run.init, run.counters
     torch.set_num_threads(1)  # the workers use the cores; the monitor's evaluation takes one
     instructions = state["instructions"] if state else (init["instructions"] if init else None)
+    torch.manual_seed(cfg.seed)  # the shared net's initial weights
     net, table = build_network(cfg.env_id, cfg.encoder, instructions, **net_options(cfg))
-    run.meta.update(kind=env_kind(gym.make(cfg.env_id).observation_space), net=net_options(cfg))
+    run.meta.update(kind=env_facts(cfg.env_id)["kind"], net=net_options(cfg))
     if state:
         net.load_state_dict(state["model"])
     elif init:

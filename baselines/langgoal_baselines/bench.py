@@ -147,25 +147,12 @@ def a3c_update_ms(cfg: a3c.Config, steps: int = 50) -> float:
     env.close()
     image, history = a3c.obs_tensors(a3c.batch_of_one(obs))
     n = cfg.rollout
-    images = image.expand(n, *image.shape[1:]).contiguous()
-    histories = None if history is None else history.expand(n, *history.shape[1:]).contiguous()
-    ids = torch.as_tensor(table.ids([obs["mission"]])).expand(n)
+    rollout = a3c.Rollout(torch.as_tensor(table.ids([obs["mission"]])), None, [image[0]] * n,
+                          [] if history is None else [history[0]] * n, [0] * n, [0.0] * n, 0.0)
 
     def update() -> None:
-        net.load_state_dict(shared.state_dict())
-        goal = net.encoder(ids)
-        if net.recurrent:
-            seq = net.unroll(images[:, None], goal, torch.zeros(n, 1, dtype=torch.bool))
-            out = a3c.PolicyValue(seq.logits[:, 0], seq.value[:, 0])
-        else:
-            out = net(images, goal, histories)
-        loss, _ = a3c.a3c_loss(out, torch.zeros(n, dtype=torch.long), [0.0] * n, 0.0, cfg)
-        net.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
-        for p, mine in zip(shared.parameters(), net.parameters()):
-            p.grad = mine.grad
-        optimizer.step()
+        net.load_state_dict(shared.state_dict())  # a worker's sync, then its update
+        a3c.learn(net, shared, optimizer, rollout, cfg)
 
     for _ in range(5):
         update()

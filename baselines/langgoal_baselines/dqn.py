@@ -220,8 +220,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
 
     Returns a summary dict (frames, wall time, frames/s, last MT evaluation).
     """
-    meta = {"env_id": cfg.env_id, "encoder": cfg.encoder, "algo": cfg.algo, "seed": cfg.seed}
-    run = Run.open(Config, cfg, run_dir, resume, PROGRESS_COLUMNS, meta)
+    run = Run.open(Config, cfg, run_dir, resume, PROGRESS_COLUMNS)
     cfg, state, init, c = run.cfg, run.state, run.init, run.counters
     torch.set_num_threads(cfg.threads)
 

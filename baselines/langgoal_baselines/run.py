@@ -90,12 +90,14 @@ class Run:
         init: the ``init_from`` agent's saved dict, else None.
         counters: ``frame``, ``episodes``, ``updates``, ``wall`` (seconds), ``last_eval`` and
             whatever the algorithm adds; saved in every checkpoint and restored on resume.
-        meta: the agent metadata (``env_id``, ``encoder``, ``algo``, ``kind``, ``seed``, ``net``).
+        meta: the agent metadata: ``env_id``, ``encoder``, ``algo``, ``seed`` of the run's config,
+            and what the algorithm adds (``kind``, ``net``).
     """
 
-    def __init__(self, cfg: Any, run_dir: Path, state: dict | None, init: dict | None, progress_columns: list[str],
-                 meta: dict[str, Any]) -> None:
-        self.cfg, self.dir, self.state, self.init, self.meta = cfg, run_dir, state, init, dict(meta)
+    def __init__(self, cfg: Any, run_dir: Path, state: dict | None, init: dict | None, progress_columns: list[str]) -> None:
+        self.cfg, self.dir, self.state, self.init = cfg, run_dir, state, init
+        # from the run's own config (on resume the checkpoint's, not the command line's defaults)
+        self.meta: dict[str, Any] = {"env_id": cfg.env_id, "encoder": cfg.encoder, "algo": cfg.algo, "seed": cfg.seed}
         self.counters: dict[str, Any] = {"frame": 0, "updates": 0, "episodes": 0, "wall": 0.0, "last_eval": None}
         if state:
             self.counters.update(state["counters"])
@@ -115,8 +117,11 @@ class Run:
 
     @classmethod
     def open(cls, config_type: type, cfg: Any, run_dir: str | Path, resume: bool, progress_columns: list[str],
-             meta: dict[str, Any], head: str = "q") -> "Run":
-        """Start or resume a run in ``run_dir`` (nothing is written before the checkpoint has loaded)."""
+             head: str = "q") -> "Run":
+        """Start or resume a run in ``run_dir`` (nothing is written before the checkpoint has loaded).
+
+        The algorithm adds what else its agent's metadata needs to ``run.meta`` (``kind``, ``net``).
+        """
         run_dir = Path(run_dir)
         ckpt = run_dir / "checkpoint.pt"
         state = None
@@ -129,7 +134,7 @@ class Run:
             saved.total_frames = cfg.total_frames
             cfg = saved
         init = load_init(cfg, head) if cfg.init_from and not state else None
-        return cls(cfg, run_dir, state, init, progress_columns, meta)
+        return cls(cfg, run_dir, state, init, progress_columns)
 
     # ------------------------------------------------------------------ time
     @property
