@@ -453,3 +453,30 @@ def test_runs_end_in_valid_submissions_and_onehot_reports_unsupported_splits(act
     report = submit_runs([onehot], protocol=small)
     assert report["path"] is None and "cannot represent" in report["unsupported"]
     assert 0.0 <= report["summary"]["train"]["success_rate"][0] <= 1.0
+
+
+def test_monitor_tells_the_agent_where_each_episode_starts():
+    """The batched env autoresets without a reset() call: a recurrent agent must hear where episodes begin."""
+    from langgoal_baselines.evaluate import EVAL_SEED, evaluate_split
+
+    calls: list[tuple[np.ndarray, np.ndarray]] = []
+
+    class Recording(QAgent):
+        def act_batch(self, obs, starts=None):
+            actions = super().act_batch(obs, starts)
+            calls.append((np.array(starts), actions))
+            return actions
+
+    net, table = build_network(SINGLE, "gru")
+    evaluate_split(Recording(net, table), SINGLE, "train", episodes=8, num_envs=2)
+    envs = gym.make_vec(SINGLE, num_envs=2, vectorization_mode="vector_entry_point", instructions="train")
+    envs.reset(seed=EVAL_SEED)
+    done = []
+    for _, actions in calls:  # the same actions on the same env: where did its episodes end?
+        _, _, term, trunc, _ = envs.step(actions)
+        done.append(term | trunc)
+    envs.close()
+    assert calls[0][0].all() and not calls[1][0].any()
+    for c in range(2, len(calls)):  # the observation after an autoreset step begins an episode
+        assert np.array_equal(calls[c][0], done[c - 2]), c
+    assert sum(int(s.sum()) for s, _ in calls) >= 8
