@@ -19,11 +19,18 @@ the episode only when the mission is accomplished) the relabelled trajectory
 is the played one up to where the advice's episode would have ended, and
 terminates there: use ``len(goal)`` and ``goal.terminated``, not the played
 episode's.
+
+Relabelled observations carry the advice in the same form as the played
+ones: a string where the env gives strings, token ids where the episode was
+played through :class:`~langgoal_envs.language.tokenizer.TokenizedMission`
+(the language's standard tokenizer, the wrapper's default; pass
+``encode_mission=wrapper.tokenizer.encode`` for another one), so one replay
+buffer never holds both.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -102,6 +109,8 @@ class RelabelledGoal:
     advice: Advice
     rewards: np.ndarray
     terminated: np.ndarray
+    #: The advice as the observations carry it (the string, or its token ids; read-only).
+    mission_observation: Any = None
 
     @property
     def mission(self) -> str:
@@ -111,8 +120,9 @@ class RelabelledGoal:
         return len(self.rewards)
 
     def transitions(self, episode: Episode) -> Iterator[tuple[dict[str, Any], Any, float, dict[str, Any], bool]]:
-        """``(obs, action, reward, next_obs, terminated)`` per kept step with the mission replaced."""
-        obs = [{**o, "mission": self.mission} for o in episode.observations[: len(self) + 1]]
+        """``(obs, action, reward, next_obs, terminated)`` per kept step, the mission replaced in the played form."""
+        mission = self.mission if self.mission_observation is None else self.mission_observation
+        obs = [{**o, "mission": mission} for o in episode.observations[: len(self) + 1]]
         for t in range(len(self)):
             yield obs[t], episode.actions[t], float(self.rewards[t]), obs[t + 1], bool(self.terminated[t])
 
@@ -124,6 +134,7 @@ def relabel(
     rng: np.random.Generator,
     budget: AdviceBudget = AdviceBudget(),
     frame: int = 0,
+    encode_mission: Callable[[str], Any] | None = None,
 ) -> list[RelabelledGoal]:
     """The teacher group's advice on ``episode`` as relabelled goals (none once the budget is spent).
 
@@ -135,11 +146,16 @@ def relabel(
     earlier (a ``flag``); that can turn a negative advice into a success, e.g.
     "Reach red goal and Avoid any lava" when the agent flagged on the red goal
     and walked into lava later.
+
+    ``encode_mission`` turns an advice into the observation's mission form;
+    by default strings stay strings and token ids come from the language's
+    standard tokenizer (see the module docstring).
     """
     if not episode.done:
         raise ValueError("relabel needs a finished episode (its last step terminated or truncated)")
     if not budget.active(frame):
         return []
+    encode = encode_mission or mission_encoder(episode.mission, language)
     out = []
     for advice in advise(group, language, episode.infos[-1], rng):
         rewards, terminated = language.relabelled(advice.instruction, episode.actions, episode.infos, episode.terminated)
@@ -149,6 +165,36 @@ def relabel(
             raise AssertionError(
                 f"advice {advice} disagrees with the reward rule (rewards {played.tolist()}) for mission {episode.mission!r}"
             )
-        out.append(RelabelledGoal(advice, rewards, terminated))
+        out.append(RelabelledGoal(advice, rewards, terminated, _same_form(encode(advice.instruction), episode.mission)))
     return out
+
+
+def mission_encoder(played: Any, language: Language) -> Callable[[str], Any]:
+    """How to write an advice as the played observations wrote their mission: as is, or as token ids."""
+    if isinstance(played, str):
+        return str
+    if isinstance(played, np.ndarray) and played.ndim == 1 and played.dtype.kind in "iu":
+        from langgoal_envs.language.tokenizer import Tokenizer
+
+        return Tokenizer.for_language(language, on_unknown="unk").encode
+    raise TypeError(
+        f"the played observations carry a mission of type {type(played).__name__}, neither a string nor token ids; "
+        "pass relabel(..., encode_mission=...) to write the advice in that form"
+    )
+
+
+def _same_form(encoded: Any, played: Any) -> Any:
+    """``encoded`` (made read-only when an array), checked to have the played mission's type, shape and dtype."""
+    if isinstance(played, str):
+        if not isinstance(encoded, str):
+            raise TypeError(f"encode_mission gave {type(encoded).__name__}; the played missions are strings")
+        return encoded
+    encoded = np.asarray(encoded)
+    if encoded.shape != np.shape(played) or encoded.dtype != np.asarray(played).dtype:
+        raise ValueError(
+            f"encode_mission gave {encoded.dtype}{list(encoded.shape)}; the played missions are "
+            f"{np.asarray(played).dtype}{list(np.shape(played))} (a different tokenizer? pass the wrapper's encode)"
+        )
+    encoded.flags.writeable = False
+    return encoded
 

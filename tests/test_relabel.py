@@ -131,3 +131,53 @@ def test_relabel_checks_teachers_against_the_reward_rule():
 
     with pytest.raises(AssertionError, match="disagrees"):
         relabel(episode, env.unwrapped.language, (Liar(k=None),), np.random.default_rng(0))
+
+
+def test_readme_relabel_snippet_runs_as_written():
+    """The README's relabelling example is complete code (it once used an undefined ``env``)."""
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).parent.parent / "README.md").read_text()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "from langgoal_envs.relabel import" in b)
+    namespace: dict = {}
+    exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102  (our own README)
+    assert namespace["episode"].done
+
+
+def test_relabelled_copies_carry_the_mission_in_the_played_form():
+    """Through TokenizedMission the played missions are token ids: the advice copies must be ids too."""
+    from langgoal_envs.language.tokenizer import Tokenizer, TokenizedMission
+
+    env = TokenizedMission(gym.make("LangGoal/KGW-Compose-v0"))
+    obs, _ = env.reset(seed=3)
+    episode = Episode(observations=[obs])
+    rng = np.random.default_rng(0)
+    while not episode.done:
+        action = int(rng.integers(env.action_space.n))
+        obs, reward, terminated, truncated, info = env.step(action)
+        episode.add(action, obs, reward, terminated, truncated, info)
+    language = env.unwrapped.language
+    goals = relabel(episode, language, ACTRCE, np.random.default_rng(0))
+    assert goals
+    for goal in goals:
+        for o, _, _, next_o, _ in goal.transitions(episode):
+            for m in (o["mission"], next_o["mission"]):
+                assert isinstance(m, np.ndarray) and m.dtype == obs["mission"].dtype and m.shape == obs["mission"].shape
+                assert env.tokenizer.decode(m) == goal.mission.lower()
+                assert env.observation_space["mission"].contains(m)
+    # strings stay strings
+    env_s, ep_s = record("LangGoal/KGW-Compose-v0", 3)
+    assert all(isinstance(o["mission"], str) for g in relabel(ep_s, language, ACTRCE, np.random.default_rng(0))
+               for o, *_ in g.transitions(ep_s))
+    # a custom tokenizer must be named: the standard one would give ids of another length
+    longer = Tokenizer(language.vocabulary, language.max_words + 2)
+    env_l = TokenizedMission(gym.make("LangGoal/KGW-Compose-v0"), tokenizer=longer)
+    obs, _ = env_l.reset(seed=3)
+    ep_l = Episode(observations=[obs])
+    for action in episode.actions:
+        ep_l.add(action, *env_l.step(action))
+    with pytest.raises(ValueError, match=r"int64\[\d+\].*a different tokenizer"):
+        relabel(ep_l, language, ACTRCE, np.random.default_rng(0))
+    named = relabel(ep_l, language, ACTRCE, np.random.default_rng(0), encode_mission=longer.encode)
+    assert all(o["mission"].shape == (language.max_words + 2,) for g in named for o, *_ in g.transitions(ep_l))
