@@ -5,11 +5,13 @@ from __future__ import annotations
 import copy
 import json
 import shutil
+import unicodedata
 from pathlib import Path
 
 import pytest
 
 from langgoal_envs.evaluation import Protocol, board, evaluate, site, submission
+from langgoal_envs.evaluation.names import confusable as names_confusable
 from langgoal_envs.evaluation.submission import SubmissionError
 from langgoal_envs.leaderboard_cli import main as board_main
 
@@ -425,3 +427,119 @@ def test_forged_results_do_not_outrank_verified_ones(tmp_path):
     # With every entry verified there is one group and no "Not verified" label.
     (root / "submissions" / "forged.json").unlink()
     assert "Not verified" not in site.build(root, SMALL).read_text()
+
+
+# ------------------------------------------------------------------ names that impersonate
+BAD_NAMES = [  # name, what the error says (literally)
+    ("\u202eelcaro", "bidirectional control U+202E RIGHT-TO-LEFT OVERRIDE"),
+    ("oracle\u2066", "bidirectional control U+2066"),
+    ("\u200b\u200b", "invisible character U+200B ZERO WIDTH SPACE"),
+    ("ora\u200dcle", "invisible character U+200D ZERO WIDTH JOINER"),
+    ("oracle\u3164", "invisible character U+3164 HANGUL FILLER"),
+    ("oracle\ufe0f", "invisible character U+FE0F VARIATION SELECTOR-16"),
+    ("or\u00adacle", "invisible character U+00AD SOFT HYPHEN"),
+    ("\ue000", "private-use character U+E000"),
+    ("a\u2028b", "U+2028 LINE SEPARATOR"),
+    ("a\x85b", "control characters (U+0085"),
+    ("ｏｒａｃｌｅ", "not in Unicode NFKC form (compatibility characters such as fullwidth letters or ligatures); write 'oracle'"),
+    ("ﬁnder", "write 'finder'"),
+    (" oracle", "leading, trailing or repeated spaces; write 'oracle'"),
+    ("my  agent", "write 'my agent'"),
+    ("   ", "leading, trailing or repeated spaces"),
+    ("--!", "has no letter or digit"),
+]
+
+
+def test_names_must_be_visible_normal_text(official):
+    for name, message in BAD_NAMES:
+        bad = copy.deepcopy(dict(official, results={}))  # the metadata is checked first
+        bad["metadata"]["agent"] = name
+        with pytest.raises(SubmissionError) as err:
+            submission.validate(bad)
+        assert str(err.value).startswith("metadata.agent: ") and message in str(err.value), (ascii(name), str(err.value))
+
+
+def test_other_shown_text_refuses_bidi_and_invisible_characters(official):
+    for field, value, message in (("description", "ok \u202e reversed", "bidirectional control"),
+                                  ("description", "two\u2029paragraphs", "PARAGRAPH SEPARATOR"),
+                                  ("encoder", "gru\u200b", "invisible"), ("authors", ["A\u2060B"], "invisible")):
+        bad = copy.deepcopy(official)
+        bad["metadata"][field] = value
+        with pytest.raises(SubmissionError, match=f"metadata.{field}.*{message}"):
+            submission.validate(bad)
+    fine = copy.deepcopy(official)  # free text keeps joiners (emoji, Persian) and any script
+    fine["metadata"].update(description="\U0001f469\u200d\U0001f4bb by \u0645\u06cc\u200c\u062e\u0648\u0627\u0647\u0645",
+                            agent="强化学习代理 café", authors=["Zoë Ünal", "李雷"])
+    submission.validate(fine)
+
+
+IMPOSTORS = ["\u043eracle", "\u03bfracle", "ORACLE", "Oracle!", "orac1e", "0racle", "oracle.", "òracle", "o r a c l e",
+             "r\u0430ndom", "rand0m", "randorn", "R\u0410NDOM", "rändom", "random\u0301"]
+
+
+@pytest.mark.parametrize("impostor", IMPOSTORS, ids=[ascii(n) for n in IMPOSTORS])
+def test_names_confusable_with_an_entry_are_refused(tmp_path, impostor):
+    root = tmp_path / "lb"
+    for name, agent in (("oracle", "oracle"), ("random", "random")):
+        f = tmp_path / f"{name}.json"
+        submission.write(f, _small(name, agent), protocol=SMALL)
+        board.submit(f, root, SMALL)
+    data = _small("someone else", "random", seeds=(1,))
+    data["metadata"]["agent"] = unicodedata.normalize("NFKC", impostor)
+    f = tmp_path / "impostor.json"
+    f.write_text(json.dumps(data, ensure_ascii=False), encoding="utf-8")
+    with pytest.raises(board.BoardError, match="is confusable with the entry '(oracle|random)'"):
+        board.submit(f, root, SMALL)
+    assert sorted(p.name for p in (root / "submissions").iterdir()) == ["oracle.json", "random.json"]
+
+
+def test_slugs_are_readable_and_unique(tmp_path):
+    from langgoal_envs.evaluation import names
+
+    assert site.slug("LangGoal/KGW-Single-v0") == "kgw-single-v0"
+    assert site.slug("ACTRCE-DQN (gru, KGW-Single-v0, advice 0.01)") == "actrce-dqn-gru-kgw-single-v0-advice-0-01"
+    assert site.slug("强化学习代理") == "强化学习代理" and site.slug("Café Agent") == "café-agent"
+    assert site.slug("Straße") == "strasse" and site.slug("एजेंट एक") == "एजेंट-एक"  # marks stay inside their word
+    long_a, long_b = "A" * 40 + " first variant", "A" * 40 + " second variant"  # the same first 48 characters
+    assert site.slug(long_a) == "a" * 40 + "-first-variant" and site.slug(long_a) == site.slug(long_a.lower())
+    cut_a, cut_b = site.slug(long_a + " x" * 10), site.slug(long_a + " y" * 10)  # 74 characters: cut, hashed
+    assert cut_a != cut_b and len(cut_a) <= 64 and cut_a.startswith("a" * 40 + "-first-variant-")
+    assert cut_a[-9] == "-" and int(cut_a[-8:], 16) >= 0  # 8 hex digits of the whole slug's SHA-256
+    assert all(c.isalnum() or c == "-" for c in cut_a)
+    assert len(site.slug("字" * 64 + "x").encode()) <= 200
+    assert not names.confusable(long_a, long_b)
+
+    # Stored side by side: two CJK names (both slugged to "agent" before) and two names sharing 48 characters.
+    root = tmp_path / "lb"
+    stored = []
+    for i, name in enumerate(["强化学习代理", "深度强化学习代理", long_a, long_b]):
+        f = tmp_path / f"{i}.json"
+        submission.write(f, _small(name, "random", seeds=(i,)), protocol=SMALL)
+        stored.append(board.submit(f, root, SMALL).name)
+    assert stored == ["强化学习代理.json", "深度强化学习代理.json", f"{site.slug(long_a)}.json", f"{site.slug(long_b)}.json"]
+    assert len(set(stored)) == 4
+    page = site.build(root, SMALL).read_text(encoding="utf-8")
+    assert all(f'data-entry="{Path(s).stem}"' in page for s in stored)
+
+
+def test_verify_finds_an_entry_stored_under_an_older_slug(tmp_path):
+    """Entries stored before slugs changed (cut at 48 characters) keep their files and still verify."""
+    root = tmp_path / "lb"
+    name = "Random agent with a rather long name, cut at 48 characters"
+    data = _small(name)
+    old = root / "submissions" / "random-agent-with-a-rather-long-name-cut-at-48-c.json"
+    submission.write(old, data, protocol=SMALL)
+    assert site.slug(name) != old.stem
+    problems, record = board.verify(old, "random", root, protocol=SMALL, progress=False)
+    assert problems == [] and record == root / "verified" / old.name
+    assert site.load_entries(root, SMALL)[0].verified_seeds == (0,)
+
+
+def test_committed_names_are_distinct_and_keep_their_files():
+    entries = site.load_entries(REPO / "leaderboard")
+    for i, a in enumerate(entries):
+        for b in entries[i + 1:]:
+            assert not names_confusable(a.data["metadata"]["agent"], b.data["metadata"]["agent"]), (a.name, b.name)
+    # every committed file is where its slug puts it, but for the two cut at 48 characters by the old slugs
+    moved = {e.name for e in entries if site.slug(e.data["metadata"]["agent"]) != e.name}
+    assert all(len(m) == 48 for m in moved), moved

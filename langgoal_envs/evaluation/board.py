@@ -7,10 +7,13 @@ Layout under the root (``leaderboard/`` in the repository)::
                                training seeds whose outcomes a re-run reproduced
     index.html, assets/        the page (site.build)
 
-An entry's name is the slug of its agent name. Nothing is ever overwritten:
-submitting a second entry with the same name, or the same outcomes under
-another name, is refused with the existing file named. A verification
-record only counts while its SHA-256 matches the stored file.
+An entry's file is named by the slug of its agent name (:func:`.names.slug`:
+readable in any script, unique). Nothing is ever overwritten: submitting a
+second entry with the same name, a name confusable with an entry's
+(:func:`.names.confusable`: the same up to case, spacing, punctuation,
+accents or look-alike letters, e.g. a Cyrillic ``оracle``), or the same
+outcomes under another name, is refused with the existing file named. A
+verification record only counts while its SHA-256 matches the stored file.
 """
 
 from __future__ import annotations
@@ -22,10 +25,10 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from langgoal_envs.evaluation import submission
+from langgoal_envs.evaluation import names, submission
 from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, suite
 from langgoal_envs.evaluation.runner import run_protocol
-from langgoal_envs.evaluation.site import slug
+from langgoal_envs.evaluation.names import slug
 
 #: Reference agents of ``reproduce``: spec -> metadata (``privileged`` is set from the agent: the oracle binds).
 REFERENCE_AGENTS: dict[str, dict[str, Any]] = {
@@ -66,17 +69,34 @@ def submit(path: str | Path, root: str | Path = "leaderboard", protocol: Protoco
     submission.validate(data, protocol)
     store = Path(root) / "submissions"
     store.mkdir(parents=True, exist_ok=True)
+    name = data["metadata"]["agent"]
     target = store / f"{entry_name(data)}.json"
-    if target.exists():
-        raise BoardError(f"{target} already exists (agent {data['metadata']['agent']!r}); entries are never overwritten: "
-                         "give the agent another name, or remove the old entry deliberately")
     digest = submission.results_digest(data)
     for other in sorted(store.glob("*.json")):
-        if submission.results_digest(submission.loads(other.read_bytes())) == digest:
+        old = submission.loads(other.read_bytes())
+        old_name = old["metadata"]["agent"]
+        if old_name != name and names.confusable(name, old_name):
+            raise BoardError(f"agent name {name!r} is confusable with the entry {old_name!r} ({other}): they differ only "
+                             "in case, spacing, punctuation, accents or look-alike letters; choose a name that reads differently")
+        if old_name == name or other == target:
+            raise BoardError(f"{other} already exists (agent {old_name!r}); entries are never overwritten: "
+                             "give the agent another name, or remove the old entry deliberately")
+        if submission.results_digest(old) == digest:
             raise BoardError(f"duplicate entry: {other} already holds exactly these outcomes")
     with target.open("xb") as fh:  # "x": fail rather than replace, even in a race
         fh.write(raw)
     return target
+
+
+def _stored_copy(raw: bytes, data: Mapping[str, Any], root: Path) -> Path | None:
+    """The stored entry byte-identical to ``raw``: under its slug, or (stored under an older slug) any other name."""
+    digest = hashlib.sha256(raw).hexdigest()
+    store = root / "submissions"
+    first = store / f"{entry_name(data)}.json"
+    for path in [first, *sorted(p for p in store.glob("*.json") if p != first)]:
+        if path.exists() and hashlib.sha256(path.read_bytes()).hexdigest() == digest:
+            return path
+    return None
 
 
 def compare(data: Mapping[str, Any], outcomes: Mapping[int, Mapping[str, Mapping[str, Sequence[Mapping[str, Any]]]]]) -> list[str]:
@@ -130,10 +150,10 @@ def verify(
                            "says privileged=false; resubmit it marked privileged")
     if problems:
         return problems, None
-    digest = hashlib.sha256(raw).hexdigest()
-    stored = Path(root) / "submissions" / f"{entry_name(data)}.json"
-    if not stored.exists() or hashlib.sha256(stored.read_bytes()).hexdigest() != digest:
+    stored = _stored_copy(raw, data, Path(root))
+    if stored is None:
         return [], None
+    digest = hashlib.sha256(raw).hexdigest()
     record_path = Path(root) / "verified" / stored.name
     done: set[int] = set()
     if record_path.exists():

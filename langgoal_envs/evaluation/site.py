@@ -40,6 +40,7 @@ from urllib.parse import urlparse
 import numpy as np
 
 from langgoal_envs.evaluation import metrics, submission
+from langgoal_envs.evaluation.names import slug  # noqa: F401  (entries and env sections are named by it)
 from langgoal_envs.evaluation.protocol import PROTOCOL, FAMILIES, Protocol
 from langgoal_envs.language.base import SPLIT_NAMES
 
@@ -91,14 +92,6 @@ class Entry:
     def verified(self) -> bool:
         """Whether ``verify`` reproduced every training seed's outcomes (only then it ranks with the verified)."""
         return set(self.data["metadata"]["training_seeds"]) <= set(self.verified_seeds)
-
-
-def slug(text: str) -> str:
-    """File-name-safe lower-case slug (``LangGoal/KGW-Single-v0`` -> ``kgw-single-v0``)."""
-    text = text.split("/", 1)[-1] if text.startswith("LangGoal/") else text
-    out = "".join(c if c.isascii() and c.isalnum() else "-" for c in text.lower())
-    out = "-".join(p for p in out.split("-") if p)[:48]
-    return out or "agent"
 
 
 def load_entries(root: Path, protocol: Protocol = PROTOCOL) -> list[Entry]:

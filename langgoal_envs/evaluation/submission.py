@@ -42,7 +42,7 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import urlparse
 
-from langgoal_envs.evaluation import metrics
+from langgoal_envs.evaluation import metrics, names
 from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, env_facts, family
 from langgoal_envs.language.base import SPLIT_NAMES
 
@@ -57,12 +57,12 @@ EPISODE_KEYS = ("seed", "instruction", "success", "length", "return")
 SUMMARY_KEYS = ("episodes", "successes", "success_rate", "success_ci", "mean_length", "csr_area")
 AGGREGATE_KEYS = ("runs", "success_iqm", "success_iqm_ci", "csr_area_iqm", "csr_area_iqm_ci", "mean_length")
 _COMMIT = re.compile(r"^([0-9a-f]{7,40}|unknown)$")
-_CONTROL = re.compile(r"[\x00-\x1f\x7f]")
 
 #: metadata field -> (required, description). The validator's rules follow each line.
 METADATA_FIELDS: dict[str, tuple[bool, str]] = {
-    "agent": (True, "name shown on the page, 1-64 characters"),
-    "description": (False, "free text, at most 500 characters"),
+    "agent": (True, "name shown on the page, 1-64 characters in Unicode NFKC form, visible characters only, "
+                    "not confusable with another entry's name"),
+    "description": (False, "free text, at most 500 characters, one line, no bidirectional controls"),
     "authors": (True, "list of 1-20 names, each 1-100 characters"),
     "url": (False, "http(s) link to a paper or code, at most 300 characters"),
     "code_commit": (True, "git commit (7-40 lowercase hex digits) or 'unknown'"),
@@ -273,19 +273,16 @@ def _number(v: Any, path: str) -> float:
     return float(v)
 
 
-def _text(v: Any, path: str, low: int, high: int) -> str:
+def _text(v: Any, path: str, low: int, high: int, *, strict: bool = True, name: bool = False) -> str:
+    """A string of ``low``..``high`` characters fit to be shown (:mod:`.names`): ``strict`` refuses invisible
+    characters too, ``name`` applies the agent-name rules (NFKC, spacing, a letter or digit)."""
     if not isinstance(v, str):
         raise SubmissionError(path, f"must be a string, got {type(v).__name__}")
     if not low <= len(v) <= high:
         raise SubmissionError(path, f"has {len(v)} characters; allowed {low}-{high}")
-    if _CONTROL.search(v):
-        raise SubmissionError(path, "contains control characters")
-    try:
-        v.encode("utf-8")
-    except UnicodeEncodeError as err:
-        # json.loads turns "\\ud800" into a lone surrogate: a str that no page or file can hold
-        raise SubmissionError(path, f"holds the lone UTF-16 surrogate {v[err.start]!r} at position {err.start}, which is not "
-                                    "text and cannot be written as UTF-8; send the character itself or its surrogate pair") from None
+    problem = names.name_problem(v) if name else names.text_problem(v, strict=strict)
+    if problem:
+        raise SubmissionError(path, f"{_show(v)} {problem}")
     return v
 
 
@@ -310,17 +307,15 @@ def validate_metadata(meta: Any, protocol: Protocol = PROTOCOL) -> None:
     req = [k for k, (r, _) in METADATA_FIELDS.items() if r]
     opt = [k for k, (r, _) in METADATA_FIELDS.items() if not r]
     _keys(meta, "metadata", req, opt)
-    _text(meta["agent"], "metadata.agent", 1, 64)
-    if not meta["agent"].strip():
-        raise SubmissionError("metadata.agent", "is blank")
+    _text(meta["agent"], "metadata.agent", 1, 64, name=True)
     if "description" in meta:
-        _text(meta["description"], "metadata.description", 0, 500)
+        _text(meta["description"], "metadata.description", 0, 500, strict=False)
     if not isinstance(meta["authors"], list) or not 1 <= len(meta["authors"]) <= 20:
         raise SubmissionError("metadata.authors", "must be a list of 1-20 names")
     for i, a in enumerate(meta["authors"]):
         _text(a, f"metadata.authors[{i}]", 1, 100)
     if "url" in meta:
-        url = _text(meta["url"], "metadata.url", 1, 300)
+        url = _text(meta["url"], "metadata.url", 1, 300, strict=False)
         parsed = urlparse(url)
         if parsed.scheme not in ("http", "https") or not parsed.netloc or any(c in url for c in " \"'<>`\\"):
             raise SubmissionError("metadata.url", f"{_show(url)} is not an http(s) link")
