@@ -20,6 +20,12 @@ shared machine only ever slow a round down):
 The machine's load average (``os.getloadavg``) is printed with the results,
 and a parallel reference: the speedup of two busy processes over one, the
 ceiling for the batched env's gain on the machine at that moment.
+
+On a crowded machine wall-clock rates say more about the other processes
+than about the env, so the bench also measures CPU time per step (this
+process plus its engine process, from ``/proc``), which other processes do
+not inflate: ``env/raw cpu`` is the raw loop's CPU time per step over the
+env's (median over rounds).
 """
 
 from __future__ import annotations
@@ -35,12 +41,28 @@ import numpy as np
 DEFAULT_ENVS = ("LangGoal/Doom-Easy-v0", "LangGoal/Doom-Hard-v0", "LangGoal/Doom-Hard7-v0", "LangGoal/Doom-Compose-v0")
 
 
-def raw_loop(env_id: str, actions: np.ndarray, starts: set[int], seed: int = 0, resize: bool = True) -> float:
+def cpu_seconds(engine: Any) -> float:
+    """CPU seconds used so far by this process and by ``engine``'s engine process (``/proc``; 0 for it if unknown)."""
+    total = time.process_time()
+    pid = engine._watchdog.pid()
+    if pid is not None:
+        try:
+            with open(f"/proc/{pid}/stat", encoding="ascii") as f:
+                fields = f.read().rpartition(")")[2].split()
+            total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime
+        except (OSError, IndexError, ValueError):
+            pass
+    return total
+
+
+def raw_loop(env_id: str, actions: np.ndarray, starts: set[int], seed: int = 0, resize: bool = True,
+             stats: dict[str, float] | None = None) -> float:
     """Steps/s of the bare engine with the env's configuration, producing the env's frames (``resize=False``: not).
 
     A room drawn by the env is played with the same ``actions`` and started
     anew (``new_episode`` + placement) at the same steps ``starts`` as the
-    env's episodes, so both loops do the same engine work.
+    env's episodes, so both loops do the same engine work. ``stats`` gets
+    ``cpu_ms``, CPU milliseconds per step (:func:`cpu_seconds`).
     """
     import cv2
 
@@ -52,7 +74,7 @@ def raw_loop(env_id: str, actions: np.ndarray, starts: set[int], seed: int = 0, 
         buttons, tics = core._buttons, core.tics
         size = core.frame_shape[::-1]
         layout = [(c, x, y) for c, (x, y) in zip(room.objects, room.positions)]
-        t0 = time.perf_counter()
+        c0, t0 = cpu_seconds(engine), time.perf_counter()
         for t, a in enumerate(actions.tolist()):
             if t in starts:
                 engine.start(layout, room.agent)
@@ -60,22 +82,30 @@ def raw_loop(env_id: str, actions: np.ndarray, starts: set[int], seed: int = 0, 
             screen = game.get_state().screen_buffer
             if resize:
                 cv2.resize(screen, size, interpolation=cv2.INTER_AREA)
-        return len(actions) / (time.perf_counter() - t0)
+        wall = time.perf_counter() - t0
+        if stats is not None:
+            stats["cpu_ms"] = (cpu_seconds(engine) - c0) / len(actions) * 1000
+        return len(actions) / wall
     finally:
         env.close()
 
 
-def env_loop(env: Any, actions: np.ndarray, seed: int = 0) -> tuple[float, set[int]]:
-    """Steps/s of a (single) env under ``actions`` and the steps at which it reset."""
+def env_loop(env: Any, actions: np.ndarray, seed: int = 0,
+             stats: dict[str, float] | None = None) -> tuple[float, set[int]]:
+    """Steps/s of a (single) env under ``actions`` and the steps at which it reset (``stats``: as :func:`raw_loop`)."""
     env.reset(seed=seed)
+    engine = env.unwrapped.engine
     starts = {0}
-    t0 = time.perf_counter()
+    c0, t0 = cpu_seconds(engine), time.perf_counter()
     for t, a in enumerate(actions.tolist()):
         _, _, terminated, truncated, _ = env.step(a)
         if terminated or truncated:
             env.reset()
             starts.add(t + 1)
-    return len(actions) / (time.perf_counter() - t0), starts
+    wall = time.perf_counter() - t0
+    if stats is not None:
+        stats["cpu_ms"] = (cpu_seconds(engine) - c0) / len(actions) * 1000
+    return len(actions) / wall, starts
 
 
 def reset_ms(env: Any, n: int, seed: int = 0) -> float:
@@ -132,18 +162,26 @@ def bench(env_id: str, steps: int, rounds: int) -> dict[str, float]:
     import langgoal_envs  # noqa: F401  (registers the ids)
 
     best = {"raw": 0.0, "engine": 0.0, "env": 0.0, "reset_ms": float("inf"), "vec2": 0.0}
+    cpu_ratios, env_cpu, raw_cpu = [], [], []
     env = gym.make(env_id)
     try:
         for r in range(rounds):
             actions = np.random.default_rng(r).integers(0, 3, size=steps)
-            rate, starts = env_loop(env, actions, seed=r)
+            env_stats: dict[str, float] = {}
+            raw_stats: dict[str, float] = {}
+            rate, starts = env_loop(env, actions, seed=r, stats=env_stats)
             best["env"] = max(best["env"], rate)
-            best["raw"] = max(best["raw"], raw_loop(env_id, actions, starts, seed=r))
+            best["raw"] = max(best["raw"], raw_loop(env_id, actions, starts, seed=r, stats=raw_stats))
+            cpu_ratios.append(raw_stats["cpu_ms"] / env_stats["cpu_ms"])
+            env_cpu.append(env_stats["cpu_ms"])
+            raw_cpu.append(raw_stats["cpu_ms"])
             best["engine"] = max(best["engine"], raw_loop(env_id, actions, starts, seed=r, resize=False))
             best["reset_ms"] = min(best["reset_ms"], reset_ms(env, max(50, steps // 10), seed=r))
             best["vec2"] = max(best["vec2"], vector_loop(env_id, 2, steps, seed=r))
     finally:
         env.close()
+    best["cpu_ratio"] = float(np.median(cpu_ratios))
+    best["env_cpu_ms"], best["raw_cpu_ms"] = float(np.median(env_cpu)), float(np.median(raw_cpu))
     return best
 
 
@@ -167,10 +205,11 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for env_id in tqdm(args.envs, desc="doom bench", unit="env"):
         rows.append((env_id, bench(env_id, args.steps, args.rounds)))
-    print(f"{'env':<28} {'engine /s':>10} {'raw steps/s':>12} {'env steps/s':>12} {'env/raw':>8} {'reset ms':>9} "
-          f"{'vec x2 /s':>10} {'vec/env':>8}")
+    print(f"{'env':<28} {'engine /s':>10} {'raw steps/s':>12} {'env steps/s':>12} {'env/raw':>8} "
+          f"{'raw cpu ms':>11} {'env cpu ms':>11} {'env/raw cpu':>12} {'reset ms':>9} {'vec x2 /s':>10} {'vec/env':>8}")
     for env_id, b in rows:
         print(f"{env_id:<28} {b['engine']:>10.0f} {b['raw']:>12.0f} {b['env']:>12.0f} {b['env'] / b['raw']:>8.1%} "
+              f"{b['raw_cpu_ms']:>11.3f} {b['env_cpu_ms']:>11.3f} {b['cpu_ratio']:>12.1%} "
               f"{b['reset_ms']:>9.2f} {b['vec2']:>10.0f} {b['vec2'] / b['env']:>7.2f}x")
     load = f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}"
     print(load)
