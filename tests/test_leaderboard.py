@@ -543,3 +543,78 @@ def test_committed_names_are_distinct_and_keep_their_files():
     # every committed file is where its slug puts it, but for the two cut at 48 characters by the old slugs
     moved = {e.name for e in entries if site.slug(e.data["metadata"]["agent"]) != e.name}
     assert all(len(m) == 48 for m in moved), moved
+
+
+# ------------------------------------------------------------------ concurrent submits
+RACER = """
+import sys, time
+from pathlib import Path
+from langgoal_envs.leaderboard_cli import main
+ready, go, args = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3:]
+ready.touch()
+while not go.exists():
+    time.sleep(0.001)
+sys.exit(main(args))
+"""
+
+
+def _race(tmp_path, files, root):
+    """Run ``langgoal leaderboard submit`` on each file in its own process, all released at once; [(rc, stderr)]."""
+    import subprocess
+    import sys
+    import time
+
+    go = tmp_path / "go"
+    procs = []
+    for i, f in enumerate(files):
+        ready = tmp_path / f"ready-{i}"
+        procs.append((ready, subprocess.Popen([sys.executable, "-c", RACER, str(ready), str(go), "submit", str(f), "--root", str(root)],
+                                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)))
+    deadline = time.monotonic() + 300
+    while not all(r.exists() for r, _ in procs):
+        assert time.monotonic() < deadline and all(p.poll() is None for _, p in procs), [p.communicate() for _, p in procs]
+        time.sleep(0.01)
+    go.touch()
+    out = []
+    for _, p in procs:
+        _, err = p.communicate(timeout=600)
+        out.append((p.returncode, err))
+    return out
+
+
+def _fillers(official, root, n=3):
+    """``n`` stored entries with outcomes of their own: each submit reads them all, which widens the old race."""
+    for k in range(n):
+        runs = {0: {e: {sp: [dict(r) for r in b["runs"][0]["episodes"]] for sp, b in env["splits"].items()}
+                    for e, env in official["results"].items()}}
+        runs[0][ENV]["train"][k]["success"] = not runs[0][ENV]["train"][k]["success"]
+        submission.write(root / "submissions" / f"filler-{k}.json",
+                         submission.build(dict(META, agent=f"filler {k}"), runs))
+
+
+def test_concurrent_submits_are_decided_one_at_a_time(tmp_path, official):
+    """Real processes: the same file four times at once, then the same outcomes under four names at once."""
+    root = tmp_path / "lb"
+    _fillers(official, root)
+    same = tmp_path / "random.json"
+    submission.write(same, official)
+    (tmp_path / "a").mkdir()
+    results = _race(tmp_path / "a", [same] * 4, root)
+    assert sorted(rc for rc, _ in results) == [0, 1, 1, 1], results
+    for rc, err in results:
+        assert rc == 0 or ("already exists" in err and "Errno" not in err), err
+    assert sorted(p.name for p in (root / "submissions").iterdir()) == ["filler-0.json", "filler-1.json", "filler-2.json",
+                                                                         "random.json"]
+    renamed = []
+    for name in ("Alpha", "Beta", "Gamma", "Delta"):
+        f = tmp_path / f"{name}.json"
+        submission.write(f, dict(official, metadata=dict(official["metadata"], agent=name)))
+        renamed.append(f)
+    root = tmp_path / "lb2"
+    _fillers(official, root)
+    (tmp_path / "b").mkdir()
+    results = _race(tmp_path / "b", renamed, root)
+    assert sorted(rc for rc, _ in results) == [0, 1, 1, 1], results
+    assert all(rc == 0 or "duplicate entry" in err for rc, err in results), results
+    assert len(list((root / "submissions").iterdir())) == 3 + 1
+    assert sorted(p.name for p in root.iterdir()) == ["submissions"]  # the lock leaves nothing behind

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from langgoal_envs.evaluation import names, submission
+from langgoal_envs.evaluation.lock import board_lock
 from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, suite
 from langgoal_envs.evaluation.runner import run_protocol
 from langgoal_envs.evaluation.names import slug
@@ -61,13 +62,22 @@ def entry_name(data: Mapping[str, Any]) -> str:
 
 
 def submit(path: str | Path, root: str | Path = "leaderboard", protocol: Protocol = PROTOCOL) -> Path:
-    """Validate a submission file and store it; never overwrites. Returns the stored path."""
+    """Validate a submission file and store it; never overwrites. Returns the stored path.
+
+    The board is locked (:func:`.lock.board_lock`) from the checks against the stored
+    entries to the write, so concurrent submits are decided one after the other.
+    """
     raw = Path(path).read_bytes()
     if len(raw) > submission.MAX_BYTES:
         raise submission.SubmissionError("<file>", f"{len(raw):,} bytes; the limit is {submission.MAX_BYTES:,}")
     data = submission.loads(raw)
     submission.validate(data, protocol)
-    store = Path(root) / "submissions"
+    with board_lock(root):
+        return _store(raw, data, Path(root) / "submissions")
+
+
+def _store(raw: bytes, data: Mapping[str, Any], store: Path) -> Path:
+    """Check a validated submission against the stored entries and write it (the caller holds the lock)."""
     store.mkdir(parents=True, exist_ok=True)
     name = data["metadata"]["agent"]
     target = store / f"{entry_name(data)}.json"
@@ -150,9 +160,17 @@ def verify(
                            "says privileged=false; resubmit it marked privileged")
     if problems:
         return problems, None
-    stored = _stored_copy(raw, data, Path(root))
+    if not (Path(root) / "submissions").is_dir():
+        return [], None  # no board there: nothing to record
+    with board_lock(root):
+        return [], _record(raw, data, Path(root), seeds, agent)
+
+
+def _record(raw: bytes, data: Mapping[str, Any], root: Path, seeds: Sequence[int], agent: Any) -> Path | None:
+    """Add ``seeds`` to the verification record of the stored copy of ``raw`` (the caller holds the lock)."""
+    stored = _stored_copy(raw, data, root)
     if stored is None:
-        return [], None
+        return None
     digest = hashlib.sha256(raw).hexdigest()
     record_path = Path(root) / "verified" / stored.name
     done: set[int] = set()
@@ -170,7 +188,7 @@ def verify(
     }
     record_path.parent.mkdir(parents=True, exist_ok=True)
     record_path.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
-    return [], record_path
+    return record_path
 
 
 def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: Protocol = PROTOCOL,

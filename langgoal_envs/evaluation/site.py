@@ -40,6 +40,7 @@ from urllib.parse import urlparse
 import numpy as np
 
 from langgoal_envs.evaluation import metrics, submission
+from langgoal_envs.evaluation.lock import board_lock
 from langgoal_envs.evaluation.names import slug  # noqa: F401  (entries and env sections are named by it)
 from langgoal_envs.evaluation.protocol import PROTOCOL, FAMILIES, Protocol
 from langgoal_envs.language.base import SPLIT_NAMES
@@ -358,12 +359,12 @@ def build(root: str | Path = "leaderboard", protocol: Protocol = PROTOCOL) -> Pa
     previous page as it was.
     """
     root = Path(root)
-    entries = load_entries(root, protocol)
-    root.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=".build-", dir=root) as tmp:
-        staged = Path(tmp)
-        _render(entries, staged, protocol)
-        _swap_in(staged, root)
+    with board_lock(root):  # no submit stores a file halfway through the reading
+        entries = load_entries(root, protocol)
+        with tempfile.TemporaryDirectory(prefix=".build-", dir=root) as tmp:
+            staged = Path(tmp)
+            _render(entries, staged, protocol)
+            _swap_in(staged, root)
     return root / "index.html"
 
 
