@@ -9,9 +9,10 @@ Typical use::
                         metadata={"agent": "My agent", "authors": ["Me"], "training_frames": 10**6,
                                   "advice_budget": 1.0, "encoder": "gru"})
 
-Modules: :mod:`.protocol` (episode lists), :mod:`.metrics`, :mod:`.runner`,
-:mod:`.submission` (format and validator), :mod:`.site` (the static page),
-:mod:`.cli` (``langgoal evaluate``).
+Modules: :mod:`.protocol` (episode lists, agent seeds), :mod:`.metrics`, :mod:`.runner`,
+:mod:`.submission` (format and validator), :mod:`.names` (what shown text may hold,
+confusable names, slugs), :mod:`.board` (submit, verify, reproduce), :mod:`.lock` (one
+process at a time on a board), :mod:`.site` (the static page), :mod:`.cli` (``langgoal evaluate``).
 """
 
 from langgoal_envs.evaluation.protocol import PROTOCOL, PROTOCOL_VERSION, Protocol, ProtocolEpisode, suite

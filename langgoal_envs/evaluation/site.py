@@ -9,7 +9,11 @@ verification records ``root/verified/*.json``, and writes
   CSR area, mean length, seeds, training frames, advice, encoder, verified
   mark), the CSR curves and learning curves as pictures;
 * ``root/assets/style.css``, ``root/assets/*.png`` (matplotlib, Agg);
-* ``root/submission.schema.json`` (the format's JSON Schema).
+* ``root/submission.schema.json`` (the format's JSON Schema),
+
+all rendered into a temporary folder first and moved into place only when
+complete, under the board's lock (:mod:`.lock`): a failed build leaves the
+previous page whole.
 
 Submissions are untrusted: every string goes through :func:`html.escape`,
 links are emitted only for ``http``/``https`` URLs (with
