@@ -22,8 +22,8 @@ KGW_ENVS: dict[str, dict] = {
 }
 
 # ViZDoom language rooms (optional extra ``doom``). Registering needs no ViZDoom:
-# the entry points are imported only by gymnasium.make, which then fails with
-# "pip install langgoal-envs[doom]" when the engine is missing.
+# the entry points are imported only by gymnasium.make, which then fails naming
+# the install command for this copy (langgoal_envs.extras) when the engine is missing.
 #: Every registered Doom env id with its constructor arguments.
 DOOM_ENVS: dict[str, dict] = {
     "LangGoal/Doom-Easy-v0": {"mode": "easy"},

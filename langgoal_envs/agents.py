@@ -72,10 +72,7 @@ def oracle(env_id: str) -> Any:
     try:
         module = importlib.import_module("langgoal_envs.doom.expert")
     except ImportError as err:
-        raise RuntimeError(
-            f"the Doom oracle for {env_id} needs langgoal_envs.doom.expert and vizdoom "
-            f"(pip install 'langgoal-envs[doom]'); importing it failed: {err}"
-        ) from err
+        raise RuntimeError(f"the Doom oracle for {env_id} needs the Doom envs; importing them failed: {err}") from err
     experts = [
         obj
         for _, obj in inspect.getmembers(module, inspect.isclass)

@@ -235,6 +235,9 @@ def test_frame_shape_is_configurable():
         ({"room_side": 100}, "room_side"),
         ({"tics": 0}, "tics"),
         ({"max_steps": 0}, "max_steps"),
+        ({"max_steps": True}, r"max_steps=True \(bool\)"),  # True is 1 to Python: refused, not taken as T = 1
+        ({"n_objects": 5.0}, r"n_objects=5.0 \(float\)"),
+        ({"tics": np.True_}, "tics"),
         ({"frame_shape": (8, 8)}, "frame_shape"),
         ({"frame_shape": 84}, "frame_shape"),
         ({"variant": "triple"}, "variant"),
@@ -249,6 +252,12 @@ def test_frame_shape_is_configurable():
 def test_bad_arguments_are_clear_errors(kwargs, match):
     with pytest.raises(ValueError, match=match):
         DoomRoomEnv(**kwargs)
+
+
+@pytest.mark.parametrize("num_envs", [True, 0, 2.0])
+def test_batched_env_refuses_a_bad_num_envs(num_envs):
+    with pytest.raises(ValueError, match=rf"num_envs={num_envs!r}"):
+        gym.make_vec("LangGoal/Doom-Easy-v0", num_envs=num_envs, vectorization_mode="vector_entry_point")
 
 
 def test_bad_reset_and_step_input(easy):

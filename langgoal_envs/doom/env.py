@@ -19,7 +19,7 @@ from langgoal_envs.doom.rooms import MODES, Room, sample_room
 from langgoal_envs.doom.screen import ORIGINAL_FRAME, area_resize, screen_mode
 from langgoal_envs.language.actions import check_action
 from langgoal_envs.language.mission_space import MissionText
-from langgoal_envs.language.env_api import LanguageGoalMixin
+from langgoal_envs.language.env_api import LanguageGoalMixin, check_int
 
 MISSION_CHARSET = string.ascii_letters + " "
 ACTION_NAMES: tuple[str, ...] = ("turn_left", "turn_right", "forward")
@@ -150,15 +150,11 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
         self._window = None
         if mode not in MODES:
             raise ValueError(f"mode={mode!r}; choose one of {MODES}")
-        if not isinstance(n_objects, (int, np.integer)) or not 2 <= n_objects <= 9:
-            raise ValueError(f"n_objects={n_objects!r}; it must be an int from 2 to 9")
-        if not isinstance(room_side, (int, np.integer)) or not 256 <= room_side <= 2048:
-            raise ValueError(f"room_side={room_side!r}; it must be an int from 256 to 2048 map units")
-        if not isinstance(tics, (int, np.integer)) or not 1 <= tics <= 35:
-            raise ValueError(f"tics={tics!r}; it must be an int from 1 to 35 (engine tics per action)")
-        limit = MAX_STEPS.get(variant, 30) if max_steps is None else max_steps
-        if not isinstance(limit, (int, np.integer)) or limit < 1:
-            raise ValueError(f"max_steps={max_steps!r}; it must be a positive int (or None for T: 30, compose 60)")
+        n_objects = check_int("n_objects", n_objects, 2, 9)
+        room_side = check_int("room_side", room_side, 256, 2048, " map units")
+        tics = check_int("tics", tics, 1, 35, " (engine tics per action)")
+        limit = MAX_STEPS.get(variant, 30) if max_steps is None else check_int(
+            "max_steps", max_steps, 1, note=" (or None for T: 30, compose 60)")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r}; choose one of {self.metadata['render_modes']} or None")
         if not (isinstance(frame_shape, (tuple, list)) and len(frame_shape) == 2):

@@ -47,12 +47,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from langgoal_envs.extras import missing_extra
+
 try:
     import vizdoom as vzd
 except ImportError as _error:  # the optional extra
-    raise ImportError(
-        "the Doom envs need ViZDoom, the optional extra 'doom': pip install langgoal-envs[doom]"
-    ) from _error
+    raise missing_extra("doom", "the Doom envs (ViZDoom)", _error) from _error
 
 from langgoal_envs.doom.objects import OBJECTS, PLAYER_RADIUS
 from langgoal_envs.doom.wad import MAP_NAME, write_room_wad

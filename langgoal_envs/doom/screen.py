@@ -21,13 +21,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from langgoal_envs.extras import missing_extra
+
 try:
     import cv2
 except ImportError as _error:  # the optional extra
-    raise ImportError(
-        "the Doom envs need OpenCV to resize frames as the original does, part of the optional extra 'doom': "
-        "pip install langgoal-envs[doom]"
-    ) from _error
+    raise missing_extra("doom", "the Doom envs (OpenCV, to resize frames as the original does)", _error) from _error
 
 #: The original's screen mode (width, height): ViZDoom's RES_400X225.
 ORIGINAL_SCREEN = (400, 225)

@@ -30,7 +30,7 @@ from gymnasium.vector.utils import batch_space
 from langgoal_envs.doom.env import ACTION_NAMES, DoomRoomEnv
 from langgoal_envs.doom.lockstep import LockstepPool
 from langgoal_envs.language.actions import check_actions
-from langgoal_envs.language.env_api import LanguageGoalMixin, sub_env_seeds
+from langgoal_envs.language.env_api import LanguageGoalMixin, check_int, sub_env_seeds
 
 
 class DoomVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
@@ -53,11 +53,8 @@ class DoomVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
 
     def __init__(self, num_envs: int, render_mode: str | None = None, threads: int | None = None,
                  spin: bool | None = None, **kwargs: Any) -> None:
-        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs={num_envs!r}; it must be a positive int")
-        threads = num_envs - 1 if threads is None else threads
-        if not isinstance(threads, (int, np.integer)) or not 0 <= threads < num_envs:
-            raise ValueError(f"threads={threads!r}; it must be an int from 0 to num_envs - 1 = {num_envs - 1}")
+        num_envs = check_int("num_envs", num_envs, 1)
+        threads = num_envs - 1 if threads is None else check_int("threads", threads, 0, num_envs - 1, " (num_envs - 1)")
         if spin not in (None, True, False):
             raise ValueError(f"spin={spin!r}; choose True, False or None (automatic)")
         if render_mode not in (None, "rgb_array"):
