@@ -80,6 +80,10 @@ class Config:
     # The net (appendix C sizes)
     embed_dim: int = 32
     gru_hidden: int = 128
+    # torch threads of this process, which holds the Learner (None: torch's default, one per core).
+    # On the shared 2-core machine a PPO minibatch took 73 ms of CPU on 1 thread and 892 ms on 2,
+    # whose threads spin on cores that other processes hold (measured).
+    torch_threads: int | None = 1
     # ray.init(num_cpus=...) when this script starts Ray (None: every core)
     num_cpus: int | None = None
 
@@ -192,9 +196,13 @@ def train(cfg: Config, log: bool = True) -> Path:
     """
     if cfg.iterations < 1:
         raise ValueError(f"iterations={cfg.iterations!r}; it must be >= 1")
+    if cfg.torch_threads is not None and cfg.torch_threads < 1:
+        raise ValueError(f"torch_threads={cfg.torch_threads!r}; it must be >= 1 or None")
     out = Path(cfg.out) / "checkpoint"
     if out.exists():
         raise FileExistsError(f"{out} exists; choose another --out (a checkpoint is never overwritten)")
+    if cfg.torch_threads is not None:
+        torch.set_num_threads(cfg.torch_threads)
     if __name__ != "__main__":
         # Imported (by a test, say) rather than run: Ray's workers cannot import this
         # file by name, so its classes travel by value, as they do from a script.
@@ -228,9 +236,16 @@ class RLlibAgent:
         checkpoint: A folder written by :func:`train`.
         env_id: The env it is evaluated on; its standard tokenizer must be the
             one the module was trained with (else ``ValueError``).
+        threads: torch's thread count, set here (``None``: left as it is). One
+            observation at a time gains nothing from more; with 2 threads on a
+            busy 2-core machine an action took 16x longer (measured).
     """
 
-    def __init__(self, checkpoint: str | Path, env_id: str) -> None:
+    def __init__(self, checkpoint: str | Path, env_id: str, threads: int | None = 1) -> None:
+        if threads is not None:
+            if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+                raise ValueError(f"threads={threads!r}; it must be a positive int or None")
+            torch.set_num_threads(threads)
         checkpoint = Path(checkpoint)
         meta_path = checkpoint / META_FILE
         if not meta_path.is_file():
@@ -261,9 +276,9 @@ class RLlibAgent:
         return int(logits[0].argmax())
 
 
-def make_agent(checkpoint: str, env_id: str) -> RLlibAgent:
+def make_agent(checkpoint: str, env_id: str, threads: int | None = 1) -> RLlibAgent:
     """Agent factory for ``langgoal evaluate --agent rllib_kgw_single:make_agent --agent-arg checkpoint=DIR``."""
-    return RLlibAgent(checkpoint, env_id)
+    return RLlibAgent(checkpoint, env_id, threads)
 
 
 def parse_args(argv: list[str] | None = None) -> Config:

@@ -41,16 +41,24 @@ def ray_on_host():
 
 @pytest.fixture
 def example(monkeypatch):
-    """examples/rllib_kgw_single.py imported by name, as ``langgoal evaluate`` imports it with PYTHONPATH=examples."""
+    """examples/rllib_kgw_single.py imported by name, as ``langgoal evaluate`` imports it with PYTHONPATH=examples.
+
+    Its training and its agent set torch's thread count (to 1); the count is restored after.
+    """
+    import torch
+
+    threads = torch.get_num_threads()
     monkeypatch.syspath_prepend(str(EXAMPLES))
     import rllib_kgw_single
 
-    return rllib_kgw_single
+    yield rllib_kgw_single
+    torch.set_num_threads(threads)
 
 
 def test_every_langgoal_env_is_registered_with_tune(ray_on_host):
     ids = register_envs()
-    assert ids == langgoal_envs.env_ids() and len(ids) == 8
+    assert ids == langgoal_envs.env_ids()
+    assert set(langgoal_envs.KGW_ENVS) | set(langgoal_envs.DOOM_ENVS) <= set(ids)
     for env_id in ids:
         assert _global_registry.contains(ENV_CREATOR, env_id), env_id
     assert not _global_registry.contains(ENV_CREATOR, "LangGoal/KGW-Nothing-v0")
