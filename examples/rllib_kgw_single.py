@@ -87,6 +87,13 @@ class Config:
     # ray.init(num_cpus=...) when this script starts Ray (None: every core)
     num_cpus: int | None = None
 
+    def __post_init__(self) -> None:
+        # RLlib checks its own settings; these two are the example's.
+        if self.iterations < 1:
+            raise ValueError(f"iterations={self.iterations!r}; it must be >= 1")
+        if self.torch_threads is not None and self.torch_threads < 1:
+            raise ValueError(f"torch_threads={self.torch_threads!r}; it must be >= 1 or None")
+
 
 #: The tokenizer and env a checkpoint was trained with, next to RLlib's files.
 META_FILE = "langgoal.json"
@@ -115,7 +122,8 @@ class GatedAttentionKGW(TorchRLModule, ValueFunctionAPI):
             raise ValueError(f"GatedAttentionKGW needs a Dict observation with 'image' and 'mission'; got {space}")
         image, mission = space["image"], space["mission"]
         if len(image.shape) != 3 or not isinstance(mission, gym.spaces.MultiDiscrete):
-            raise ValueError(f"GatedAttentionKGW needs image (H, W, C) and MultiDiscrete mission ids; got {image}, {mission}")
+            raise ValueError(
+                f"GatedAttentionKGW needs image (H, W, C) and MultiDiscrete mission ids; got {image}, {mission}")
         if not isinstance(self.action_space, gym.spaces.Discrete):
             raise ValueError(f"GatedAttentionKGW needs a Discrete action space; got {self.action_space}")
         height, width, channels = image.shape
@@ -194,10 +202,6 @@ def train(cfg: Config, log: bool = True) -> Path:
     tokenizer, iterations and env steps trained, the config); load it with
     :func:`make_agent`.
     """
-    if cfg.iterations < 1:
-        raise ValueError(f"iterations={cfg.iterations!r}; it must be >= 1")
-    if cfg.torch_threads is not None and cfg.torch_threads < 1:
-        raise ValueError(f"torch_threads={cfg.torch_threads!r}; it must be >= 1 or None")
     out = Path(cfg.out) / "checkpoint"
     if out.exists():
         raise FileExistsError(f"{out} exists; choose another --out (a checkpoint is never overwritten)")
@@ -285,9 +289,19 @@ def parse_args(argv: list[str] | None = None) -> Config:
     """A :class:`Config` from command-line flags (one per field)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     for f in dataclasses.fields(Config):
-        kind = {"int | None": int, "float": float, "int": int, "str": str}[f.type]
+        kind = {"int | None": _int_or_none, "float": float, "int": int, "str": str}[f.type]
         p.add_argument(f"--{f.name.replace('_', '-')}", type=kind, default=f.default, help=f"default: {f.default}")
     return Config(**vars(p.parse_args(argv)))
+
+
+def _int_or_none(text: str) -> int | None:
+    """``"none"`` -> None, else an int."""
+    if text.lower() == "none":
+        return None
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is neither an int nor 'none'") from None
 
 
 def main(argv: list[str] | None = None) -> None:

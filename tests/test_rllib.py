@@ -14,7 +14,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-ray = pytest.importorskip("ray", reason="Ray is not installed: pip install 'langgoal-envs[ray]' (CI installs it with [all])")
+ray = pytest.importorskip(
+    "ray", reason="Ray is not installed: pip install 'langgoal-envs[ray]' (CI installs it with [all])")
 
 from ray.rllib.env.env_context import EnvContext  # noqa: E402
 from ray.tune.registry import ENV_CREATOR, _global_registry  # noqa: E402  (what RLlib's EnvRunner reads)
@@ -30,11 +31,16 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 ENV = "LangGoal/KGW-Single-v0"
 
 
+EARLY = "LangGoal/KGW-Single-6Lava-v0"  # registered before ray.init
+
+
 @pytest.fixture(scope="module")
 def ray_on_host():
+    """Ray on this host; yields whether an env registered before ``ray.init`` was in its registry right after."""
+    register_envs(EARLY)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        yield
+        yield _global_registry.contains(ENV_CREATOR, EARLY)
     finally:
         ray.shutdown()
 
@@ -53,6 +59,10 @@ def example(monkeypatch):
 
     yield rllib_kgw_single
     torch.set_num_threads(threads)
+
+
+def test_registering_before_ray_init_reaches_the_cluster(ray_on_host):
+    assert ray_on_host
 
 
 def test_every_langgoal_env_is_registered_with_tune(ray_on_host):
@@ -111,13 +121,14 @@ def test_example_trains_saves_and_its_agent_is_scored_by_the_protocol(ray_on_hos
 
     protocol = Protocol(episodes_per_split={"kgw": 5})
     spec = "rllib_kgw_single:make_agent"  # what `langgoal evaluate --agent` takes
-    outcomes = evaluate(spec, ENV, "all", agent_kwargs={"checkpoint": str(checkpoint)}, protocol=protocol, progress=False)
+    kwargs = {"checkpoint": str(checkpoint)}
+    outcomes = evaluate(spec, ENV, "all", agent_kwargs=kwargs, protocol=protocol, progress=False)
     for split in SPLIT_NAMES:
         rows = outcomes[ENV][split]
         assert [(r["seed"], r["instruction"]) for r in rows] == list(protocol.episodes(ENV, split))
         assert all(1 <= r["length"] <= 25 and r["return"] in (0.0, 1.0) for r in rows)
     # greedy: the same episodes give the same outcomes
-    again = evaluate(spec, ENV, "train", agent_kwargs={"checkpoint": str(checkpoint)}, protocol=protocol, progress=False)
+    again = evaluate(spec, ENV, "train", agent_kwargs=kwargs, protocol=protocol, progress=False)
     assert again[ENV]["train"] == outcomes[ENV]["train"]
 
     # On raw observations the adapter acts as its module does on the registry's tokenized env.
@@ -139,7 +150,7 @@ def test_example_trains_saves_and_its_agent_is_scored_by_the_protocol(ray_on_hos
             tok, *_ = tokenized.step(action)
             done = terminated or truncated
 
-    with pytest.raises(ValueError, match=r"LangGoal/KGW-Compose-v0 tokenizes missions as .*trained on LangGoal/KGW-Single-v0"):
+    with pytest.raises(ValueError, match=r"KGW-Compose-v0 tokenizes missions as .*trained on LangGoal/KGW-Single-v0"):
         example.make_agent(str(checkpoint), "LangGoal/KGW-Compose-v0")
     with pytest.raises(FileNotFoundError, match="langgoal.json not found"):
         example.make_agent(str(tmp_path), ENV)
