@@ -20,10 +20,14 @@ What is in here, top to bottom:
   FC 256; then a policy head (logits) and a value head (PPO needs ``ValueFunctionAPI``).
 * :func:`ppo_config`, :func:`train`: RLlib's PPO (RLModule / Learner / EnvRunner) on the
   envs that ``langgoal_envs.rllib`` registers with Tune (mission tokenized); the
-  checkpoint is ``Algorithm.save_to_path`` plus ``langgoal.json`` (env id, tokenizer).
+  checkpoint is RLlib's own (``Algorithm.save_to_path``, to go on training in RLlib) plus
+  the Learner's module weights (``module.pt``, tensors only) and ``langgoal.json`` (env id,
+  tokenizer, net sizes).
 * :class:`RLlibAgent`, :func:`make_agent`: the agent protocol (``act(observation)``) on raw
-  observations: it tokenizes the mission itself with the tokenizer it was trained with
-  and acts greedily (argmax of the logits).
+  observations: it builds the module from this file, loads ``module.pt`` with
+  ``torch.load(weights_only=True)`` (RLlib's files are pickles, which run code when loaded:
+  an agent never reads them), tokenizes the mission itself with the tokenizer it was
+  trained with and acts greedily (argmax of the logits).
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import pickle
 import sys
 import time
 from dataclasses import dataclass
@@ -42,15 +47,14 @@ import numpy as np
 import ray
 import torch
 from ray.rllib.algorithms.ppo import PPOConfig
-from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_LEARNER_GROUP, COMPONENT_RL_MODULE, DEFAULT_MODULE_ID
+from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_RL_MODULE, DEFAULT_MODULE_ID
 from ray.rllib.core.columns import Columns
 from ray.rllib.core.rl_module.apis import ValueFunctionAPI
-from ray.rllib.core.rl_module.rl_module import RLModule, RLModuleSpec
+from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 from ray.rllib.core.rl_module.torch import TorchRLModule
 from ray.rllib.models.torch.misc import normc_initializer
 from torch import nn
 
-from langgoal_envs.language.tokenizer import Tokenizer
 from langgoal_envs.rllib import make_env, register_envs
 
 
@@ -95,8 +99,10 @@ class Config:
             raise ValueError(f"torch_threads={self.torch_threads!r}; it must be >= 1 or None")
 
 
-#: The tokenizer and env a checkpoint was trained with, next to RLlib's files.
+#: The env, tokenizer and net sizes a checkpoint was trained with, next to RLlib's files.
 META_FILE = "langgoal.json"
+#: The Learner's RLModule weights (a dict of tensors), next to RLlib's files.
+WEIGHTS_FILE = "module.pt"
 
 
 def _he(*modules: nn.Module) -> None:
@@ -173,6 +179,11 @@ class GatedAttentionKGW(TorchRLModule, ValueFunctionAPI):
         return self.vf(embeddings).squeeze(-1)
 
 
+def model_config(cfg: Config) -> dict[str, int]:
+    """The ``model_config`` of :class:`GatedAttentionKGW` from a run's settings."""
+    return {"embed_dim": cfg.embed_dim, "gru_hidden": cfg.gru_hidden}
+
+
 def ppo_config(cfg: Config) -> PPOConfig:
     """RLlib's PPO on ``cfg.env_id`` (registered with Tune, mission tokenized) with :class:`GatedAttentionKGW`."""
     return (
@@ -183,8 +194,7 @@ def ppo_config(cfg: Config) -> PPOConfig:
         .training(train_batch_size_per_learner=cfg.train_batch_size, minibatch_size=cfg.minibatch_size,
                   num_epochs=cfg.num_epochs, lr=cfg.lr, gamma=cfg.gamma, lambda_=cfg.gae_lambda,
                   clip_param=cfg.clip_param, entropy_coeff=cfg.entropy_coeff, vf_loss_coeff=cfg.vf_loss_coeff)
-        .rl_module(rl_module_spec=RLModuleSpec(
-            module_class=GatedAttentionKGW, model_config={"embed_dim": cfg.embed_dim, "gru_hidden": cfg.gru_hidden}))
+        .rl_module(rl_module_spec=RLModuleSpec(module_class=GatedAttentionKGW, model_config=model_config(cfg)))
         .debugging(seed=cfg.seed)
     )
 
@@ -198,9 +208,10 @@ def train(cfg: Config, log: bool = True) -> Path:
     """Train PPO for ``cfg.iterations`` iterations on a running Ray; the checkpoint folder.
 
     The checkpoint (``cfg.out``/checkpoint, refused if it exists) is
-    RLlib's ``Algorithm.save_to_path`` plus :data:`META_FILE` (env id,
-    tokenizer, iterations and env steps trained, the config); load it with
-    :func:`make_agent`.
+    RLlib's ``Algorithm.save_to_path`` plus :data:`WEIGHTS_FILE` (the
+    Learner's module weights) and :data:`META_FILE` (env id, tokenizer, net
+    sizes, iterations and env steps trained, the config); an agent loads it
+    with :func:`make_agent`.
     """
     out = Path(cfg.out) / "checkpoint"
     if out.exists():
@@ -225,10 +236,15 @@ def train(cfg: Config, log: bool = True) -> Path:
                 print(f"iteration {i:4d}  env steps {env_steps(result):8d}  return {ret:6.3f}  "
                       f"{time.perf_counter() - start:7.1f} s", flush=True)
         algo.save_to_path(out.resolve())
+        component = "/".join((COMPONENT_LEARNER, COMPONENT_RL_MODULE, DEFAULT_MODULE_ID))
+        state = algo.learner_group.get_state(components=component)
+        weights = state[COMPONENT_LEARNER][COMPONENT_RL_MODULE][DEFAULT_MODULE_ID]
+        torch.save({k: torch.as_tensor(v) for k, v in weights.items()}, out / WEIGHTS_FILE)
     finally:
         algo.stop()
     meta = {"env_id": cfg.env_id, "tokens": list(tokenizer.tokens), "length": tokenizer.length,
-            "iterations": cfg.iterations, "env_steps": env_steps(result), "config": dataclasses.asdict(cfg)}
+            "model_config": model_config(cfg), "iterations": cfg.iterations, "env_steps": env_steps(result),
+            "config": dataclasses.asdict(cfg)}
     (out / META_FILE).write_text(json.dumps(meta, indent=1))
     return out
 
@@ -256,9 +272,9 @@ class RLlibAgent:
             raise FileNotFoundError(f"{meta_path} not found: checkpoint must be a folder written by "
                                     f"examples/rllib_kgw_single.py (OUT/checkpoint)")
         meta = json.loads(meta_path.read_text())
-        env = gym.make(env_id)
+        env = make_env(env_id)  # the wrapper training used: its spaces and tokenizer
         try:
-            self.tokenizer = Tokenizer.for_language(env.unwrapped.language, on_unknown="unk")
+            spaces, self.tokenizer = (env.observation_space, env.action_space), env.tokenizer
         finally:
             env.close()
         if list(self.tokenizer.tokens) != meta["tokens"] or self.tokenizer.length != meta["length"]:
@@ -266,10 +282,16 @@ class RLlibAgent:
                 f"{env_id} tokenizes missions as {self.tokenizer.tokens} (length {self.tokenizer.length}); "
                 f"the checkpoint was trained on {meta['env_id']} with {tuple(meta['tokens'])} (length {meta['length']})"
             )
-        path = checkpoint / COMPONENT_LEARNER_GROUP / COMPONENT_LEARNER / COMPONENT_RL_MODULE / DEFAULT_MODULE_ID
-        self.module = RLModule.from_checkpoint(path.resolve())
+        self.module = GatedAttentionKGW(observation_space=spaces[0], action_space=spaces[1],
+                                        model_config=meta["model_config"])
+        path = checkpoint / WEIGHTS_FILE
+        try:
+            weights = torch.load(path, map_location="cpu", weights_only=True)
+            self.module.load_state_dict(weights)
+        except (pickle.UnpicklingError, RuntimeError, AttributeError, TypeError) as err:
+            raise ValueError(f"{path} is not the weights of a GatedAttentionKGW for {env_id}: {err}") from err
         self.module.eval()
-        self.keys = tuple(self.module.observation_space.spaces)
+        self.keys = tuple(spaces[0].spaces)
 
     def act(self, observation: dict[str, Any]) -> int:
         """The most probable action (argmax of the policy's logits) for one raw observation."""

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -56,7 +55,7 @@ def main(argv: list[str] | None = None) -> None:
     args = list(sys.argv[1:] if argv is None else argv)
     if "--iterations" not in args:
         args += ["--iterations", "6"]
-    cfg = example.parse_args(args + ["--out", tempfile.mkdtemp(prefix="rllib-speed-")])
+    cfg = example.parse_args(args)  # nothing is saved: --out is not used
     if cfg.iterations < 2:
         raise ValueError(f"--iterations {cfg.iterations}: need >= 2 (the first one warms up and is not counted)")
     print(f"cores {os.cpu_count()}, load average {os.getloadavg()[0]:.2f}; {cfg}")

@@ -150,10 +150,49 @@ def test_example_trains_saves_and_its_agent_is_scored_by_the_protocol(ray_on_hos
             tok, *_ = tokenized.step(action)
             done = terminated or truncated
 
+    # module.pt holds the weights RLlib checkpointed for the Learner's module
+    from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_LEARNER_GROUP, COMPONENT_RL_MODULE, DEFAULT_MODULE_ID
+    from ray.rllib.core.rl_module.rl_module import RLModule
+
+    rllib_module = RLModule.from_checkpoint(
+        checkpoint / COMPONENT_LEARNER_GROUP / COMPONENT_LEARNER / COMPONENT_RL_MODULE / DEFAULT_MODULE_ID)
+    ours, theirs = agent.module.state_dict(), rllib_module.state_dict()
+    assert ours.keys() == theirs.keys() and all(torch.equal(ours[k], theirs[k]) for k in ours)
+
     with pytest.raises(ValueError, match=r"KGW-Compose-v0 tokenizes missions as .*trained on LangGoal/KGW-Single-v0"):
         example.make_agent(str(checkpoint), "LangGoal/KGW-Compose-v0")
     with pytest.raises(FileNotFoundError, match="langgoal.json not found"):
         example.make_agent(str(tmp_path), ENV)
+
+
+class _OpensAFile:
+    """Unpickling this creates a file: what a crafted checkpoint could do instead."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def __reduce__(self):
+        return (open, (str(self.path), "w"))
+
+
+def test_agent_never_unpickles_code_from_a_checkpoint(ray_on_host, example, tmp_path):
+    import shutil
+
+    import torch
+
+    cfg = example.Config(iterations=1, train_batch_size=64, minibatch_size=64, num_epochs=1, num_env_runners=0,
+                         num_envs_per_env_runner=1, rollout_fragment_length=64, out=str(tmp_path / "run"))
+    crafted = tmp_path / "crafted"
+    shutil.copytree(example.train(cfg, log=False), crafted)
+    marker = tmp_path / "ran"
+    torch.save({"pi.weight": _OpensAFile(marker)}, crafted / example.WEIGHTS_FILE)
+    with pytest.raises(ValueError, match=r"(?s)module.pt is not the weights of a GatedAttentionKGW.*Weights only load"):
+        example.make_agent(str(crafted), ENV)
+    assert not marker.exists()
+    # weights of another net (a wrong size) are refused too, not loaded in part
+    torch.save({"pi.weight": torch.zeros(3, 3)}, crafted / example.WEIGHTS_FILE)
+    with pytest.raises(ValueError, match=r"(?s)not the weights of a GatedAttentionKGW.*Missing key"):
+        example.make_agent(str(crafted), ENV)
 
 
 def test_rest_of_langgoal_envs_never_imports_ray():
