@@ -60,3 +60,15 @@ def test_training_speed_bench_prints_each_loop(capsys):
                           "one gradient step alone, batch 64"}, out
     assert all(rate > 0 for rate in rates.values())
     assert out[-1].endswith(" ms")
+
+
+def test_a3c_speed_bench_prints_each_loop(capsys):
+    from langgoal_baselines.bench import main
+
+    assert main(["--algo", "a3c", "--env", "LangGoal/KGW-Single-v0", "--frames", "600", "--workers", "2"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("LangGoal/KGW-Single-v0, A3C, 600 frames, 2 workers")
+    rates = {name: float(rest.split()[0].replace(",", "")) for name, rest in (line.split(":", 1) for line in out if ":" in line)}
+    assert set(rates) >= {"env alone, one per worker (random actions)", "loop without learning", "full A3C training loop",
+                          "one update alone, rollout of 20"}, out
+    assert all(rate > 0 for rate in rates.values()) and out[-1].endswith(" ms")
