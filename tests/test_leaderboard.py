@@ -414,15 +414,15 @@ def test_forged_results_do_not_outrank_verified_ones(tmp_path):
     for env_id in runs[0]:
         for split in ("train", "test", "train-syn", "test-syn"):
             table = page.split(f'id="board-{site.slug(env_id)}-{split}"', 1)[1].split("</table>", 1)[0]
-            verified, unverified = table.split('<tbody class="unverified">', 1)
-            assert '<tbody class="verified">' in verified
+            verified, unverified = table.split('<tbody class="group-unverified">', 1)
+            assert '<tbody class="group-verified">' in verified
             assert 'data-entry="oracle"' in verified and 'data-entry="random"' in verified and "forged" not in verified
             assert 'data-entry="forged"' in unverified and "Not verified" in unverified
             assert verified.index('data-entry="oracle"') < verified.index('data-entry="random"')
             assert '<td class="rank">1</td>' in unverified  # ranked within its own group
     for split in ("train", "test"):  # the suite tables too
         table = page.split(f'id="suite-kgw-{split}"', 1)[1].split("</table>", 1)[0]
-        verified, unverified = table.split('<tbody class="unverified">', 1)
+        verified, unverified = table.split('<tbody class="group-unverified">', 1)
         assert 'data-agent="oracle"' in verified and 'data-agent="Forged"' in unverified
     # With every entry verified there is one group and no "Not verified" label.
     (root / "submissions" / "forged.json").unlink()

@@ -98,7 +98,7 @@ def test_page_in_chromium(served, browser):
             assert [r.get_attribute("data-entry") for r in rows] == ["random", site.slug(HOSTILE)]
             labels = [g.text for g in table.find_elements(By.CSS_SELECTOR, "tbody tr.group th")]
             assert len(labels) == 2 and labels[0].startswith("Verified") and labels[1].startswith("Not verified")
-            assert table.find_element(By.CSS_SELECTOR, "tbody.unverified tr[data-entry]").is_displayed()
+            assert table.find_element(By.CSS_SELECTOR, "tbody.group-unverified tr[data-entry]").is_displayed()
             by_name = {r.find_element(By.CSS_SELECTOR, "td.agent").text.split("\n")[0].replace("privileged", ""): r for r in rows}
             assert HOSTILE in by_name  # shown as text, exactly as submitted
             for name, entry in ((HOSTILE, hostile), ("random", entries["random"].data)):

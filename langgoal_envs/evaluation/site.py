@@ -69,9 +69,9 @@ table.board th, table.board td { border-bottom: 1px solid #e5e5e5; padding: .3re
 table.board th.agent, table.board td.agent { text-align: left; }
 table.board tbody tr:nth-child(odd) { background: #fafafa; }
 table.board tr.group th { text-align: left; font-weight: 600; font-size: .85rem; padding-top: .6rem; background: #eef6f0; }
-table.board tbody.unverified tr.group th { background: #fdf1e1; color: #7a4b00; }
-table.board tbody.unverified td.rank::before { content: "("; }
-table.board tbody.unverified td.rank::after { content: ")"; }
+table.board tbody.group-unverified tr.group th { background: #fdf1e1; color: #7a4b00; }
+table.board tbody.group-unverified td.rank::before { content: "("; }
+table.board tbody.group-unverified td.rank::after { content: ")"; }
 .authors { color: #666; font-size: .82rem; }
 .badge { background: #fde7c8; border-radius: .3rem; font-size: .75rem; padding: 0 .3rem; margin-left: .3rem; }
 td.interval, td.date, td.frames { white-space: nowrap; }
@@ -177,7 +177,7 @@ def _grouped_body(ranked: Sequence[Entry], columns: int, row: Callable[[int, Ent
             continue
         label = (f'<tr class="group"><th colspan="{columns}" scope="rowgroup">{_e(GROUPS[group])}</th></tr>'
                  if labelled else "")
-        out.append(f'<tbody class="{group}">{label}' + "".join(row(i + 1, e) for i, e in enumerate(members)) + "</tbody>")
+        out.append(f'<tbody class="group-{group}">{label}' + "".join(row(i + 1, e) for i, e in enumerate(members)) + "</tbody>")
     return "".join(out)
 
 
@@ -196,7 +196,7 @@ def _row(rank: int, entry: Entry, env_id: str, split: str) -> str:
     url = _safe_url(meta.get("url"))
     agent = f'<a href="{_e(url)}" rel="nofollow noopener noreferrer">{name}</a>' if url else name
     if meta["privileged"]:
-        agent += '<span class="badge" title="reads more than the observation (an oracle)">privileged</span>'
+        agent += '<span class="badge" title="takes the env (bind) or reads more than the observation, as an oracle does">privileged</span>'
     agent += f'<div class="authors">{_e(", ".join(meta["authors"]))}</div>'
     seeds = meta["training_seeds"]
     if entry.verified_seeds and set(seeds) <= set(entry.verified_seeds):
