@@ -81,9 +81,13 @@ def _store(raw: bytes, data: Mapping[str, Any], store: Path) -> Path:
     store.mkdir(parents=True, exist_ok=True)
     name = data["metadata"]["agent"]
     target = store / f"{entry_name(data)}.json"
-    digest = submission.results_digest(data)
+    stored = []
     for other in sorted(store.glob("*.json")):
-        old = submission.loads(other.read_bytes())
+        try:
+            stored.append((other, submission.loads(other.read_bytes())))
+        except submission.SubmissionError as err:
+            raise BoardError(f"stored entry {other} is unreadable ({err}); fix or remove it first") from None
+    for other, old in stored:  # names first: a clash of names says more than one of outcomes
         old_name = old["metadata"]["agent"]
         if old_name != name and names.confusable(name, old_name):
             raise BoardError(f"agent name {name!r} is confusable with the entry {old_name!r} ({other}): they differ only "
@@ -91,6 +95,8 @@ def _store(raw: bytes, data: Mapping[str, Any], store: Path) -> Path:
         if old_name == name or other == target:
             raise BoardError(f"{other} already exists (agent {old_name!r}); entries are never overwritten: "
                              "give the agent another name, or remove the old entry deliberately")
+    digest = submission.results_digest(data)
+    for other, old in stored:
         if submission.results_digest(old) == digest:
             raise BoardError(f"duplicate entry: {other} already holds exactly these outcomes")
     with target.open("xb") as fh:  # "x": fail rather than replace, even in a race
