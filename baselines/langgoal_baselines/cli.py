@@ -4,6 +4,7 @@ Examples::
 
     langgoal-train --env LangGoal/KGW-Single-v0 --algo actrce --encoder gru --frames 2000000 --seed 0
     langgoal-train --env LangGoal/KGW-Single-v0 --algo a3c --workers 2 --frames 2000000 --seed 0
+    langgoal-train --env LangGoal/Doom-Easy-v0 --algo actrce --frame 84x150 --frames 3000000 --seed 0
     langgoal-train --run-dir runs/kgw-single-actrce-gru-s0 --resume --frames 3000000
 
 Writes to ``--run-dir`` (default ``runs/{env}-{algo}-{encoder}-s{seed}``):
@@ -13,6 +14,9 @@ from it, with the algorithm the run was started with), ``agent.pt`` (the
 final agent), ``curve.png`` (the learning curve), ``summary.json`` and, when
 the evaluation protocol is installed, a leaderboard submission file.
 The flags after ``--algo`` are that algorithm's (``langgoal-train --algo a3c -h``).
+A DQN run takes its env family's settings (``dqn.PRESETS``: appendix E's
+ViZDoom settings on the Doom envs) where a flag is not given; ``config.json``
+records the resolved values.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ from langgoal_baselines.encoders import ENCODERS
 #: DQN Config fields exposed as ``--flag`` options with their defaults.
 TUNED = ("learning_rate", "buffer_size", "batch_size", "gamma", "train_every", "target_sync_frames", "learning_starts",
          "eps_frames", "teacher_k", "discouraging_k", "eval_every", "eval_episodes", "log_every", "checkpoint_every", "threads",
-         "num_envs")
+         "num_envs", "sequence_length", "frame")
 #: A3C Config fields exposed as ``--flag`` options.
 A3C_TUNED = ("workers", "learning_rate", "optimizer", "gamma", "gae_tau", "rollout", "entropy_coef", "value_coef", "grad_clip",
              "frame", "eval_every", "eval_episodes", "log_every", "checkpoint_every")
@@ -39,7 +43,17 @@ NOTES = {"teacher_k": "advice per episode from each teacher of achieved goals, 0
          "workers": "Hogwild worker processes, one compute thread each; default: the CPU count. ",
          "optimizer": "adam (shared state) or sgd (Chaplot et al.'s code). ",
          "value_coef": "weight of the summed squared value error (their code: 0.25). ",
-         "frame": "Doom: HxW the agent shrinks frames to in its forward pass, e.g. 84x150; empty = full frame. "}
+         "frame": "Doom: HxW the agent shrinks frames to in its forward pass, e.g. 84x150; empty = full frame. ",
+         "batch_size": "transitions, or sequences on the recurrent Doom net. ",
+         "sequence_length": "consecutive frames per sequence of the recurrent Doom net's minibatch. "}
+
+
+def preset_note(name: str) -> str:
+    """The Doom presets' values of DQN field ``name`` for ``--help`` ('' where no preset sets it)."""
+    if name == "target_sync_frames":
+        return f"; Doom: {dqn.DOOM_TARGET_SYNC_UPDATES} updates' worth of frames"
+    values = [f"{k} {v[name]}" for k, v in dqn.PRESETS.items() if v.get(name, getattr(Config, name)) != getattr(Config, name)]
+    return f"; {', '.join(values)}" if values else ""
 
 
 def parser(algo: str = Config.algo) -> argparse.ArgumentParser:
@@ -62,9 +76,20 @@ def parser(algo: str = Config.algo) -> argparse.ArgumentParser:
     for name in (A3C_TUNED if module is a3c else TUNED):
         value = getattr(d, name)
         choices = a3c.OPTIMIZERS if name == "optimizer" else None
-        p.add_argument("--" + name.replace("_", "-"), type=type(value), default=value, choices=choices,
-                       help=f"{NOTES.get(name, '')}(default {value})")
+        if module is dqn:  # None = not given: the env's preset or the Config default applies (dqn.config_for)
+            p.add_argument("--" + name.replace("_", "-"), type=type(value), default=None,
+                           help=f"{NOTES.get(name, '')}(default {value}{preset_note(name)})")
+        else:
+            p.add_argument("--" + name.replace("_", "-"), type=type(value), default=value, choices=choices,
+                           help=f"{NOTES.get(name, '')}(default {value})")
     return p
+
+
+def dqn_config(args: argparse.Namespace) -> Config:
+    """The DQN config of parsed flags: the env's preset, overridden by every flag given (:func:`dqn.config_for`)."""
+    given = {k: getattr(args, k) for k in TUNED if getattr(args, k) is not None}
+    return dqn.config_for(args.env, algo=args.algo, encoder=args.encoder, total_frames=args.frames, seed=args.seed,
+                          init_from=args.init_from, advice_fraction=args.advice_fraction, **given)
 
 
 def algo_of(argv: list[str]) -> str:
@@ -90,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.algo == "a3c":
         cfg, run = a3c.Config(**common, **{k: getattr(args, k) for k in A3C_TUNED}), a3c.train
     else:
-        cfg, run = Config(**common, advice_fraction=args.advice_fraction, **{k: getattr(args, k) for k in TUNED}), train
+        cfg, run = dqn_config(args), train
     run_dir = Path(args.run_dir or f"runs/{cfg.env_id.split('/')[-1]}-{cfg.algo}-{cfg.encoder}-s{cfg.seed}")
     try:
         summary = run(cfg, run_dir, resume=args.resume, progress=not args.no_progress)

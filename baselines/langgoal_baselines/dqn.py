@@ -7,6 +7,16 @@ epsilon-greedy from 1.0 to 0.01 linearly over 10k frames; one gradient step
 every ``train_every`` frames; the target net copied every
 ``target_sync_frames`` frames.
 
+Settings per env family: :class:`Config`'s defaults are KrazyGrid's;
+:data:`PRESETS` holds what appendix E sets differently for ViZDoom, and
+:func:`config_for` resolves a run's config as defaults < the env's preset <
+explicit values (the command line's flags). ViZDoom runs train the recurrent
+:class:`~langgoal_baselines.networks.DoomNet` on sequential minibatches
+(:func:`minibatch`): ``batch_size`` runs of ``sequence_length`` consecutive
+frames, each from the start of a random stored episode. ``frame="HxW"``
+makes the Doom agent shrink frames in its own forward pass (saved with the
+agent, so evaluation on the protocol's full frames does the same).
+
 ACTRCE (Algorithm 1): every finished episode of every sub-env is written to
 the replay buffer under its own mission and, while the advice budget lasts,
 once more per piece of advice from the teacher group, with the mission
@@ -44,6 +54,7 @@ import langgoal_envs  # noqa: F401  (registers the envs)
 from langgoal_envs.relabel import AdviceBudget, Episode, relabel
 from langgoal_envs.teachers import teacher_group
 
+from langgoal_baselines.a3c import parse_frame
 from langgoal_baselines.agent import QAgent, build_network, env_kind, float_weights, obs_tensors, save_agent
 from langgoal_baselines.buffer import ReplayBuffer
 from langgoal_baselines.run import Run
@@ -63,7 +74,8 @@ class Config:
     num_envs: int = 16
     learning_rate: float = 1e-3  # appendix E range {3e-4, 1e-3, 3e-3}
     buffer_size: int = 100_000  # transitions, advice copies included
-    batch_size: int = 64
+    batch_size: int = 64  # transitions (KGW), or sequences of sequence_length frames (recurrent Doom net)
+    sequence_length: int = 32  # consecutive frames per sequence of a recurrent net's minibatch (appendix E)
     gamma: float = 0.9  # not given for KGW; 0.99 left action gaps of ~1% that the net could not resolve (measured)
     train_every: int = 16  # frames per gradient step (one step per batched env step)
     target_sync_frames: int = 8_000
@@ -84,17 +96,84 @@ class Config:
     checkpoint_every: int = 100_000
     threads: int = 2  # torch threads: 2 measured faster than 1 (875 vs 659 frames/s, bench.py); the reproduction runs used 1
     init_from: str = ""  # optional agent/checkpoint file whose weights start the run (pre-training)
+    frame: str = ""  # Doom: "HxW" the agent shrinks frames to in its forward pass (e.g. "84x150"); "" = the full frame
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
             raise ValueError(f"algo={self.algo!r}; choose one of {tuple(ALGOS)}")
-        if self.total_frames < 1 or self.num_envs < 1 or self.train_every < 1:
-            raise ValueError("total_frames, num_envs and train_every must be positive")
+        for name in ("total_frames", "num_envs", "train_every", "batch_size", "sequence_length", "buffer_size",
+                     "target_sync_frames"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name}={value!r}; it must be a positive int")
+        if self.sequence_length < 2:
+            raise ValueError(f"sequence_length={self.sequence_length!r}; it must be >= 2 (the last frame only bootstraps)")
         for name in ("teacher_k", "discouraging_k"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}; it must be >= 0 (0: every candidate)")
         if not 0.0 <= self.advice_fraction <= 1.0:
             raise ValueError(f"advice_fraction={self.advice_fraction!r}; it must be in [0, 1]")
+        parse_frame(self.frame)
+
+
+#: Appendix E's ViZDoom DQN settings, shared by both modes: Adam 1e-4, epsilon 1.0 -> 0.01 over 10k frames,
+#: learning from frame 1,000, 16 parallel envs (the paper's 16 threads). A minibatch is one run of 32 consecutive
+#: frames (appendix E samples "the start of a random episode and select[s] 32 consecutive frames"; its 16 threads
+#: each stepped on such a batch), so an update costs 32 frames of work: 8 per frame played at every-4, 2 at
+#: every-16. Gamma is not given for ViZDoom: 0.99 is Arnold's default (the DQN code the paper built on) and
+#: Chaplot et al.'s.
+DOOM_DQN: dict[str, Any] = dict(learning_rate=1e-4, gamma=0.99, eps_start=1.0, eps_end=0.01, eps_frames=10_000,
+                                learning_starts=1_000, num_envs=16, batch_size=1, sequence_length=32)
+#: Settings that differ from :class:`Config`'s defaults, per env family (:func:`preset_name`). The buffer is
+#: 10k transitions on easy and 20k on hard, with one update every 4 / 16 frames (appendix E).
+PRESETS: dict[str, dict[str, Any]] = {
+    "kgw": {},
+    "doom-easy": {**DOOM_DQN, "buffer_size": 10_000, "train_every": 4},
+    "doom-hard": {**DOOM_DQN, "buffer_size": 20_000, "train_every": 16},
+}
+#: Gradient steps between target-net copies on ViZDoom (appendix E); :func:`config_for` turns it into
+#: ``target_sync_frames`` at the run's ``train_every`` unless ``target_sync_frames`` is given.
+DOOM_TARGET_SYNC_UPDATES = 500
+
+
+def preset_name(env_id: str) -> str:
+    """The :data:`PRESETS` entry of a registered env: ``kgw``, or ``doom-easy`` / ``doom-hard`` by the room's mode.
+
+    Doom-Easy and Doom-Compose (easy rooms, as the paper's composition task) take ``doom-easy``; Doom-Hard,
+    Doom-Hard7 and Doom-Medium (a mode the paper does not have) take ``doom-hard``.
+    """
+    try:
+        spec = gym.spec(env_id)
+    except gym.error.Error as e:
+        raise ValueError(f"env_id={env_id!r} is not a registered env ({e})") from None
+    entry = spec.entry_point if isinstance(spec.entry_point, str) else ""
+    if entry.startswith("langgoal_envs.doom"):
+        return "doom-easy" if spec.kwargs.get("mode", "easy") == "easy" else "doom-hard"
+    if entry.startswith("langgoal_envs.kgw"):
+        return "kgw"
+    raise ValueError(f"env_id={env_id!r} is neither a KrazyGrid nor a ViZDoom LangGoal env (entry point {spec.entry_point!r})")
+
+
+def config_for(env_id: str, **values: Any) -> Config:
+    """The :class:`Config` of a run on ``env_id``: defaults, then the env's :data:`PRESETS` entry, then ``values``.
+
+    ``values`` are the explicitly chosen fields (command-line flags); they always win. On ViZDoom,
+    ``target_sync_frames`` defaults to :data:`DOOM_TARGET_SYNC_UPDATES` updates at the resolved ``train_every``.
+    """
+    unknown = sorted(set(values) - set(config_fields()) - {"env_id"})
+    if unknown:
+        raise ValueError(f"unknown Config fields {unknown}; known: {config_fields()}")
+    name = preset_name(env_id)
+    resolved = {**PRESETS[name], **values}
+    if name.startswith("doom") and "target_sync_frames" not in values:
+        resolved["target_sync_frames"] = DOOM_TARGET_SYNC_UPDATES * resolved.get("train_every", Config.train_every)
+    return Config(env_id=env_id, **resolved)
+
+
+def net_options(cfg: Config) -> dict[str, Any]:
+    """How the agent's net is built beyond env and encoder (saved in its metadata, so ``load_agent`` rebuilds it)."""
+    frame = parse_frame(cfg.frame)
+    return {"frame": list(frame)} if frame else {}
 
 
 def epsilon(cfg: Config, frame: int) -> float:
@@ -112,8 +191,8 @@ def advice_teachers(cfg: Config) -> tuple:
 
 def build_learner(cfg: Config, instructions: Sequence[str] | None = None) -> tuple[torch.nn.Module, torch.nn.Module, Any, torch.optim.Optimizer]:
     """``(online net, target net, instruction table, optimizer)`` of a run; the target shares the table."""
-    net, table = build_network(cfg.env_id, cfg.encoder, instructions)
-    target, _ = build_network(cfg.env_id, cfg.encoder, table.strings)
+    net, table = build_network(cfg.env_id, cfg.encoder, instructions, **net_options(cfg))
+    target, _ = build_network(cfg.env_id, cfg.encoder, table.strings, **net_options(cfg))
     target.encoder.table = table
     # fused: one kernel for the whole update (measured 1-2 ms faster per step than foreach on 2 cores)
     optimizer = torch.optim.Adam(net.parameters(), lr=cfg.learning_rate, fused=True)
@@ -167,6 +246,18 @@ def recurrent_dqn_loss(net, target, batch: dict[str, Any], gamma: float) -> tupl
     valid = 1.0 - boundary * (1.0 - done)  # a truncated episode's last step has no next value here
     loss = (F.smooth_l1_loss(q, y, beta=1.0, reduction="none") * valid).sum() / valid.sum().clamp(min=1.0)
     return loss, q.detach().mean()
+
+
+def loss_for(net: torch.nn.Module):
+    """The loss a net trains with: :func:`recurrent_dqn_loss` for a recurrent net, else :func:`dqn_loss`."""
+    return recurrent_dqn_loss if getattr(net, "recurrent", False) else dqn_loss
+
+
+def minibatch(cfg: Config, buffer: ReplayBuffer, rng: np.random.Generator, recurrent: bool) -> dict[str, Any]:
+    """One minibatch: ``batch_size`` transitions, or for a recurrent net ``batch_size`` runs of ``sequence_length`` frames."""
+    if recurrent:
+        return buffer.sample_sequences(cfg.batch_size, cfg.sequence_length, rng)
+    return buffer.sample(cfg.batch_size, rng)
 
 
 class EpisodeRecorder:
@@ -227,7 +318,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     envs = gym.make_vec(cfg.env_id, num_envs=cfg.num_envs, vectorization_mode="vector_entry_point")
     language = envs.unwrapped.language if hasattr(envs.unwrapped, "language") else gym.make(cfg.env_id).unwrapped.language
     kind = env_kind(envs.single_observation_space)
-    run.meta.update(kind=kind)
+    run.meta.update(kind=kind, net=net_options(cfg))
     layout = obs_layout(envs.single_observation_space)
     instructions = state["instructions"] if state else (init["instructions"] if init else None)
     net, target, table, optimizer = build_learner(cfg, instructions)
@@ -251,7 +342,8 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
             net.load_state_dict(float_weights(init["model"]))
         target.load_state_dict(net.state_dict())
     recurrent = getattr(net, "recurrent", False)
-    loss_fn = recurrent_dqn_loss if recurrent else dqn_loss
+    loss_fn = loss_for(net)
+    min_fill = cfg.sequence_length if recurrent else cfg.batch_size  # what one minibatch needs in the buffer
 
     def checkpoint() -> None:
         run.checkpoint({
@@ -329,14 +421,11 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
         c["frame"] += new_frames
 
         # ---- learn
-        if c["frame"] >= cfg.learning_starts and len(buffer) >= cfg.batch_size:
+        if c["frame"] >= cfg.learning_starts and len(buffer) >= min_fill:
             train_credit += new_frames
             while train_credit >= cfg.train_every:
                 train_credit -= cfg.train_every
-                if recurrent:
-                    batch = buffer.sample_sequences(cfg.batch_size, 32, rng)
-                else:
-                    batch = buffer.sample(cfg.batch_size, rng)
+                batch = minibatch(cfg, buffer, rng, recurrent)
                 loss, qmean = loss_fn(net, target, batch, cfg.gamma)
                 optimizer.zero_grad(set_to_none=True)
                 loss.backward()
