@@ -149,3 +149,38 @@ def test_command_end_to_end_on_a_shipped_checkpoint(tmp_path, capsys):
     with pytest.raises(SystemExit):
         analysis.main(["embeddings", "--agent", "actrce-dqn", "--env", "LangGoal/Nope-v0", "--out", str(out)])
     assert "unknown env 'LangGoal/Nope-v0'" in capsys.readouterr().err
+
+
+def test_attach_adds_a_validated_block_that_the_page_shows(tmp_path):
+    import shutil
+
+    from langgoal_envs.evaluation import site, submission
+
+    entry = tmp_path / "mine.json"
+    shutil.copy("leaderboard/submissions/actrce-dqn-gru-kgw-single-v0.json", entry)
+    env_id = "LangGoal/KGW-Single-v0"
+    agent = analysis.load_analysed_agent("actrce-dqn", env_id, 0)
+    result = analysis.analyze(agent, env_id, analysis.Config(permutations=100))
+    block = analysis.submission_block(result, 0)
+    assert block["zero_shot_spearman"] is None and block["synonym_recall_at_1"] is not None  # KGW-Single holds none out
+    analysis.attach(entry, env_id, block)
+    data = submission.load(entry)
+    submission.validate(data)
+    assert data["goal_embeddings"][env_id] == [block]
+    with pytest.raises(ValueError, match="already holds a goal-embedding analysis"):
+        analysis.attach(entry, env_id, block)
+    for bad, field in [({**block, "training_seed": 7}, "training_seed"),
+                       ({**block, "attributes": {"shape": {"ratio": 1.0, "p_value": 0.5}}}, "attributes"),
+                       ({**block, "attributes": {"object": {"ratio": 1.0, "p_value": 0.0}}}, "p_value"),
+                       ({**block, "zero_shot_spearman": 1.5}, "zero_shot_spearman")]:
+        with pytest.raises(submission.SubmissionError, match=field):
+            submission.validate({**data, "goal_embeddings": {env_id: [bad]}})
+    with pytest.raises(submission.SubmissionError, match="not an env of the results"):
+        submission.validate({**data, "goal_embeddings": {"LangGoal/KGW-Compose-v0": [block]}})
+
+    board = tmp_path / "board"
+    (board / "submissions").mkdir(parents=True)
+    shutil.copy(entry, board / "submissions" / "mine.json")
+    page = site.build(board).read_text()
+    assert '<section id="goal-embeddings">' in page and "Synonyms R@1 / R@5" in page
+    assert f"{block['attributes']['object']['ratio']:.2f}" in page

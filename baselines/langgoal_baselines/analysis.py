@@ -412,6 +412,50 @@ def write_report(result: dict[str, Any], out: Path, config: Config, title: str) 
     return path
 
 
+# ---------------------------------------------------------------- the submission block
+
+
+def submission_block(result: Mapping[str, Any], training_seed: int) -> dict[str, Any]:
+    """The numbers of one analysis as a submission's ``goal_embeddings`` item (null: not applicable)."""
+    syn, zs = result["synonyms"], result["zero_shot"]
+    return {
+        "training_seed": int(training_seed), "dim": int(result["dim"]), "instructions": len(result["instructions"]),
+        "attributes": {a: {"ratio": round(v["ratio"], 6), "p_value": round(v["p_value"], 6)}
+                       for a, v in result["attributes"].items() if v.get("applicable")},
+        "synonym_recall_at_1": round(syn["recall@1"], 6) if syn.get("applicable") else None,
+        "synonym_recall_at_5": round(syn["recall@5"], 6) if syn.get("applicable") else None,
+        "synonym_p_value": round(syn["recall@1_p_value"], 6) if syn.get("applicable") else None,
+        "zero_shot_spearman": round(zs["spearman"], 6) if zs.get("applicable") else None,
+        "zero_shot_p_value": round(zs["p_value"], 6) if zs.get("applicable") else None,
+    }
+
+
+def attach(path: str | Path, env_id: str, block: Mapping[str, Any]) -> None:
+    """Add ``block`` to the submission file ``path`` (validated before and after; written atomically).
+
+    For a file before ``langgoal leaderboard submit``: a stored entry is never
+    rewritten. An analysis of the same env and training seed already in the
+    file is refused, not replaced.
+    """
+    import os
+
+    from langgoal_envs.evaluation import submission
+
+    path = Path(path)
+    data = submission.load(path)
+    submission.validate(data)
+    items = data.setdefault("goal_embeddings", {}).setdefault(env_id, [])
+    if any(item["training_seed"] == block["training_seed"] for item in items):
+        raise ValueError(f"{path} already holds a goal-embedding analysis of {env_id}, training seed "
+                         f"{block['training_seed']}; it is not replaced")
+    items.append(dict(block))
+    items.sort(key=lambda item: item["training_seed"])
+    submission.validate(data)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
 # ---------------------------------------------------------------- command line
 
 
@@ -445,6 +489,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--training-seed", type=int, default=0, help="which seed's agent and results (default 0)")
     p.add_argument("--submission", type=Path, help="per-episode results for zero_shot (default: play the test split)")
     p.add_argument("--no-zero-shot", action="store_true", help="skip zero_shot (no episodes played)")
+    p.add_argument("--attach", type=Path, metavar="SUBMISSION",
+                   help="add the numbers to this (not yet submitted) submission file's goal_embeddings block")
     p.add_argument("--permutations", type=int, default=Config.permutations, help="draws per permutation test")
     p.add_argument("--seed", type=int, default=Config.seed, help="seed of the permutation tests and t-SNE")
     p.add_argument("--perplexity", type=float, help="t-SNE perplexity (default min(30, (n-1)/3))")
@@ -476,6 +522,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     path = write_report(result, args.out, config, f"{name} on {args.env.split('/')[-1]}")
     summary = {a: round(v["ratio"], 3) for a, v in result["attributes"].items() if v.get("applicable")}
     print(f"wrote {path} (+ distance.png/svg, tsne.png/svg); same/different distance ratios: {summary}", flush=True)
+    if args.attach is not None:
+        attach(args.attach, args.env, submission_block(result, args.training_seed))
+        print(f"added the numbers to {args.attach} (goal_embeddings)", flush=True)
     return 0
 
 

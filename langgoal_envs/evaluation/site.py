@@ -278,6 +278,39 @@ def _entries_table(entries: Sequence[Entry]) -> str:
     )
 
 
+def _embeddings_table(entries: Sequence[Entry]) -> str:
+    """Entries' goal-embedding analyses (``goal_embeddings`` blocks), one row per env and training seed."""
+    rows = []
+    for entry in sorted(entries, key=lambda e: e.data["metadata"]["agent"].lower()):
+        for env_id, items in sorted(entry.data.get("goal_embeddings", {}).items()):
+            for item in items:
+                def cell(v: Any, p: Any = None) -> str:
+                    return "&ndash;" if v is None else f"{_fmt(v, 2)}" + ("" if p is None else f" <small>(p {_fmt(p, 3)})</small>")
+
+                attrs = item["attributes"]
+                rows.append(
+                    f'<tr data-entry="{_e(entry.name)}"><td class="agent">{_e(entry.data["metadata"]["agent"])}</td>'
+                    f"<td>{_e(env_id)}</td><td>{item['training_seed']}</td><td>{item['instructions']} &times; {item['dim']}</td>"
+                    + "".join(f"<td>{cell(attrs[a]['ratio'], attrs[a]['p_value']) if a in attrs else '&ndash;'}</td>"
+                              for a in submission.EMBEDDING_ATTRIBUTES)
+                    + f"<td>{cell(item['synonym_recall_at_1'])} / {cell(item['synonym_recall_at_5'], item['synonym_p_value'])}</td>"
+                    f"<td>{cell(item['zero_shot_spearman'], item['zero_shot_p_value'])}</td></tr>"
+                )
+    if not rows:
+        return ""
+    heads = "".join(f"<th>{a}</th>" for a in submission.EMBEDDING_ATTRIBUTES)
+    return (
+        '<section id="goal-embeddings"><h2>Goal embeddings</h2><p>From <code>langgoal-analyze embeddings</code>: '
+        "for each attribute, the mean correlation distance between goal embeddings of instructions that share it "
+        "over those that do not (below 1: the encoder groups instructions by it; p: permutation test); synonym "
+        "recall@1 / @5 of the canonical instruction among all; zero-shot: Spearman correlation between a held-out "
+        "instruction's distance to the nearest training one and the agent's success on it. &ndash; = not "
+        "applicable.</p><table class=\"board embeddings\"><thead><tr><th class=\"agent\">Agent</th><th>Env</th>"
+        f"<th>Seed</th><th>Instructions &times; dim</th>{heads}<th>Synonyms R@1 / R@5</th><th>Zero-shot &rho;</th>"
+        "</tr></thead><tbody>" + "".join(rows) + "</tbody></table></section>"
+    )
+
+
 def _label(text: str) -> str:
     """Agent names in pictures: plain text (matplotlib would parse ``$...$`` as math)."""
     return text.replace("$", r"\$")
@@ -418,7 +451,8 @@ def _render(entries: Sequence[Entry], out: Path, protocol: Protocol) -> None:
             summaries.append(f'<section id="suite-{fam}"><h2>{fam.upper() if fam == "kgw" else fam.capitalize()} suite</h2>'
                              f"<p>Agents evaluated on all of {_e(', '.join(fam_envs))}.</p>{tables}</section>")
     nav = "".join(f'<a href="#{slug(e)}">{_e(e)}</a>' for e in envs) + '<a href="#submissions">Submissions</a>'
-    body = "".join(summaries + sections) + _entries_table(entries) if entries else "<p>No submissions yet.</p>"
+    body = ("".join(summaries + sections) + _embeddings_table(entries) + _entries_table(entries)
+            if entries else "<p>No submissions yet.</p>")
     page = (
         "<!DOCTYPE html>\n"
         '<html lang="en"><head><meta charset="utf-8">'

@@ -13,8 +13,15 @@ generated from :data:`SCHEMA`)::
           "runs": [{"training_seed": s, "summary": {...}, "episodes": [
               {"seed": ..., "instruction": ..., "success": ..., "length": ..., "return": ...}, ...]}],
           "aggregate": {...}}}}},
-      "learning_curves": {ENV_ID: [{"training_seed": s, "points": [[frames, success_rate], ...]}]}
+      "learning_curves": {ENV_ID: [{"training_seed": s, "points": [[frames, success_rate], ...]}]},
+      "goal_embeddings": {ENV_ID: [{"training_seed": s, "dim": d, "instructions": n,
+                                    "attributes": {"object": {"ratio": r, "p_value": p}, ...},
+                                    "synonym_recall_at_1": ..., "synonym_recall_at_5": ..., "synonym_p_value": ...,
+                                    "zero_shot_spearman": ..., "zero_shot_p_value": ...}]}
     }
+
+``learning_curves`` and ``goal_embeddings`` (``langgoal-analyze embeddings
+--attach``; null numbers: not applicable) are optional.
 
 Submissions are untrusted. :func:`load` bounds the file size, refuses
 duplicate JSON keys and non-finite numbers; :func:`validate` checks every
@@ -353,7 +360,7 @@ def validate_metadata(meta: Any, protocol: Protocol = PROTOCOL) -> None:
 
 def validate(data: Any, protocol: Protocol = PROTOCOL) -> None:
     """Reject anything but a complete, self-consistent submission on ``protocol``'s episodes."""
-    _keys(data, "<root>", ("format", "metadata", "results"), ("learning_curves",))
+    _keys(data, "<root>", ("format", "metadata", "results"), ("learning_curves", "goal_embeddings"))
     if data["format"] != FORMAT:
         raise SubmissionError("format", f"is {_show(data['format'])}; expected {FORMAT!r}")
     meta = data["metadata"]
@@ -377,6 +384,8 @@ def validate(data: Any, protocol: Protocol = PROTOCOL) -> None:
             _validate_split(splits[split], f"{where}.splits[{split!r}]", env_id, split, seeds, facts.max_steps, protocol)
     if "learning_curves" in data:
         _validate_curves(data["learning_curves"], results, seeds)
+    if "goal_embeddings" in data:
+        _validate_embeddings(data["goal_embeddings"], results, seeds)
 
 
 def _validate_split(block: Any, where: str, env_id: str, split: str, seeds: list[int], steps: int, protocol: Protocol) -> None:
@@ -462,6 +471,51 @@ def _validate_curves(curves: Any, results: Mapping[str, Any], seeds: list[int]) 
                     raise SubmissionError(f"{cw}.points[{i}][1]", f"success rate {v} is outside 0..1")
 
 
+#: Attributes a goal-embedding analysis scores (``langgoal-analyze embeddings``).
+EMBEDDING_ATTRIBUTES = ("object", "colour", "size", "connective")
+#: Keys of one goal-embedding block, besides ``training_seed`` and ``attributes``: (low, high) or None for a
+#: probability; every one may be null (not applicable, e.g. a one-hot encoder has no synonym vectors).
+EMBEDDING_NUMBERS: dict[str, tuple[float, float]] = {
+    "synonym_recall_at_1": (0, 1), "synonym_recall_at_5": (0, 1), "synonym_p_value": (0, 1),
+    "zero_shot_spearman": (-1, 1), "zero_shot_p_value": (0, 1),
+}
+
+
+def _validate_embeddings(blocks: Any, results: Mapping[str, Any], seeds: list[int]) -> None:
+    """The optional ``goal_embeddings`` block: per env, per training seed, the analysis's numbers."""
+    if not isinstance(blocks, dict):
+        raise SubmissionError("goal_embeddings", "must be an object env id -> list of analyses")
+    for env_id, items in blocks.items():
+        where = f"goal_embeddings[{_show(env_id)}]"
+        if env_id not in results:
+            raise SubmissionError(where, "is not an env of the results")
+        if not isinstance(items, list) or not items:
+            raise SubmissionError(where, "must be a non-empty list of analyses, one per training seed")
+        done: set[int] = set()
+        for k, item in enumerate(items):
+            iw = f"{where}[{k}]"
+            _keys(item, iw, ("training_seed", "dim", "instructions", "attributes", *EMBEDDING_NUMBERS))
+            s = _int(item["training_seed"], f"{iw}.training_seed")
+            if s not in seeds or s in done:
+                raise SubmissionError(f"{iw}.training_seed", f"{s} is not a training seed or repeats one")
+            done.add(s)
+            _int(item["dim"], f"{iw}.dim", 1, 1_000_000)
+            _int(item["instructions"], f"{iw}.instructions", 2, 100_000)
+            attrs = item["attributes"]
+            if not isinstance(attrs, dict) or not set(attrs) <= set(EMBEDDING_ATTRIBUTES):
+                raise SubmissionError(f"{iw}.attributes", f"must be an object with keys among {EMBEDDING_ATTRIBUTES}")
+            for name, a in attrs.items():
+                aw = f"{iw}.attributes[{name!r}]"
+                _keys(a, aw, ("ratio", "p_value"))
+                if not 0 <= _number(a["ratio"], f"{aw}.ratio") <= 1e6:
+                    raise SubmissionError(f"{aw}.ratio", "must be a distance ratio >= 0")
+                if not 0 < _number(a["p_value"], f"{aw}.p_value") <= 1:
+                    raise SubmissionError(f"{aw}.p_value", "must be a probability in (0, 1]")
+            for key, (low, high) in EMBEDDING_NUMBERS.items():
+                if item[key] is not None and not low <= _number(item[key], f"{iw}.{key}") <= high:
+                    raise SubmissionError(f"{iw}.{key}", f"{item[key]} is outside {low}..{high} (null: not applicable)")
+
+
 #: JSON Schema (draft 2020-12) of the format, for tools; the validator above is the authority.
 SCHEMA: dict[str, Any] = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -511,6 +565,11 @@ SCHEMA: dict[str, Any] = {
                 },
             },
         },
+        "goal_embeddings": {
+            "description": "optional: langgoal-analyze embeddings numbers per env and training seed",
+            "type": "object",
+            "additionalProperties": {"type": "array", "minItems": 1, "items": {"$ref": "#/$defs/embedding"}},
+        },
         "learning_curves": {
             "type": "object",
             "additionalProperties": {
@@ -529,6 +588,22 @@ SCHEMA: dict[str, Any] = {
         },
     },
     "$defs": {
+        "embedding": {
+            "type": "object",
+            "required": ["training_seed", "dim", "instructions", "attributes", *EMBEDDING_NUMBERS],
+            "additionalProperties": False,
+            "properties": {
+                "training_seed": {"type": "integer"},
+                "dim": {"type": "integer", "minimum": 1},
+                "instructions": {"type": "integer", "minimum": 2},
+                "attributes": {"type": "object", "additionalProperties": False, "properties": {
+                    a: {"type": "object", "required": ["ratio", "p_value"], "additionalProperties": False,
+                        "properties": {"ratio": {"type": "number", "minimum": 0},
+                                       "p_value": {"type": "number", "exclusiveMinimum": 0, "maximum": 1}}}
+                    for a in EMBEDDING_ATTRIBUTES}},
+                **{k: {"type": ["number", "null"], "minimum": lo, "maximum": hi} for k, (lo, hi) in EMBEDDING_NUMBERS.items()},
+            },
+        },
         "split": {
             "type": "object",
             "required": ["runs", "aggregate"],
