@@ -1,0 +1,97 @@
+"""ACTRCE-DQN and DQN on ViZDoom: appendix E's settings as the Doom preset, shrunk frames, a real short run.
+
+The run here plays a few hundred Doom-Easy frames with learning on (``learning_starts`` lowered): it
+proves the machinery (preset, sequential minibatches, checkpoint/resume, the agent's frame shrink
+surviving ``load_agent``), not the learning.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+
+import numpy as np
+import pytest
+import torch
+
+import langgoal_envs  # noqa: F401
+from langgoal_baselines import cli, dqn
+from langgoal_baselines.agent import load_agent
+from langgoal_baselines.checkpoints import load_checkpoint
+from langgoal_envs.evaluation.protocol import Protocol
+from langgoal_envs.evaluation.runner import run_protocol
+
+EASY = "LangGoal/Doom-Easy-v0"
+HARD = "LangGoal/Doom-Hard-v0"
+needs_vizdoom = pytest.mark.skipif(importlib.util.find_spec("vizdoom") is None, reason="vizdoom not installed")
+
+
+@pytest.mark.parametrize(("env_id", "buffer_size", "train_every"), [(EASY, 10_000, 4), ("LangGoal/Doom-Compose-v0", 10_000, 4),
+                                                                     (HARD, 20_000, 16), ("LangGoal/Doom-Hard7-v0", 20_000, 16)])
+def test_doom_preset_is_appendix_e_s(env_id, buffer_size, train_every):
+    cfg = dqn.config_for(env_id)
+    assert (cfg.buffer_size, cfg.train_every) == (buffer_size, train_every)
+    assert (cfg.learning_rate, cfg.gamma, cfg.eps_start, cfg.eps_end, cfg.eps_frames) == (1e-4, 0.99, 1.0, 0.01, 10_000)
+    assert (cfg.learning_starts, cfg.num_envs, cfg.batch_size, cfg.sequence_length) == (1_000, 16, 1, 32)
+    assert cfg.target_sync_frames == 500 * train_every  # 500 updates
+
+
+def test_kgw_keeps_the_config_defaults():
+    assert dqn.config_for("LangGoal/KGW-Single-v0") == dqn.Config(env_id="LangGoal/KGW-Single-v0")
+
+
+def test_explicit_values_override_the_preset():
+    cfg = dqn.config_for(EASY, train_every=16, learning_rate=3e-4, buffer_size=5_000)
+    assert (cfg.train_every, cfg.learning_rate, cfg.buffer_size) == (16, 3e-4, 5_000)
+    assert cfg.target_sync_frames == 500 * 16  # still 500 updates, at the overridden schedule
+    assert dqn.config_for(EASY, target_sync_frames=777).target_sync_frames == 777
+    args = cli.parser("actrce").parse_args(["--env", HARD, "--gamma", "0.9", "--frame", "60x108", "--train-every", "4"])
+    cfg = cli.dqn_config(args)
+    assert (cfg.gamma, cfg.frame, cfg.train_every, cfg.buffer_size, cfg.learning_rate) == (0.9, "60x108", 4, 20_000, 1e-4)
+
+
+def test_bad_values_name_themselves():
+    with pytest.raises(ValueError, match="env_id='LangGoal/Nope-v0' is not a registered env"):
+        dqn.config_for("LangGoal/Nope-v0")
+    with pytest.raises(ValueError, match=r"unknown Config fields \['trian_every'\]"):
+        dqn.config_for(EASY, trian_every=4)
+    with pytest.raises(ValueError, match="frame='60by108'; write HxW"):
+        dqn.config_for(EASY, frame="60by108")
+    with pytest.raises(ValueError, match="sequence_length=1; it must be >= 2"):
+        dqn.config_for(EASY, sequence_length=1)
+    with pytest.raises(ValueError, match="batch_size=0; it must be a positive int"):
+        dqn.Config(batch_size=0)
+
+
+@needs_vizdoom
+def test_doom_easy_run_on_shrunk_frames_learns_resumes_and_plays_the_protocol(tmp_path):
+    run = tmp_path / "doom"
+    common = ["--env", EASY, "--algo", "actrce", "--run-dir", str(run), "--no-progress", "--no-submission"]
+    assert cli.main([*common, "--frame", "60x108", "--frames", "200", "--learning-starts", "64", "--eval-episodes", "2",
+                     "--log-every", "50", "--num-envs", "4", "--threads", "1"]) == 0
+    saved = json.loads((run / "config.json").read_text())
+    # the resolved values: the Doom-Easy preset, the flags where given
+    assert (saved["learning_rate"], saved["buffer_size"], saved["train_every"], saved["target_sync_frames"]) == (1e-4, 10_000, 4, 2_000)
+    assert (saved["batch_size"], saved["sequence_length"], saved["gamma"]) == (1, 32, 0.99)
+    assert (saved["learning_starts"], saved["num_envs"], saved["frame"]) == (64, 4, "60x108")
+    first = json.loads((run / "summary.json").read_text())
+    ckpt = load_checkpoint(run / "checkpoint.pt")
+    # learning stepped: one Adam step per 4 frames after frame 64, each on a run of 32 consecutive frames
+    assert first["updates"] >= (200 - 64) // 4 - 4 and first["advice_episodes"] > 0
+    assert int(ckpt["optimizer"]["state"][0]["step"]) == first["updates"]
+    assert ckpt["metadata"]["net"] == {"frame": [60, 108]}
+
+    assert cli.main([*common, "--resume", "--frames", "400"]) == 0
+    resumed = json.loads((run / "summary.json").read_text())
+    assert resumed["frames"] >= 400 and resumed["updates"] >= first["updates"] + (400 - 200) // 4 - 4
+    again = load_checkpoint(run / "checkpoint.pt")
+    assert again["buffer"]["added"] > ckpt["buffer"]["added"]
+    assert json.loads((run / "config.json").read_text())["frame"] == "60x108"  # the run's own config on resume
+
+    agent = load_agent(run / "agent.pt")
+    assert agent.net.frame == (60, 108) and agent.metadata["net"] == {"frame": [60, 108]}
+    assert all(torch.equal(v, again["model"][k]) for k, v in agent.net.state_dict().items())  # the last weights
+    small = Protocol(episodes_per_split={"doom": 2})
+    rows = run_protocol(agent, EASY, "train", protocol=small, workers=1, progress=False).outcomes[EASY]["train"]
+    assert len(rows) == 2 and all(1 <= r["length"] <= 30 and isinstance(r["success"], bool) for r in rows)
+    assert np.isfinite(resumed["fps"])
