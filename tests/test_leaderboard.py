@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import datetime as dt
 import json
 import shutil
 import unicodedata
@@ -257,8 +258,15 @@ def test_reproduce_is_idempotent(tmp_path):
     entries = site.load_entries(tmp_path / "lb", SMALL)
     assert {e.name: e.verified_seeds for e in entries} == {"oracle": (0,), "random": (0,)}
     logs.clear()
+    for record in (tmp_path / "lb" / "verified").glob("*.json"):  # verified on another day
+        record.write_text(record.read_text().replace(f'"date": "{dt.datetime.now(dt.timezone.utc).date().isoformat()}"', '"date": "2020-01-02"'))
+    before = {p.relative_to(tmp_path): p.read_bytes() for p in (tmp_path / "lb").rglob("*") if p.is_file()}
+    assert b"2020-01-02" in before[Path("lb/verified/random.json")]
     board.reproduce(tmp_path / "lb", protocol=SMALL, workers=1, progress=False, log=logs.append)
-    assert any("already holds these outcomes" in x for x in logs)
+    assert any("already holds these outcomes: verified" in x for x in logs)
+    # nothing changed, so nothing is rewritten: not the records (their dates), not the page
+    after = {p.relative_to(tmp_path): p.read_bytes() for p in (tmp_path / "lb").rglob("*") if p.is_file()}
+    assert after == before
 
 
 def test_committed_board_is_valid_and_current(tmp_path):

@@ -180,15 +180,20 @@ def _record(raw: bytes, data: Mapping[str, Any], root: Path, seeds: Sequence[int
     digest = hashlib.sha256(raw).hexdigest()
     record_path = Path(root) / "verified" / stored.name
     done: set[int] = set()
+    name = agent if isinstance(agent, str) else getattr(agent, "__qualname__", repr(agent))
     if record_path.exists():
         old = json.loads(record_path.read_text(encoding="utf-8"))
         if old.get("sha256") == digest:
             done = set(old.get("training_seeds", []))
+            if set(seeds) <= done and old.get("agent") == name:
+                # nothing new to say: keep the record (and its date) byte for byte, so re-running the
+                # main job on an unchanged board leaves the checkout clean
+                return record_path
     record = {
         "submission": stored.name,
         "sha256": digest,
         "training_seeds": sorted(done | set(seeds)),
-        "agent": agent if isinstance(agent, str) else getattr(agent, "__qualname__", repr(agent)),
+        "agent": name,
         "date": dt.datetime.now(dt.timezone.utc).date().isoformat(),
         "package_versions": submission.package_versions(),
     }
@@ -214,18 +219,24 @@ def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: P
         data = submission.build(dict(meta, privileged=played.privileged), {0: played.outcomes}, protocol=protocol)
         stored = root / "submissions" / f"{entry_name(data)}.json"
         if stored.exists():
-            old = submission.loads(stored.read_bytes())
+            raw = stored.read_bytes()
+            old = submission.loads(raw)
             if submission.results_digest(old) != submission.results_digest(data) or set(old["results"]) != set(data["results"]):
                 raise BoardError(f"{stored} exists with different outcomes; remove it deliberately to replace it")
-            log(f"{spec}: {stored} already holds these outcomes")
-        else:
-            tmp = root / f".{stored.name}.tmp"
-            submission.write(tmp, data, protocol=protocol, overwrite=True)
-            try:
-                stored = submit(tmp, root, protocol)
-            finally:
-                tmp.unlink(missing_ok=True)
-            log(f"{spec}: submitted {stored}")
+            if played.privileged and not old["metadata"]["privileged"]:
+                raise BoardError(f"{stored} says privileged=false, but {spec} takes the env (bind)")
+            # this run has just reproduced the stored outcomes: that is the verification, no second run needed
+            with board_lock(root):
+                record = _record(raw, old, root, [0], spec)
+            log(f"{spec}: {stored} already holds these outcomes: verified ({record})")
+            continue
+        tmp = root / f".{stored.name}.tmp"
+        submission.write(tmp, data, protocol=protocol, overwrite=True)
+        try:
+            stored = submit(tmp, root, protocol)
+        finally:
+            tmp.unlink(missing_ok=True)
+        log(f"{spec}: submitted {stored}")
         problems, record = verify(stored, spec, root, protocol=protocol, workers=workers, progress=progress)
         if problems:
             raise BoardError(f"{spec} did not reproduce its own outcomes: {problems[0]}")
