@@ -95,3 +95,17 @@ def test_doom_easy_run_on_shrunk_frames_learns_resumes_and_plays_the_protocol(tm
     rows = run_protocol(agent, EASY, "train", protocol=small, workers=1, progress=False).outcomes[EASY]["train"]
     assert len(rows) == 2 and all(1 <= r["length"] <= 30 and isinstance(r["success"], bool) for r in rows)
     assert np.isfinite(resumed["fps"])
+
+
+@needs_vizdoom
+def test_speed_bench_runs_the_doom_preset_on_shrunk_frames(capsys):
+    from langgoal_baselines.bench import main
+
+    assert main(["--env", EASY, "--frame", "60x108", "--frames", "160", "--threads", "1"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == (f"{EASY}, 160 frames, torch threads 1, train every 4 frames, batch 1 x 32 consecutive frames, "
+                      "frames shrunk to 60x108, teacher k 1")
+    rates = {name: float(rest.split()[0].replace(",", "")) for name, rest in (line.split(":", 1) for line in out if ":" in line)}
+    assert set(rates) >= {"batched env alone (random actions)", "loop without learning", "full ACTRCE-DQN training loop",
+                          "one gradient step alone, batch 1 x 32 consecutive frames"}, out
+    assert all(rate > 0 for rate in rates.values()) and out[-1].endswith(" ms")

@@ -3,13 +3,17 @@
     python -m langgoal_baselines.bench --frames 60000 --threads 2 --train-every 32
     python -m langgoal_baselines.bench --algo a3c --workers 2 --frames 60000
     python -m langgoal_baselines.bench --algo a3c --env LangGoal/Doom-Easy-v0 --frame 84x150 --frames 6000
+    python -m langgoal_baselines.bench --env LangGoal/Doom-Easy-v0 --frame 84x150 --frames 3000 --train-every 4
 
 Prints, for the same machine and moment: the batched env alone (random
 actions), the loop without gradient steps (acting, recording, relabelling,
 buffer writes), and the full training loop (everything: acting, relabelling,
 learning, logging, evaluation off), each in frames/s; and the milliseconds of
 one gradient step alone (Double-DQN loss, backward, Adam) on a minibatch of
-the env's own observations, which bounds the full loop's rate.
+the env's own observations, which bounds the full loop's rate. DQN runs take
+the env's preset (:func:`langgoal_baselines.dqn.config_for`: on ViZDoom one
+update every 4 frames on easy, 16 on hard, each on a run of 32 consecutive
+frames); ``--train-every`` and ``--frame`` override it.
 
 ``--algo a3c``: the env alone is one single env per worker process (random
 actions, all workers at once), the loop without learning is
@@ -30,7 +34,8 @@ import gymnasium as gym
 import numpy as np
 
 from langgoal_baselines import a3c
-from langgoal_baselines.dqn import Config, build_learner, dqn_loss, train
+from langgoal_baselines.buffer import ReplayBuffer
+from langgoal_baselines.dqn import Config, build_learner, config_for, loss_for, minibatch, obs_layout, preset_name, train
 
 
 def env_only(env_id: str, frames: int, num_envs: int = 16) -> float:
@@ -45,31 +50,45 @@ def env_only(env_id: str, frames: int, num_envs: int = 16) -> float:
     return frames / (time.perf_counter() - start)
 
 
-def gradient_step_ms(env_id: str, threads: int, batch_size: int, steps: int = 100) -> float:
-    """Milliseconds per gradient step (``dqn_loss``, backward, fused Adam, as in training) at ``batch_size``.
+def gradient_step_ms(cfg: Config, steps: int = 100) -> float:
+    """Milliseconds per gradient step of ``cfg``'s run (its loss, backward, fused Adam, as in training).
 
-    The minibatch holds the env's own observations from random play (their
-    values do not change the cost); the first steps are warm-up, not timed.
+    The minibatch is drawn as training draws it (:func:`~langgoal_baselines.dqn.minibatch`: transitions,
+    or runs of consecutive frames for a recurrent net) from a buffer of the env's own random-play
+    episodes (their values do not change the cost); the first steps are warm-up, not timed.
     """
     import torch
 
-    torch.set_num_threads(threads)
-    envs = gym.make_vec(env_id, num_envs=batch_size, vectorization_mode="vector_entry_point")
-    obs, _ = envs.reset(seed=0)
-    actions = np.random.default_rng(0).integers(0, int(envs.single_action_space.n), batch_size)
-    next_obs, reward, term, _, _ = envs.step(actions)
-    envs.close()
-    net, target, table, optimizer = build_learner(Config(env_id=env_id))
+    torch.set_num_threads(cfg.threads)
+    net, target, table, optimizer = build_learner(cfg)
     target.load_state_dict(net.state_dict())
-
-    def arrays(o: dict) -> dict[str, np.ndarray]:
-        return {k: np.asarray(v) for k, v in o.items() if k != "mission"}
-
-    batch = {"mission": table.ids(list(obs["mission"])), "obs": arrays(obs), "next_obs": arrays(next_obs), "action": actions,
-             "reward": reward.astype(np.float32), "terminated": term}
+    recurrent = getattr(net, "recurrent", False)
+    need = cfg.batch_size * (cfg.sequence_length if recurrent else 1)
+    env = gym.make(cfg.env_id)
+    buffer = ReplayBuffer(max(need, 64) * 4, obs_layout(env.observation_space))
+    rng = np.random.default_rng(0)
+    seed = 0
+    while len(buffer) < need:
+        obs, _ = env.reset(seed=seed)
+        seed += 1
+        frames, actions, rewards, flags = [obs], [], [], []
+        while True:
+            actions.append(int(rng.integers(env.action_space.n)))
+            obs, reward, term, trunc, _ = env.step(actions[-1])
+            frames.append(obs)
+            rewards.append(reward)
+            flags.append(term)
+            if term or trunc:
+                break
+        arrays = {k: np.stack([f[k] for f in frames]) for k in buffer.obs}
+        buffer.add_episode(arrays, np.asarray(actions), np.asarray(rewards, dtype=np.float32), np.asarray(flags),
+                           table.id(frames[0]["mission"]))
+    env.close()
+    batch = minibatch(cfg, buffer, rng, recurrent)
+    loss_fn = loss_for(net)
 
     def step() -> None:
-        loss, _ = dqn_loss(net, target, batch, Config.gamma)
+        loss, _ = loss_fn(net, target, batch, cfg.gamma)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
@@ -84,8 +103,8 @@ def gradient_step_ms(env_id: str, threads: int, batch_size: int, steps: int = 10
 
 def loop(env_id: str, frames: int, threads: int, learn: bool, **overrides) -> tuple[float, float]:
     """Frames/s of :func:`langgoal_baselines.dqn.train` (with or without gradient steps): (steady, whole run)."""
-    cfg = Config(env_id=env_id, total_frames=frames, eval_every=10**12, checkpoint_every=10**12, log_every=max(1, frames // 10),
-                 threads=threads, learning_starts=0 if learn else 10**12, **overrides)
+    cfg = config_for(env_id, total_frames=frames, eval_every=10**12, checkpoint_every=10**12, log_every=max(1, frames // 10),
+                     eval_episodes=16, threads=threads, learning_starts=0 if learn else 10**12, **overrides)
     return timed_run(train, cfg)
 
 
@@ -183,23 +202,28 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--env", default="LangGoal/KGW-Single-v0")
     p.add_argument("--frames", type=int, default=30_000)
     p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--train-every", type=int, default=Config.train_every)
+    p.add_argument("--train-every", type=int, default=None, help="frames per gradient step (default: the env's preset)")
     p.add_argument("--teacher-k", type=int, default=Config.teacher_k, help="advice per teacher and episode (0 = every description)")
     p.add_argument("--algo", default="actrce", choices=("actrce", "a3c"), help="which training loop")
     p.add_argument("--workers", type=int, default=a3c.Config().workers, help="A3C worker processes (default: the CPU count)")
-    p.add_argument("--frame", default="", help="A3C on Doom: HxW frames shrunk to in the agent (default: full)")
+    p.add_argument("--frame", default="", help="Doom: HxW frames shrunk to in the agent (default: full)")
     args = p.parse_args(argv)
     if args.algo == "a3c":
         return main_a3c(args)
-    print(f"{args.env}, {args.frames} frames, torch threads {args.threads}, train every {args.train_every} frames, "
-          f"teacher k {args.teacher_k}")
-    print(f"batched env alone (random actions): {env_only(args.env, args.frames):>10,.0f} frames/s")
+    given = {"teacher_k": args.teacher_k, "frame": args.frame,
+             **({} if args.train_every is None else {"train_every": args.train_every})}
+    cfg = config_for(args.env, threads=args.threads, **given)
+    recurrent = preset_name(cfg.env_id).startswith("doom")  # the Doom net is recurrent
+    shape = f"{cfg.batch_size} x {cfg.sequence_length} consecutive frames" if recurrent else f"{cfg.batch_size}"
+    print(f"{args.env}, {args.frames} frames, torch threads {args.threads}, train every {cfg.train_every} frames, batch {shape}, "
+          + (f"frames shrunk to {args.frame}, " if args.frame else "") + f"teacher k {args.teacher_k}")
+    print(f"batched env alone (random actions): {env_only(args.env, args.frames, cfg.num_envs):>10,.0f} frames/s")
     print("                                    steady frames/s  (whole run, start-up included)")
-    for name, learn, extra in (("loop without learning:", False, {}), ("full ACTRCE-DQN training loop:", True, {"train_every": args.train_every})):
-        steady, whole = loop(args.env, args.frames, args.threads, learn, teacher_k=args.teacher_k, **extra)
+    for name, learn in (("loop without learning:", False), ("full ACTRCE-DQN training loop:", True)):
+        steady, whole = loop(args.env, args.frames, args.threads, learn, **given)
         print(f"{name:<36}{steady:>10,.0f}       ({whole:,.0f})")
-    ms = gradient_step_ms(args.env, args.threads, Config.batch_size)
-    print(f"one gradient step alone, batch {Config.batch_size}: {ms:>7.1f} ms")
+    ms = gradient_step_ms(cfg)
+    print(f"one gradient step alone, batch {shape}: {ms:>7.1f} ms")
     return 0
 
 
