@@ -101,7 +101,7 @@ def test_doom_easy_run_on_shrunk_frames_learns_resumes_and_plays_the_protocol(tm
 def test_speed_bench_runs_the_doom_preset_on_shrunk_frames(capsys):
     from langgoal_baselines.bench import main
 
-    assert main(["--env", EASY, "--frame", "60x108", "--frames", "160", "--threads", "1"]) == 0
+    assert main(["--env", EASY, "--frame", "60x108", "--frames", "160", "--threads", "1", "--steps", "10"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0] == (f"{EASY}, 160 frames, torch threads 1, train every 4 frames, batch 1 x 32 consecutive frames, "
                       "frames shrunk to 60x108, teacher k 1")

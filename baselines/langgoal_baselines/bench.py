@@ -203,6 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, default=30_000)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--train-every", type=int, default=None, help="frames per gradient step (default: the env's preset)")
+    p.add_argument("--steps", type=int, default=100, help="DQN gradient steps timed for the step cost (after a tenth as warm-up)")
     p.add_argument("--teacher-k", type=int, default=Config.teacher_k, help="advice per teacher and episode (0 = every description)")
     p.add_argument("--algo", default="actrce", choices=("actrce", "a3c"), help="which training loop")
     p.add_argument("--workers", type=int, default=a3c.Config().workers, help="A3C worker processes (default: the CPU count)")
@@ -222,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, learn in (("loop without learning:", False), ("full ACTRCE-DQN training loop:", True)):
         steady, whole = loop(args.env, args.frames, args.threads, learn, **given)
         print(f"{name:<36}{steady:>10,.0f}       ({whole:,.0f})")
-    ms = gradient_step_ms(cfg)
+    ms = gradient_step_ms(cfg, args.steps)
     print(f"one gradient step alone, batch {shape}: {ms:>7.1f} ms")
     return 0
 
