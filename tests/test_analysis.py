@@ -157,7 +157,9 @@ def test_attach_adds_a_validated_block_that_the_page_shows(tmp_path):
     from langgoal_envs.evaluation import site, submission
 
     entry = tmp_path / "mine.json"
-    shutil.copy("leaderboard/submissions/actrce-dqn-gru-kgw-single-v0.json", entry)
+    stored = submission.load("leaderboard/submissions/actrce-dqn-gru-kgw-single-v0.json")
+    stored.pop("goal_embeddings", None)  # the stored entry carries its analysis: start from the bare submission
+    entry.write_text(json.dumps(stored))
     env_id = "LangGoal/KGW-Single-v0"
     agent = analysis.load_analysed_agent("actrce-dqn", env_id, 0)
     result = analysis.analyze(agent, env_id, analysis.Config(permutations=100))
