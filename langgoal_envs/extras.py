@@ -34,4 +34,4 @@ def install_command(extra: str) -> str:
 
 def missing_extra(extra: str, what: str, err: BaseException) -> ImportError:
     """An ImportError that says what needs the extra and how to install it (raise it ``from err``)."""
-    return ImportError(f"{what} needs the optional extra {extra!r}: {install_command(extra)} (import failed: {err})")
+    return ImportError(f"the optional extra {extra!r} is needed for {what}: {install_command(extra)} (import failed: {err})")

@@ -379,7 +379,9 @@ def test_without_vizdoom_import_works_and_make_names_the_extra():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert "pip install langgoal-envs[doom]" in out.stdout
+    from langgoal_envs.extras import install_command
+
+    assert install_command("doom") in out.stdout  # a checkout is told to install from itself, not PyPI
 
 
 @pytest.mark.parametrize("env_id", ["LangGoal/Doom-Hard-v0", "LangGoal/Doom-Compose-v0"])

@@ -14,7 +14,7 @@ def test_a_checkout_is_told_to_install_from_itself():
     assert root is not None and (root / "langgoal_envs" / "extras.py").exists()
     assert extras.install_command("doom") == f"pip install -e '{root}[doom]'"
     err = extras.missing_extra("leaderboard", "langgoal leaderboard build", ModuleNotFoundError("No module named 'rliable'"))
-    assert "optional extra 'leaderboard'" in str(err) and f"'{root}[leaderboard]'" in str(err) and "rliable" in str(err)
+    assert "optional extra 'leaderboard' is needed for langgoal leaderboard build" in str(err) and f"'{root}[leaderboard]'" in str(err) and "rliable" in str(err)
 
 
 def test_an_installed_copy_is_told_to_install_from_pypi(tmp_path):
