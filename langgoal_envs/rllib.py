@@ -35,10 +35,9 @@ from typing import Any
 try:
     from ray.tune.registry import register_env
 except ImportError as err:  # Ray is an optional extra
-    raise ImportError(
-        f"langgoal_envs.rllib needs Ray RLlib, which is not installed ({err}); "
-        "install the extra: pip install 'langgoal-envs[ray]'"
-    ) from err
+    from langgoal_envs.extras import missing_extra
+
+    raise missing_extra("ray", "langgoal_envs.rllib (Ray RLlib)", err) from err
 
 import gymnasium as gym
 

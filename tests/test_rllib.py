@@ -212,5 +212,7 @@ def test_without_ray_the_module_names_the_extra():
     code = "import sys; sys.modules['ray'] = None\nimport langgoal_envs.rllib\n"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 1
-    assert "ImportError: langgoal_envs.rllib needs Ray RLlib" in out.stderr
-    assert "pip install 'langgoal-envs[ray]'" in out.stderr
+    from langgoal_envs.extras import install_command
+
+    assert "ImportError: the optional extra 'ray' is needed for langgoal_envs.rllib (Ray RLlib)" in out.stderr
+    assert install_command("ray") in out.stderr
