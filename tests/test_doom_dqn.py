@@ -80,6 +80,8 @@ def test_doom_easy_run_on_shrunk_frames_learns_resumes_and_plays_the_protocol(tm
     assert first["updates"] >= (200 - 64) // 4 - 4 and first["advice_episodes"] > 0
     assert int(ckpt["optimizer"]["state"][0]["step"]) == first["updates"]
     assert ckpt["metadata"]["net"] == {"frame": [60, 108]}
+    # frames stored once, at the agent's size, and no next_obs copies (the sequence's next slot is the next frame)
+    assert ckpt["buffer"]["obs"]["image"].shape[1:] == (60, 108, 3) and ckpt["buffer"]["next_obs"] == {}
 
     assert cli.main([*common, "--resume", "--frames", "400"]) == 0
     resumed = json.loads((run / "summary.json").read_text())
@@ -109,3 +111,42 @@ def test_speed_bench_runs_the_doom_preset_on_shrunk_frames(capsys):
     assert set(rates) >= {"batched env alone (random actions)", "loop without learning", "full ACTRCE-DQN training loop",
                           "one gradient step alone, batch 1 x 32 consecutive frames"}, out
     assert all(rate > 0 for rate in rates.values()) and out[-1].endswith(" ms")
+
+
+def test_a_doom_net_shrinks_once_and_takes_shrunk_frames_as_they_are():
+    """Training stores frames shrunk (``played_obs``); evaluation hands the net full frames: same outputs, bit for bit."""
+    from langgoal_baselines.agent import build_network, played_obs
+
+    torch.manual_seed(0)
+    net, table = build_network(EASY, "gru", frame=(60, 108))
+    full = torch.randint(0, 256, (3, 168, 300, 3), dtype=torch.uint8)
+    small = net.shrink(full)
+    assert small.dtype == torch.uint8 and small.shape == (3, 60, 108, 3)
+    assert torch.equal(net.shrink(small), small)  # already at the agent's size: untouched
+    stored = played_obs(net, {"image": full.numpy(), "mission": ["x"] * 3})["image"]
+    assert isinstance(stored, np.ndarray) and np.array_equal(stored, small.numpy())
+    # area average, rounded: the mean of each 2x2 block where the shrink is exact
+    half, _ = build_network(EASY, "gru", frame=(84, 150))
+    blocks = full.double().reshape(3, 84, 2, 150, 2, 3).mean((2, 4))
+    assert torch.equal(half.shrink(full), blocks.round().to(torch.uint8))
+    goal = net.encoder(torch.zeros(3, dtype=torch.long))
+    with torch.no_grad():
+        assert torch.equal(net(full, goal)[0], net(small, goal)[0])
+    whole, _ = build_network(EASY, "gru")
+    assert whole.shrink(full) is full and played_obs(whole, {"image": full}) == {"image": full}
+
+
+def test_a_buffer_without_next_observations_serves_sequences_only():
+    from langgoal_baselines.buffer import ReplayBuffer
+
+    buf = ReplayBuffer(64, {"image": ((2, 2, 3), np.uint8)}, store_next=False)
+    frames = np.arange(11 * 12, dtype=np.uint8).reshape(11, 2, 2, 3)
+    buf.add_episode({"image": frames}, np.zeros(10, np.int64), np.zeros(10, np.float32), np.zeros(10, bool), 0)
+    seq = buf.sample_sequences(2, 5, np.random.default_rng(0))
+    assert "next_obs" not in seq and np.array_equal(seq["obs"]["image"][:, 0], frames[:5])
+    with pytest.raises(ValueError, match="stores no next observations"):
+        buf.sample(4, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="stores no next observations"):
+        ReplayBuffer(64, {"image": ((2, 2, 3), np.uint8)}).load_state_dict(buf.state_dict())
+    with pytest.raises(ValueError, match="capacity=True; it must be a positive int"):
+        ReplayBuffer(True, {})

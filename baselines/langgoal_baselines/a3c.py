@@ -70,7 +70,8 @@ from torch.nn import functional as F
 
 import langgoal_envs  # noqa: F401  (registers the envs)
 
-from langgoal_baselines.agent import QAgent, batch_of_one, build_network, env_facts, float_weights, obs_tensors, save_agent
+from langgoal_baselines.agent import (QAgent, batch_of_one, build_network, env_facts, float_weights, obs_tensors, played_obs,
+                                      save_agent)
 from langgoal_baselines.networks import PolicyValue
 from langgoal_baselines.run import Run
 
@@ -278,7 +279,7 @@ def _worker(rank: int, cfg: Config, shared: Shared, instructions: list[str], sta
                 with torch.no_grad():
                     goal = local.encoder(ids)
                     for _ in range(cfg.rollout):
-                        image, history = obs_tensors(batch_of_one(obs))
+                        image, history = obs_tensors(played_obs(local, batch_of_one(obs)))  # shrunk once (Doom --frame)
                         out, state = local(image, goal, state) if recurrent else (local(image, goal, history), None)
                         action = int(torch.multinomial(F.softmax(out.logits, 1)[0], 1, generator=generator))
                         images.append(image[0])
@@ -295,7 +296,7 @@ def _worker(rank: int, cfg: Config, shared: Shared, instructions: list[str], sta
                     if terminated or (ended and not bootstrap_truncated):
                         bootstrap = 0.0
                     else:  # the value of the next observation (the state is not advanced by this look)
-                        image, history = obs_tensors(batch_of_one(obs))
+                        image, history = obs_tensors(played_obs(local, batch_of_one(obs)))
                         out = local(image, goal, state)[0] if recurrent else local(image, goal, history)
                         bootstrap = float(out.value[0])
                 stats = {}

@@ -78,6 +78,14 @@ def obs_tensors(obs: Mapping[str, Any]) -> tuple[torch.Tensor, torch.Tensor | No
     return image, (None if history is None else torch.as_tensor(np.asarray(history)))
 
 
+def played_obs(net: nn.Module, obs: Mapping[str, Any]) -> Mapping[str, Any]:
+    """A batched observation with its images as ``net`` takes them: a Doom net's frames shrunk once
+    (:meth:`~langgoal_baselines.networks.DoomNet.shrink`, so training stores them small); else ``obs`` itself."""
+    if getattr(net, "frame", None) is None:
+        return obs
+    return {**obs, "image": net.shrink(torch.as_tensor(np.asarray(obs["image"]))).numpy()}
+
+
 def q_values(net: nn.Module, table: InstructionTable, obs: Mapping[str, Any]) -> torch.Tensor:
     """Q-values of a batched observation whose ``"mission"`` is a sequence of strings."""
     ids = torch.as_tensor(table.ids(list(obs["mission"])))

@@ -34,6 +34,7 @@ import gymnasium as gym
 import numpy as np
 
 from langgoal_baselines import a3c
+from langgoal_baselines.agent import played_obs
 from langgoal_baselines.buffer import ReplayBuffer
 from langgoal_baselines.dqn import Config, build_learner, config_for, loss_for, minibatch, obs_layout, preset_name, train
 
@@ -65,7 +66,8 @@ def gradient_step_ms(cfg: Config, steps: int = 100) -> float:
     recurrent = getattr(net, "recurrent", False)
     need = cfg.batch_size * (cfg.sequence_length if recurrent else 1)
     env = gym.make(cfg.env_id)
-    buffer = ReplayBuffer(max(need, 64) * 4, obs_layout(env.observation_space))
+    buffer = ReplayBuffer(max(need, 64) * 4, obs_layout(env.observation_space, a3c.parse_frame(cfg.frame)),
+                          store_next=not recurrent)
     rng = np.random.default_rng(0)
     seed = 0
     while len(buffer) < need:
@@ -80,7 +82,7 @@ def gradient_step_ms(cfg: Config, steps: int = 100) -> float:
             flags.append(term)
             if term or trunc:
                 break
-        arrays = {k: np.stack([f[k] for f in frames]) for k in buffer.obs}
+        arrays = played_obs(net, {k: np.stack([f[k] for f in frames]) for k in buffer.obs})  # stored as training stores them
         buffer.add_episode(arrays, np.asarray(actions), np.asarray(rewards, dtype=np.float32), np.asarray(flags),
                            table.id(frames[0]["mission"]))
     env.close()

@@ -19,16 +19,20 @@ class ReplayBuffer:
     """``capacity`` transitions ``(obs, action, reward, next_obs, terminated, mission id)``.
 
     ``obs_shapes`` maps observation keys (e.g. ``"image"``, ``"history"``) to
-    ``(shape, dtype)``; both ``obs`` and ``next_obs`` are stored per key.
+    ``(shape, dtype)``; ``obs`` and, with ``store_next`` (independent
+    transitions), ``next_obs`` are stored per key. Sequences need no
+    ``next_obs``: the next observation is the next slot's (a recurrent loss
+    reads it there), which halves the memory and the writes of Doom frames.
     The oldest transitions are overwritten once full (cyclic, as in the paper).
     """
 
-    def __init__(self, capacity: int, obs_shapes: dict[str, tuple[tuple[int, ...], Any]]) -> None:
-        if capacity < 1:
-            raise ValueError(f"capacity={capacity!r}; it must be positive")
+    def __init__(self, capacity: int, obs_shapes: dict[str, tuple[tuple[int, ...], Any]], store_next: bool = True) -> None:
+        if isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer)) or capacity < 1:
+            raise ValueError(f"capacity={capacity!r}; it must be a positive int")
         self.capacity = int(capacity)
+        self.store_next = bool(store_next)
         self.obs = {k: np.zeros((capacity, *s), dtype=d) for k, (s, d) in obs_shapes.items()}
-        self.next_obs = {k: np.zeros((capacity, *s), dtype=d) for k, (s, d) in obs_shapes.items()}
+        self.next_obs = {k: np.zeros((capacity, *s), dtype=d) for k, (s, d) in obs_shapes.items()} if store_next else {}
         self.action = np.zeros(capacity, dtype=np.int64)
         self.reward = np.zeros(capacity, dtype=np.float32)
         self.terminated = np.zeros(capacity, dtype=bool)
@@ -58,6 +62,7 @@ class ReplayBuffer:
         idx = (self.pos + np.arange(steps)) % self.capacity
         for k in self.obs:
             self.obs[k][idx] = obs[k][:-1]
+        for k in self.next_obs:
             self.next_obs[k][idx] = obs[k][1:]
         self.action[idx] = actions
         self.reward[idx] = rewards
@@ -101,9 +106,11 @@ class ReplayBuffer:
         return out
 
     def _gather(self, idx: np.ndarray) -> dict[str, Any]:
+        if not self.store_next and idx.ndim == 1:
+            raise ValueError("this buffer stores no next observations (store_next=False): sample sequences from it")
         return {
             "obs": {k: v[idx] for k, v in self.obs.items()},
-            "next_obs": {k: v[idx] for k, v in self.next_obs.items()},
+            **({"next_obs": {k: v[idx] for k, v in self.next_obs.items()}} if self.store_next else {}),
             "action": self.action[idx],
             "reward": self.reward[idx],
             "terminated": self.terminated[idx],
@@ -132,8 +139,11 @@ class ReplayBuffer:
         if state["capacity"] != self.capacity:
             raise ValueError(f"checkpoint buffer capacity {state['capacity']} != configured {self.capacity}")
         n = state["size"]
+        if self.store_next and n and not state["next_obs"]:
+            raise ValueError("the checkpoint's buffer stores no next observations, but this buffer needs them (store_next=True)")
         for k in self.obs:
             self.obs[k][:n] = state["obs"][k]
+        for k in self.next_obs:
             self.next_obs[k][:n] = state["next_obs"][k]
         for name in ("action", "reward", "terminated", "mission", "start"):
             getattr(self, name)[:n] = state[name]

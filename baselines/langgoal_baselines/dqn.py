@@ -55,7 +55,7 @@ from langgoal_envs.relabel import AdviceBudget, Episode, relabel
 from langgoal_envs.teachers import teacher_group
 
 from langgoal_baselines.a3c import parse_frame
-from langgoal_baselines.agent import QAgent, build_network, env_kind, float_weights, obs_tensors, save_agent
+from langgoal_baselines.agent import QAgent, build_network, env_kind, float_weights, obs_tensors, played_obs, save_agent
 from langgoal_baselines.buffer import ReplayBuffer
 from langgoal_baselines.run import Run
 
@@ -199,9 +199,13 @@ def build_learner(cfg: Config, instructions: Sequence[str] | None = None) -> tup
     return net, target, table, optimizer
 
 
-def obs_layout(space: gym.spaces.Dict) -> dict[str, tuple[tuple[int, ...], Any]]:
-    """Replay-buffer arrays for the array parts of an observation (the mission is stored as an id)."""
-    out = {"image": (space["image"].shape, np.uint8)}
+def obs_layout(space: gym.spaces.Dict, frame: Sequence[int] | None = None) -> dict[str, tuple[tuple[int, ...], Any]]:
+    """Replay-buffer arrays for the array parts of an observation (the mission is stored as an id).
+
+    ``frame``: the (H, W) a Doom agent shrinks frames to; they are stored at that size.
+    """
+    shape = space["image"].shape if frame is None else (*frame, space["image"].shape[-1])
+    out = {"image": (tuple(shape), np.uint8)}
     if "history" in space.spaces:
         out["history"] = (space["history"].shape, np.int8)
     return out
@@ -319,10 +323,11 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     language = envs.unwrapped.language if hasattr(envs.unwrapped, "language") else gym.make(cfg.env_id).unwrapped.language
     kind = env_kind(envs.single_observation_space)
     run.meta.update(kind=kind, net=net_options(cfg))
-    layout = obs_layout(envs.single_observation_space)
+    layout = obs_layout(envs.single_observation_space, parse_frame(cfg.frame))
     instructions = state["instructions"] if state else (init["instructions"] if init else None)
     net, target, table, optimizer = build_learner(cfg, instructions)
-    buffer = ReplayBuffer(cfg.buffer_size, layout)
+    recurrent = getattr(net, "recurrent", False)
+    buffer = ReplayBuffer(cfg.buffer_size, layout, store_next=not recurrent)
     group = advice_teachers(cfg)
     budget = AdviceBudget(cfg.advice_fraction, cfg.total_frames)
     rng = np.random.default_rng(cfg.seed)  # actions, minibatches
@@ -341,7 +346,6 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
         if init:
             net.load_state_dict(float_weights(init["model"]))
         target.load_state_dict(net.state_dict())
-    recurrent = getattr(net, "recurrent", False)
     loss_fn = loss_for(net)
     min_fill = cfg.sequence_length if recurrent else cfg.batch_size  # what one minibatch needs in the buffer
 
@@ -364,6 +368,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     recorder = EpisodeRecorder(cfg.num_envs, keys)
     # a fresh reset seed per (run, resume point): never the layouts of an earlier segment
     obs, _ = envs.reset(seed=int(cfg.seed) * 1_000_003 + c["frame"])
+    obs = played_obs(net, obs)  # Doom frames shrunk once, here, to the agent's size (acting and the buffer use them)
     for i in range(cfg.num_envs):
         recorder.start(i, obs)
     autoreset = np.zeros(cfg.num_envs, dtype=bool)
@@ -395,6 +400,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
         actions = np.where(explore, rng.integers(0, n_actions, cfg.num_envs), actions)
 
         next_obs, reward, term, trunc, info = envs.step(actions)
+        next_obs = played_obs(net, next_obs)
         live = ~autoreset
         info_keys = [k for k in info if not k.startswith("_")]
         for i in range(cfg.num_envs):

@@ -48,9 +48,12 @@ The heads' initial weights follow that code (normalised columns, std 0.01
 for the actor so the first policy is near uniform, 1.0 for the critic); the
 bodies keep the He initialisation above.
 
-``frame=(H, W)`` (Doom) shrinks each frame to ``H x W`` by area averaging
-inside the forward pass, so an agent trained on small frames is evaluated
-on the protocol's full frames with the same preprocessing.
+``frame=(H, W)`` (Doom) shrinks each frame to ``H x W`` by area averaging,
+rounded back to uint8 (:meth:`DoomNet.shrink`), inside the forward pass, so
+an agent trained on small frames is evaluated on the protocol's full frames
+with the same preprocessing. A frame that already has the agent's size is
+taken as shrunk: training loops shrink each frame once, when it is played,
+and store it small (rounding makes that bit-identical to shrinking later).
 """
 
 from __future__ import annotations
@@ -271,11 +274,20 @@ class DoomNet(nn.Module):
             return None
         return tuple(torch.where(starts.view(-1, *([1] * (s.dim() - 1))), torch.zeros_like(s), s) for s in state)
 
+    def shrink(self, image: torch.Tensor) -> torch.Tensor:
+        """Frames ``(..., H, W, 3)`` uint8 at the agent's size: area-averaged to ``frame``, rounded to uint8.
+
+        The identity where ``frame`` is None or the frames already have that size, so a training loop
+        can shrink each frame once when it is played and store it small.
+        """
+        if self.frame is None or tuple(image.shape[-3:-1]) == self.frame:
+            return image
+        lead = image.shape[:-3]
+        x = F.interpolate(_image(image.reshape(-1, *image.shape[-3:])), size=self.frame, mode="area")
+        return x.round_().to(torch.uint8).permute(0, 2, 3, 1).reshape(*lead, *self.frame, 3)
+
     def features(self, image: torch.Tensor, goal: GoalEncoding) -> torch.Tensor:
-        x = _image(image) / 255.0
-        if self.frame is not None:
-            x = F.interpolate(x, size=self.frame, mode="area")
-        x = self.convs(x)
+        x = self.convs(_image(self.shrink(image)) / 255.0)
         x = x * torch.sigmoid(self.gate(goal.summary))[:, :, None, None]
         return F.relu(self.fc(x.flatten(1)))
 
