@@ -150,3 +150,32 @@ def test_a_buffer_without_next_observations_serves_sequences_only():
         ReplayBuffer(64, {"image": ((2, 2, 3), np.uint8)}).load_state_dict(buf.state_dict())
     with pytest.raises(ValueError, match="capacity=True; it must be a positive int"):
         ReplayBuffer(True, {})
+
+
+@pytest.mark.parametrize("head", ["q", "actor-critic"])
+def test_the_fused_unroll_equals_stepping_frame_by_frame_across_episode_starts(head):
+    """``unroll`` runs the LSTM fused between episode starts; stepping one frame at a time, resetting the state
+    where a sequence starts an episode, must give the same outputs (rows start at different frames)."""
+    from langgoal_baselines.agent import build_network
+
+    torch.manual_seed(1)
+    net, _ = build_network(EASY, "gru", head=head, frame=(60, 108))
+    steps, batch = 24, 3
+    images = torch.randint(0, 256, (steps, batch, 60, 108, 3), dtype=torch.uint8)
+    starts = torch.zeros(steps, batch, dtype=torch.bool)
+    starts[0] = True
+    starts[5, 0] = starts[9, 2] = starts[9, 1] = starts[20, 0] = True
+    ids = torch.arange(steps * batch) % 4  # time-major, one mission per frame
+    goal = net.encoder(ids)
+    with torch.no_grad():
+        fused = net.unroll(images, goal, starts)
+        state, outs = None, []
+        for t in range(steps):
+            state = net.reset_state(state, starts[t])
+            out, state = net(images[t], net.encoder(ids.view(steps, batch)[t]), state)
+            outs.append(out)
+    if head == "q":
+        assert torch.allclose(fused, torch.stack(outs), atol=1e-5)
+    else:
+        assert torch.allclose(fused.logits, torch.stack([o.logits for o in outs]), atol=1e-5)
+        assert torch.allclose(fused.value, torch.stack([o.value for o in outs]), atol=1e-5)

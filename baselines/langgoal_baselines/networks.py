@@ -321,13 +321,33 @@ class DoomNet(nn.Module):
         steps, batch = images.shape[:2]
         feats = self.features(images.flatten(0, 1), goal).view(steps, batch, -1)
         state = self.initial_state(batch, images.device) if state is None else state
-        out = []
-        for t in range(steps):
-            y, state = self._step(feats[t], self.reset_state(state, starts[t]))
-            out.append(y)
-        if self.timed:
-            return PolicyValue(torch.stack([o.logits for o in out]), torch.stack([o.value for o in out]))
-        return torch.stack(out)
+        h, c = state[0], state[1]
+        t = state[2] if self.timed else None
+        # The LSTM runs fused (torch.lstm, the LSTMCell's own weights) over each stretch of frames in which no
+        # sequence starts an episode, not one cell call per frame: the same outputs, a fraction of the kernel
+        # launches and autograd nodes (a Doom DQN step 104 -> ~80 ms at 60x108, one thread).
+        cuts = [0, *(k for k in range(1, steps) if bool(starts[k].any())), steps]
+        outs, times = [], []
+        params = [self.lstm.weight_ih, self.lstm.weight_hh, self.lstm.bias_ih, self.lstm.bias_hh]
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            fresh = starts[a].view(batch, 1)
+            h, c = h.masked_fill(fresh, 0.0), c.masked_fill(fresh, 0.0)
+            out, h, c = torch.lstm(feats[a:b], (h[None], c[None]), params, True, 1, 0.0, self.training, False, False)
+            h, c = h[0], c[0]
+            outs.append(out)
+            if self.timed:
+                t = torch.where(starts[a], torch.zeros_like(t), t)
+                times.append(t[None] + torch.arange(1, b - a + 1, device=t.device)[:, None])
+                t = times[-1][-1]
+        hs = torch.cat(outs)  # (T, B, 256)
+        if not self.timed:
+            return self.q(hs)
+        ts = torch.cat(times)
+        if int(ts.max()) > self.max_steps:
+            raise ValueError(f"an episode reached step {int(ts.max())}, past the {self.max_steps} steps this net's time "
+                             "embedding covers: play it on an env with the step limit it was trained with")
+        y = self.head(torch.cat([hs, self.time_embedding(ts)], dim=2).flatten(0, 1))
+        return PolicyValue(y.logits.view(steps, batch, -1), y.value.view(steps, batch))
 
 
 def make_network(kind: str, encoder_name: str, table, n_actions: int, head: str = "q", frame: tuple[int, int] | None = None,
