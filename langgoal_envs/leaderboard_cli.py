@@ -7,7 +7,9 @@
     langgoal leaderboard build                       # write leaderboard/index.html and its pictures
     langgoal leaderboard reproduce [--env kgw]       # random + oracle (+ verified trained agents) on a suite, build
 
-``--root DIR`` (default ``leaderboard``) picks the board's folder.
+``--root DIR`` (default ``leaderboard``) picks the board's folder. ``verify`` and
+``reproduce`` take ``--workers N`` (local processes) or ``--ray [ADDRESS]`` (Ray
+tasks, see ``langgoal evaluate``).
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from langgoal_envs.evaluation.cli import parse_agent_args
+from langgoal_envs.evaluation.cli import add_backend_flags, backend, parse_agent_args
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -33,14 +35,14 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--agent", required=True, help="registered name or module:factory")
     q.add_argument("--agent-arg", action="append", default=[], metavar="KEY=VALUE", help="keyword for the factory (JSON value or string)")
     q.add_argument("--training-seed", type=int, action="append", help="verify only these training seeds (default: all)")
-    q.add_argument("--workers", type=int, default=None, help="processes (default: 1 for KGW only, else every CPU)")
+    add_backend_flags(q)
     q.add_argument("--no-progress", action="store_true")
     common(q)
     q = sub.add_parser("build", help="write the static page from the submissions")
     common(q)
     q = sub.add_parser("reproduce", help="evaluate random and oracle on the KGW suite, submit and verify them, re-verify trained entries, build")
     q.add_argument("--env", default="kgw", help="suite or env ids to reproduce on (default: %(default)s)")
-    q.add_argument("--workers", type=int, default=None, help="processes (default: 1 for KGW only, else every CPU)")
+    add_backend_flags(q)
     q.add_argument("--no-progress", action="store_true")
     common(q)
     return p
@@ -58,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"stored {path}; run `langgoal leaderboard build` to update the page")
         elif args.command == "verify":
             problems, record = board.verify(args.file, args.agent, args.root, training_seeds=args.training_seed,
-                                            agent_kwargs=parse_agent_args(args.agent_arg), workers=args.workers,
+                                            agent_kwargs=parse_agent_args(args.agent_arg), workers=backend(args),
                                             progress=not args.no_progress)
             if problems:
                 print(f"NOT verified: {len(problems)} episode(s) differ; first: {problems[0]}", file=sys.stderr)
@@ -70,8 +72,8 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "build":
             print(f"wrote {site.build(args.root)}")
         elif args.command == "reproduce":
-            board.reproduce(args.root, env=args.env, workers=args.workers, progress=not args.no_progress)
-    except (SubmissionError, board.BoardError, OSError, ValueError, TypeError, RuntimeError) as err:
+            board.reproduce(args.root, env=args.env, workers=backend(args), progress=not args.no_progress)
+    except (SubmissionError, board.BoardError, OSError, ValueError, TypeError, RuntimeError, ImportError) as err:
         print(f"langgoal leaderboard {args.command}: {err}", file=sys.stderr)
         return 1
     return 0

@@ -10,6 +10,8 @@ list; ``--split`` ``all``, one split or a comma list. A table of results is
 printed; ``--out`` (needs ``--split all``) writes a leaderboard submission,
 with the metadata from the flags below (``--training-seed`` repeated gives
 one run per seed, each from a fresh agent built with that seed).
+``--ray`` plays the episodes as Ray tasks on a local Ray, ``--ray ADDRESS`` on
+that cluster (needs the ``ray`` extra); the outcomes are the local run's.
 """
 
 from __future__ import annotations
@@ -36,6 +38,27 @@ def parse_agent_args(items: list[str]) -> dict[str, Any]:
     return out
 
 
+RAY_HELP = ("play the episodes as Ray tasks: on a Ray started here without ADDRESS, else on the cluster at ADDRESS "
+            "(auto, HOST:6379, ray://HOST:10001); needs the ray extra; excludes --workers")
+
+
+def add_backend_flags(p: argparse.ArgumentParser) -> None:
+    """``--workers N`` (local processes) and ``--ray [ADDRESS]`` (a Ray cluster), one or the other."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=None, help="processes (default: 1 for KGW only, else every CPU)")
+    g.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS", help=RAY_HELP)
+
+
+def backend(args: argparse.Namespace) -> Any:
+    """What ``workers=`` of the runner gets from the flags: an int, None, or a Ray cluster (Ray checked now)."""
+    if args.ray is None:
+        return args.workers
+    from langgoal_envs.evaluation.ray_backend import RayCluster, import_ray
+
+    import_ray()  # a missing extra is said before anything runs
+    return RayCluster(address=args.ray or None)
+
+
 def _advice(text: str) -> float | None:
     if text.lower() == "none":
         return None
@@ -50,7 +73,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--split", default="all", help=f"all or from {', '.join(SPLIT_NAMES)} (default: %(default)s)")
     p.add_argument("--out", help="write a leaderboard submission here (refuses to overwrite)")
     p.add_argument("--training-seed", type=int, action="append", help="training seed(s); one run each (default: 0)")
-    p.add_argument("--workers", type=int, default=None, help="processes (default: 1 for KGW only, else every CPU)")
+    add_backend_flags(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     g = p.add_argument_group("submission metadata")
     g.add_argument("--name", help="agent name on the page (default: the spec)")
@@ -71,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
     from langgoal_envs.evaluation import metrics, submission
     from langgoal_envs.evaluation.protocol import env_facts, split_list
-    from langgoal_envs.evaluation.runner import run_protocol
+    from langgoal_envs.evaluation.runner import backend_package_versions, run_protocol
 
     try:
         splits = split_list(args.split)
@@ -79,8 +102,9 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--out writes a submission, which needs every split; use --split all (got {args.split!r})")
         kwargs = parse_agent_args(args.agent_arg)
         seeds = args.training_seed or [0]
+        workers = backend(args)
         played = {s: run_protocol(args.agent, args.env, splits, training_seed=s, agent_kwargs=kwargs,
-                                  workers=args.workers, progress=not args.no_progress) for s in seeds}
+                                  workers=workers, progress=not args.no_progress) for s in seeds}
         runs = {s: p.outcomes for s, p in played.items()}
         print(f"{'env':<30} {'split':<10} {'seed':>4} {'success':>8} {'95% Wilson':>16} {'length':>7} {'CSR area':>8}")
         for s, outcomes in runs.items():
@@ -104,9 +128,11 @@ def main(argv: list[str] | None = None) -> int:
                 meta["url"] = args.url
             if args.code_commit:
                 meta["code_commit"] = args.code_commit
+            if args.ray is not None:
+                meta["package_versions"] = backend_package_versions(workers)  # names the backend: ray
             data = submission.build(meta, runs)
             print(f"wrote {submission.write(args.out, data)}")
-    except (ValueError, TypeError, RuntimeError, OSError) as err:
+    except (ValueError, TypeError, RuntimeError, OSError, ImportError) as err:
         print(f"langgoal evaluate: {err}", file=sys.stderr)
         return 1
     return 0

@@ -14,18 +14,25 @@ the env through ``bind``).
 With ``workers > 1`` the agent must be a spec string or a picklable factory,
 and each worker computes on one thread (OpenMP, MKL, OpenBLAS and torch set
 to 1), so ``workers`` is the number of cores an evaluation uses.
+
+``workers`` may also be a backend that runs the same chunks elsewhere: an
+object with a ``chunk`` size (episodes per work unit) and ``map_chunks``,
+such as :class:`langgoal_envs.evaluation.ray_backend.RayCluster` (Ray tasks
+on a cluster, ``langgoal evaluate --ray``). It plays every chunk with
+:func:`play_chunk`, so the outcomes are the local run's, episode for episode.
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import operator
 import os
 import sys
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol as TypingProtocol, runtime_checkable
 
 import gymnasium as gym
 
@@ -38,6 +45,35 @@ CHUNK = 100
 #: ``{"seed", "instruction", "success", "length", "return"}``.
 Outcomes = dict[str, dict[str, list[dict[str, Any]]]]
 AgentSpec = "str | Callable[..., Any]"
+#: One work unit's arguments to :func:`play_chunk`:
+#: ``(agent, agent_kwargs, training_seed, env_id, split, start, stop, protocol)``.
+ChunkCall = tuple[Any, "Mapping[str, Any] | None", "int | None", str, str, int, int, "Protocol"]
+#: What :func:`play_chunk` returns: ``(env_id, split, start, rows, the agent bound the env)``.
+ChunkResult = tuple[str, str, int, list[dict[str, Any]], bool]
+
+
+@runtime_checkable
+class ChunkBackend(TypingProtocol):
+    """Where the chunks of a parallel evaluation run, other than local processes (``workers=`` of :func:`run_protocol`)."""
+
+    #: Episodes per work unit.
+    chunk: int
+
+    def map_chunks(self, calls: Sequence[ChunkCall]) -> Iterator[ChunkResult]:
+        """Run :func:`play_chunk` on every call; yield each result as it finishes (any order)."""
+        ...
+
+    def package_versions(self) -> dict[str, str]:
+        """Distributions the backend adds to a submission's ``package_versions`` (the metadata naming it)."""
+        ...
+
+
+def backend_package_versions(workers: "int | None | ChunkBackend") -> dict[str, str]:
+    """A submission's ``package_versions`` for an evaluation run with ``workers``: the backend's added."""
+    from langgoal_envs.evaluation import submission
+
+    extra = workers.package_versions() if isinstance(workers, ChunkBackend) else {}
+    return {**submission.package_versions(), **extra}
 
 
 @dataclass(frozen=True)
@@ -100,9 +136,13 @@ def _play_split(bot: Any, env: gym.Env, env_id: str, split: str, protocol: Proto
     return rows
 
 
-def _run_chunk(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed: int | None, env_id: str, split: str,
-               start: int, stop: int, protocol: Protocol) -> tuple[str, str, int, list[dict[str, Any]], bool]:
-    """Worker: build env and agent, play episodes ``start:stop`` of one split; the last item: the agent bound the env."""
+def play_chunk(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed: int | None, env_id: str, split: str,
+               start: int, stop: int, protocol: Protocol) -> ChunkResult:
+    """A parallel evaluation's work unit: build env and agent, play episodes ``start:stop`` of one split.
+
+    Every backend (local processes, Ray tasks) runs this. Returns ``(env_id, split, start, rows,
+    bound)``, ``bound`` true if the agent took the env (``bind``).
+    """
     import langgoal_envs  # noqa: F401  (registers the envs in a spawned worker)
 
     env = gym.make(env_id)
@@ -114,6 +154,31 @@ def _run_chunk(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed
     return env_id, split, start, rows, binds(bot)
 
 
+def load_check(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed: int | None, env_id: str) -> bool:
+    """Build ``env_id`` and the agent for it, play nothing; whether it bound the env.
+
+    A backend runs this once before the chunks, so an agent that fails to load fails
+    with its own error at once, not after every chunk was queued.
+    """
+    import langgoal_envs  # noqa: F401  (registers the envs in a fresh worker)
+
+    env = gym.make(env_id)
+    try:
+        return binds(make_agent(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs))
+    finally:
+        env.close()
+
+
+def _local_chunks(calls: Sequence[ChunkCall], workers: int) -> Iterator[ChunkResult]:
+    """:func:`play_chunk` on ``workers`` spawned local processes, one compute thread each; results as they finish."""
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(workers, len(calls)), mp_context=ctx,
+                             initializer=_one_thread_per_worker) as pool:
+        futures = [pool.submit(play_chunk, *call) for call in calls]
+        for fut in as_completed(futures):
+            yield fut.result()
+
+
 def evaluate(
     agent: "str | Callable[..., Any]",
     env: str | Sequence[str] = "kgw",
@@ -122,7 +187,7 @@ def evaluate(
     training_seed: int | None = None,
     agent_kwargs: Mapping[str, Any] | None = None,
     protocol: Protocol = PROTOCOL,
-    workers: int | None = 1,
+    workers: "int | None | ChunkBackend" = 1,
     progress: bool = True,
 ) -> Outcomes:
     """Play ``agent`` on the protocol's episodes of ``env`` (id, suite or list) and ``splits``; the outcomes.
@@ -141,7 +206,7 @@ def run_protocol(
     training_seed: int | None = None,
     agent_kwargs: Mapping[str, Any] | None = None,
     protocol: Protocol = PROTOCOL,
-    workers: int | None = 1,
+    workers: "int | None | ChunkBackend" = 1,
     progress: bool = True,
 ) -> ProtocolRun:
     """Play ``agent`` on the protocol's episodes of ``env`` (id, suite or list) and ``splits``.
@@ -153,21 +218,34 @@ def run_protocol(
     ``training_seed`` and ``agent_kwargs`` passed on to the factory (see
     :mod:`langgoal_envs.agents`). ``workers=None`` picks: 1 for KGW-only
     evaluations (process start-up outweighs microsecond episodes), every CPU
-    otherwise. A tqdm bar
+    otherwise. ``workers`` may also be a :class:`ChunkBackend` (such as
+    :class:`~langgoal_envs.evaluation.ray_backend.RayCluster`) that runs the
+    chunks; the outcomes are the same. A tqdm bar
     counts episodes unless ``progress=False``. ``privileged`` in the result is
     true if any agent it built took the env through ``bind(env)``.
     """
     env_ids = suite(env) if isinstance(env, str) else tuple(e for item in env for e in suite(item))
     split_names = split_list(splits)
-    units = [(e, s, i, min(i + CHUNK, protocol.n_episodes(e))) for e in env_ids for s in split_names
-             for i in range(0, protocol.n_episodes(e), CHUNK)]
-    total = sum(stop - start for _, _, start, stop in units)
+    backend: ChunkBackend | None = None
     if workers is None:
         # KGW episodes take microseconds: spawning workers costs more than it saves (measured).
         workers = 1 if all(family(e) == "kgw" for e in env_ids) else os.cpu_count() or 1
-    workers = int(workers)
-    if workers < 1:
+    elif isinstance(workers, ChunkBackend):
+        backend = workers
+    else:
+        try:
+            if isinstance(workers, bool):
+                raise TypeError
+            workers = operator.index(workers)
+        except TypeError:
+            raise TypeError(f"workers={workers!r}; it must be an int >= 1, None to choose, or a chunk backend "
+                            "(an object with chunk and map_chunks, such as ray_backend.RayCluster)") from None
+    if backend is None and workers < 1:
         raise ValueError(f"workers={workers!r}; it must be >= 1 (or None to choose)")
+    size = backend.chunk if backend is not None else CHUNK
+    units = [(e, s, i, min(i + size, protocol.n_episodes(e))) for e in env_ids for s in split_names
+             for i in range(0, protocol.n_episodes(e), size)]
+    total = sum(stop - start for _, _, start, stop in units)
     from tqdm.auto import tqdm
 
     bar = tqdm(total=total, desc=f"evaluate {agent if isinstance(agent, str) else getattr(agent, '__name__', 'agent')}",
@@ -175,7 +253,7 @@ def run_protocol(
     pieces: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
     privileged = False
     try:
-        if workers == 1:
+        if backend is None and workers == 1:
             for env_id in env_ids:
                 e = gym.make(env_id)
                 try:
@@ -186,15 +264,12 @@ def run_protocol(
                 finally:
                     e.close()
         else:
-            ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=min(workers, len(units)), mp_context=ctx,
-                                     initializer=_one_thread_per_worker) as pool:
-                futures = [pool.submit(_run_chunk, agent, agent_kwargs, training_seed, *u, protocol) for u in units]
-                for fut in as_completed(futures):
-                    env_id, s, start, rows, bound = fut.result()
-                    pieces[(env_id, s, start)] = rows
-                    privileged |= bound
-                    bar.update(len(rows))
+            calls = [(agent, agent_kwargs, training_seed, *u, protocol) for u in units]
+            results = backend.map_chunks(calls) if backend is not None else _local_chunks(calls, workers)
+            for env_id, s, start, rows, bound in results:
+                pieces[(env_id, s, start)] = rows
+                privileged |= bound
+                bar.update(len(rows))
     finally:
         bar.close()
     out: Outcomes = {e: {s: [] for s in split_names} for e in env_ids}
@@ -213,7 +288,7 @@ def evaluate_submission(
     agent_kwargs: Mapping[str, Any] | None = None,
     learning_curves: Mapping[str, Mapping[int, Sequence[tuple[int, float]]]] | None = None,
     protocol: Protocol = PROTOCOL,
-    workers: int | None = 1,
+    workers: "int | None | ChunkBackend" = 1,
     progress: bool = True,
 ) -> dict[str, Any]:
     """Evaluate one agent per training seed on every split of ``env`` and write a submission to ``out``.
@@ -228,11 +303,14 @@ def evaluate_submission(
     than observations some other way, ``False`` for one that binds is an
     error. ``learning_curves`` maps env id -> training seed -> ``[(frames,
     success rate), ...]``. The file is validated before it is written; returns
-    the submission dict.
+    the submission dict. With a backend (``workers=RayCluster(...)``) the
+    ``package_versions`` name it (``ray``); the rest of the file is the local run's.
     """
     from langgoal_envs.evaluation import submission
 
     seeds = [int(s) for s in training_seeds]
+    if isinstance(workers, ChunkBackend) and "package_versions" not in metadata:
+        metadata = {**metadata, "package_versions": backend_package_versions(workers)}  # names the backend
     meta = submission.complete_metadata(metadata, seeds, protocol)
     # bad metadata (a name too long, say) fails now, not after the whole evaluation
     submission.validate_metadata(meta, protocol)
