@@ -22,6 +22,11 @@ through :class:`~langgoal_baselines.run.Run`, the machinery ``dqn.py`` uses.
 For a checkpoint or an evaluation it takes every worker's lock, which a
 worker holds for one rollout and update, so it copies a state between
 updates (counters and weights agree), then lets them go on.
+The pieces are shared with :mod:`langgoal_baselines.a3c_ray` (the same
+algorithm with Ray actors as workers): :class:`Player` plays rollouts,
+:func:`compute_gradient` and :func:`apply_gradient` make an update, and
+:class:`Monitor` is the main process's side (run folder, logs, evaluations,
+checkpoints, in one format for both).
 
 The loss of a rollout, as in ``a3c_train.py``: GAE advantages (``gae_tau``,
 1.0 gives the n-step return's advantage) for the policy gradient, minus
@@ -208,10 +213,12 @@ class Rollout:
     bootstrap: float  # value of the observation after the last step (0 where the episode ended there)
 
 
-def learn(local: torch.nn.Module, model: torch.nn.Module, optimizer: torch.optim.Optimizer, rollout: Rollout,
-          cfg: Config) -> dict[str, float]:
-    """One asynchronous update: the rollout's loss on the worker's copy ``local``, its clipped gradient
-    applied by ``optimizer`` to the shared ``model``'s parameters. Returns the loss terms."""
+def compute_gradient(local: torch.nn.Module, rollout: Rollout, cfg: Config) -> dict[str, float]:
+    """The rollout's loss on the worker's net ``local``, backpropagated and clipped to ``grad_clip``.
+
+    The gradient is left in ``local``'s ``.grad`` (``None`` for a parameter the loss does not reach);
+    every backend applies it with :func:`apply_gradient`. Returns the loss terms.
+    """
     n = len(rollout.actions)
     goal = local.encoder(rollout.ids.expand(n))
     images = torch.stack(rollout.images)
@@ -224,13 +231,101 @@ def learn(local: torch.nn.Module, model: torch.nn.Module, optimizer: torch.optim
     local.zero_grad(set_to_none=True)
     loss.backward()
     torch.nn.utils.clip_grad_norm_(local.parameters(), cfg.grad_clip)
-    for p, mine in zip(model.parameters(), local.parameters()):
-        p.grad = mine.grad  # Hogwild: no lock; the shared step reads this worker's gradient
+    return stats
+
+
+def apply_gradient(model: torch.nn.Module, optimizer: torch.optim.Optimizer, grads: list[torch.Tensor | None]) -> None:
+    """One optimizer step on ``model``'s parameters with ``grads`` (one per parameter, in order; ``None``: skipped)."""
+    for p, grad in zip(model.parameters(), grads, strict=True):
+        p.grad = grad
     optimizer.step()
+
+
+def learn(local: torch.nn.Module, model: torch.nn.Module, optimizer: torch.optim.Optimizer, rollout: Rollout,
+          cfg: Config) -> dict[str, float]:
+    """One asynchronous update: the rollout's loss on the worker's copy ``local``, its clipped gradient
+    applied by ``optimizer`` to the shared ``model``'s parameters. Returns the loss terms."""
+    stats = compute_gradient(local, rollout, cfg)
+    # Hogwild: no lock; the shared step reads this worker's gradient
+    apply_gradient(model, optimizer, [mine.grad for mine in local.parameters()])
     return stats
 
 
 # ------------------------------------------------------------------ worker
+class Player:
+    """One worker's env, sampling and net: plays rollouts (Hogwild processes and Ray actors alike).
+
+    Its env and sampling are seeded from (seed, rank, frame at start), so no two workers, and no
+    two segments of a resumed run, play the same layouts or samples. ``local`` is the net it
+    acts with: the caller loads the current weights into it before :meth:`play`.
+    """
+
+    def __init__(self, cfg: Config, rank: int, instructions: list[str], start_frame: int) -> None:
+        self.cfg = cfg
+        sampling_seed, env_seed = (int(v) for v in np.random.SeedSequence([cfg.seed, rank, start_frame]).generate_state(2))
+        self.generator = torch.Generator().manual_seed(sampling_seed)
+        self.local, self.table = build_network(cfg.env_id, cfg.encoder, instructions, **net_options(cfg))
+        self.recurrent = getattr(self.local, "recurrent", False)
+        self.bootstrap_truncated = not getattr(self.local, "timed", False)
+        self.env = gym.make(cfg.env_id)
+        self.obs, _ = self.env.reset(seed=env_seed)
+        self.ids = torch.as_tensor(self.table.ids([self.obs["mission"]]))
+        self.state, self.episode_return, self.episode_length = None, 0.0, 0
+        self.ended = False
+
+    def play(self) -> tuple[Rollout, dict[str, Any] | None]:
+        """Play up to ``rollout`` steps with ``local`` (an episode's end cuts it short).
+
+        Returns the rollout and, where the episode ended in it, ``{"success", "length", "ret"}``
+        (else None); call :meth:`next_episode` after the update.
+        """
+        local, obs, state = self.local, self.obs, self.state
+        first_state = state
+        images, histories, actions, rewards = [], [], [], []
+        ended = terminated = False
+        info: dict[str, Any] = {}
+        with torch.no_grad():
+            goal = local.encoder(self.ids)
+            for _ in range(self.cfg.rollout):
+                image, history = obs_tensors(played_obs(local, batch_of_one(obs)))  # shrunk once (Doom --frame)
+                out, state = local(image, goal, state) if self.recurrent else (local(image, goal, history), None)
+                action = int(torch.multinomial(F.softmax(out.logits, 1)[0], 1, generator=self.generator))
+                images.append(image[0])
+                if history is not None:
+                    histories.append(history[0])
+                actions.append(action)
+                obs, reward, terminated, truncated, info = self.env.step(action)
+                rewards.append(float(reward))
+                self.episode_return += float(reward)
+                self.episode_length += 1
+                if terminated or truncated:
+                    ended = True
+                    break
+            if terminated or (ended and not self.bootstrap_truncated):
+                bootstrap = 0.0
+            else:  # the value of the next observation (the state is not advanced by this look)
+                image, history = obs_tensors(played_obs(local, batch_of_one(obs)))
+                out = local(image, goal, state)[0] if self.recurrent else local(image, goal, history)
+                bootstrap = float(out.value[0])
+        self.obs, self.state, self.ended = obs, state, ended
+        episode = ({"success": bool(info["success"]), "length": self.episode_length, "ret": self.episode_return}
+                   if ended else None)
+        return Rollout(self.ids, first_state, images, histories, actions, rewards, bootstrap), episode
+
+    def next_episode(self) -> None:
+        """After a rollout: reset the env where its episode ended, else carry the recurrent state on."""
+        if self.ended:
+            self.obs, _ = self.env.reset()
+            self.ids = torch.as_tensor(self.table.ids([self.obs["mission"]]))
+            self.state, self.episode_return, self.episode_length = None, 0.0, 0
+        elif self.recurrent:
+            self.state = tuple(s.detach() for s in self.state)
+
+    def close(self) -> None:
+        """Close the env."""
+        self.env.close()
+
+
 @dataclass
 class Shared:
     """What the main process shares with the workers (all picklable through torch.multiprocessing)."""
@@ -255,69 +350,29 @@ def worker(rank: int, cfg: Config, shared: Shared, instructions: list[str], star
 
 def _worker(rank: int, cfg: Config, shared: Shared, instructions: list[str], start_frame: int, parent: int) -> None:
     torch.set_num_threads(1)
-    # never the layouts or samples of another worker or of an earlier segment
-    sampling_seed, env_seed = (int(v) for v in np.random.SeedSequence([cfg.seed, rank, start_frame]).generate_state(2))
-    generator = torch.Generator().manual_seed(sampling_seed)
-    local, table = build_network(cfg.env_id, cfg.encoder, instructions, **net_options(cfg))
-    model = copy.deepcopy(local)  # the shared weights, seen through a net of the same shape
+    player = Player(cfg, rank, instructions, start_frame)
+    model = copy.deepcopy(player.local)  # the shared weights, seen through a net of the same shape
     for name, p in model.named_parameters():
         p.data = shared.params[name]
     optimizer = make_optimizer(cfg, model, shared.optimizer)
-    recurrent = getattr(local, "recurrent", False)
-    bootstrap_truncated = not getattr(local, "timed", False)
-    env = gym.make(cfg.env_id)
-    obs, _ = env.reset(seed=env_seed)
-    ids = torch.as_tensor(table.ids([obs["mission"]]))
-    state, episode_return, episode_length = None, 0.0, 0
     try:
         while not shared.stop.is_set() and shared.frames.value < cfg.total_frames and os.getppid() == parent:
             with shared.locks[rank]:
-                local.load_state_dict(model.state_dict())
-                first_state = state
-                images, histories, actions, rewards = [], [], [], []
-                ended = terminated = False
-                with torch.no_grad():
-                    goal = local.encoder(ids)
-                    for _ in range(cfg.rollout):
-                        image, history = obs_tensors(played_obs(local, batch_of_one(obs)))  # shrunk once (Doom --frame)
-                        out, state = local(image, goal, state) if recurrent else (local(image, goal, history), None)
-                        action = int(torch.multinomial(F.softmax(out.logits, 1)[0], 1, generator=generator))
-                        images.append(image[0])
-                        if history is not None:
-                            histories.append(history[0])
-                        actions.append(action)
-                        obs, reward, terminated, truncated, info = env.step(action)
-                        rewards.append(float(reward))
-                        episode_return += float(reward)
-                        episode_length += 1
-                        if terminated or truncated:
-                            ended = True
-                            break
-                    if terminated or (ended and not bootstrap_truncated):
-                        bootstrap = 0.0
-                    else:  # the value of the next observation (the state is not advanced by this look)
-                        image, history = obs_tensors(played_obs(local, batch_of_one(obs)))
-                        out = local(image, goal, state)[0] if recurrent else local(image, goal, history)
-                        bootstrap = float(out.value[0])
+                player.local.load_state_dict(model.state_dict())
+                rollout, episode = player.play()
                 stats = {}
                 if cfg.learn:
-                    rollout = Rollout(ids, first_state, images, histories, actions, rewards, bootstrap)
-                    stats = learn(local, model, optimizer, rollout, cfg)
+                    stats = learn(player.local, model, optimizer, rollout, cfg)
                     with shared.updates.get_lock():
                         shared.updates.value += 1
                 with shared.frames.get_lock():
-                    shared.frames.value += len(actions)
-                if ended:
-                    stats.update(success=bool(info["success"]), length=episode_length, ret=episode_return)
+                    shared.frames.value += len(rollout.actions)
+                if episode is not None:
+                    stats.update(episode)
                 shared.messages.put(("rollout", rank, stats))
-            if ended:
-                obs, _ = env.reset()
-                ids = torch.as_tensor(table.ids([obs["mission"]]))
-                state, episode_return, episode_length = None, 0.0, 0
-            elif recurrent:
-                state = tuple(s.detach() for s in state)
+            player.next_episode()
     finally:
-        env.close()
+        player.close()
 
 
 # ------------------------------------------------------------------ train
@@ -325,80 +380,162 @@ PROGRESS_COLUMNS = ["frame", "wall", "fps", "episodes", "train_success", "mean_l
                     "updates", "workers"]
 
 
+class Monitor:
+    """The main process's side of a run, whatever plays the rollouts (Hogwild processes, Ray actors).
+
+    It opens the :class:`~langgoal_baselines.run.Run` (resuming from its checkpoint), holds the net
+    that is trained (``net``, in shared memory) and Adam's state (``opt_state``, in the format of
+    every checkpoint), takes the workers' rollout stats, and logs, evaluates and checkpoints on
+    schedule. ``counts()`` gives the run's (frames, updates) so far; ``hold(action)`` runs
+    ``action`` while no update is under way (Hogwild: every worker's lock), so weights and
+    counters agree in a checkpoint or an evaluation.
+    """
+
+    def __init__(self, cfg: Config, run_dir: str | Path, resume: bool, progress: bool) -> None:
+        self.run = run = Run.open(Config, cfg, run_dir, resume, PROGRESS_COLUMNS, head="actor-critic")
+        self.cfg, state, init, self.c = run.cfg, run.state, run.init, run.counters
+        cfg = self.cfg
+        torch.set_num_threads(1)  # the workers use the cores; the monitor's evaluation takes one
+        instructions = state["instructions"] if state else (init["instructions"] if init else None)
+        torch.manual_seed(cfg.seed)  # the shared net's initial weights
+        self.net, self.table = build_network(cfg.env_id, cfg.encoder, instructions, **net_options(cfg))
+        run.meta.update(kind=env_facts(cfg.env_id)["kind"], net=net_options(cfg))
+        if state:
+            self.net.load_state_dict(state["model"])
+        elif init:
+            self.net.load_state_dict(float_weights(init["model"]))
+        self.net.share_memory()
+        self.opt_state = shared_optimizer_state(cfg, self.net)
+        if state and self.opt_state:
+            for name, entry in state["optimizer"].items():
+                for k, v in entry.items():
+                    self.opt_state[name][k].copy_(v)
+        self.snapshot, _ = build_network(cfg.env_id, cfg.encoder, self.table.strings, **net_options(cfg))
+        self.snapshot.encoder.table = self.table
+        self.counts: Any = lambda: (int(self.c["frame"]), int(self.c["updates"]))
+        self.hold: Any = lambda action: action()
+        self.progress, self.bar = progress, None
+        self.recent, self.lengths = deque(maxlen=200), deque(maxlen=200)
+        self.losses = {k: deque(maxlen=200) for k in ("policy_loss", "value_loss", "entropy")}
+
+    def between_updates(self, action: Any) -> Any:
+        """Run ``action`` while no worker is inside a rollout or update (weights and counters agree)."""
+        def synced():
+            self.c["frame"], self.c["updates"] = self.counts()
+            return action()
+        return self.hold(synced)
+
+    def copy_weights(self) -> None:
+        """The trained weights into ``snapshot``, the net that is evaluated and saved."""
+        self.snapshot.load_state_dict(self.net.state_dict())
+
+    def checkpoint(self) -> None:
+        """Write ``checkpoint.pt`` (the weights and Adam state between updates, plus the run's counters)."""
+        saved = self.between_updates(lambda: {
+            "model": {k: v.clone() for k, v in self.net.state_dict().items()},
+            "optimizer": {n: {k: v.clone() for k, v in e.items()} for n, e in self.opt_state.items()},
+        })
+        self.run.checkpoint(saved, self.table.strings)
+
+    def evaluate(self) -> None:
+        """The MT monitor on the weights between updates."""
+        self.between_updates(self.copy_weights)
+        self.run.evaluate(QAgent(self.snapshot, self.table))
+
+    def start(self) -> None:
+        """Before the workers start: the MT evaluation of the initial weights (a fresh run only)."""
+        if self.c["frame"] == 0 and self.c["last_eval"] is None:
+            self.evaluate()
+
+    def open_bar(self) -> None:
+        """Once the workers run: the progress bar over the run's frames (if ``progress``)."""
+        if self.progress:
+            self.bar = self.run.progress_bar(f"a3c/{self.cfg.encoder}")
+
+    def receive(self, stats: dict[str, Any]) -> None:
+        """One rollout's stats: loss terms, and the episode's outcome where it ended."""
+        for k in self.losses:
+            if k in stats:
+                self.losses[k].append(stats[k])
+        if "success" in stats:
+            self.recent.append(float(stats["success"]))
+            self.lengths.append(stats["length"])
+            self.c["episodes"] += 1
+
+    def tick(self) -> None:
+        """Bookkeeping at the current counts: the progress bar, and the log, evaluation and checkpoint when due."""
+        c, run = self.c, self.run
+        frame, c["updates"] = self.counts()
+        if self.bar is not None:
+            self.bar.update(frame - c["frame"])
+        c["frame"] = frame
+        if run.log_due.due(frame):
+            row = {"fps": round(run.fps(), 1), "episodes": c["episodes"],
+                   "train_success": round(float(np.mean(self.recent)), 4) if self.recent else 0.0,
+                   "mean_length": round(float(np.mean(self.lengths)), 2) if self.lengths else "",
+                   **{k: (round(float(np.mean(v)), 5) if v else "") for k, v in self.losses.items()},
+                   "updates": c["updates"], "workers": self.cfg.workers}
+            run.log_progress(row, ("fps", "train_success", "policy_loss", "value_loss", "entropy"))
+            if self.bar is not None:
+                self.bar.set_postfix(fps=f"{row['fps']:.0f}", success=f"{row['train_success']:.2f}", mt=c["last_eval"])
+        if run.eval_due.due(frame):
+            self.evaluate()
+        if run.checkpoint_due.due(frame):
+            self.checkpoint()
+
+    def close_bar(self) -> None:
+        """Close the progress bar."""
+        if self.bar is not None:
+            self.bar.close()
+
+    def finish(self, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+        """After the workers stopped: the last evaluation and checkpoint, ``agent.pt`` and the summary."""
+        c = self.c
+        c["frame"], c["updates"] = self.counts()
+        self.copy_weights()
+        if c.get("last_eval_frame") != c["frame"]:
+            self.run.evaluate(QAgent(self.snapshot, self.table))
+        self.checkpoint()
+        return self.run.finish(lambda path, m: save_agent(path, self.snapshot, self.table, {**m, "name": f"a3c-{self.cfg.encoder}"}),
+                               {"workers": self.cfg.workers, **(extra or {})})
+
+
 def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool = True) -> dict[str, Any]:
     """Train one A3C agent; logs, checkpoints, curves and the final agent go to ``run_dir`` (:class:`~langgoal_baselines.run.Run`).
 
+    Hogwild worker processes on this machine (``a3c_ray.train`` runs the same on a Ray cluster).
     Returns a summary dict (frames, wall time, frames/s, updates, last MT evaluation).
     """
-    run = Run.open(Config, cfg, run_dir, resume, PROGRESS_COLUMNS, head="actor-critic")
-    cfg, state, init, c = run.cfg, run.state, run.init, run.counters
-    torch.set_num_threads(1)  # the workers use the cores; the monitor's evaluation takes one
-    instructions = state["instructions"] if state else (init["instructions"] if init else None)
-    torch.manual_seed(cfg.seed)  # the shared net's initial weights
-    net, table = build_network(cfg.env_id, cfg.encoder, instructions, **net_options(cfg))
-    run.meta.update(kind=env_facts(cfg.env_id)["kind"], net=net_options(cfg))
-    if state:
-        net.load_state_dict(state["model"])
-    elif init:
-        net.load_state_dict(float_weights(init["model"]))
-    net.share_memory()
-    opt_state = shared_optimizer_state(cfg, net)
-    if state and opt_state:
-        for name, entry in state["optimizer"].items():
-            for k, v in entry.items():
-                opt_state[name][k].copy_(v)
+    monitor = Monitor(cfg, run_dir, resume, progress)
+    cfg, c, net = monitor.cfg, monitor.c, monitor.net
     ctx = mp.get_context("spawn")
-    shared = Shared(params={n: p.data for n, p in net.named_parameters()}, optimizer=opt_state,
+    shared = Shared(params={n: p.data for n, p in net.named_parameters()}, optimizer=monitor.opt_state,
                     frames=ctx.Value("q", int(c["frame"])), updates=ctx.Value("q", int(c["updates"])),
                     locks=[ctx.Lock() for _ in range(cfg.workers)], stop=ctx.Event(), messages=ctx.Queue())
-    snapshot, _ = build_network(cfg.env_id, cfg.encoder, table.strings, **net_options(cfg))
-    snapshot.encoder.table = table
+    monitor.counts = lambda: (int(shared.frames.value), int(shared.updates.value))
 
-    def between_updates(action):
-        """Run ``action`` while no worker is inside a rollout or update (weights and counters agree)."""
+    def hold(action):
         for lock in shared.locks:
             lock.acquire()
         try:
-            c["frame"], c["updates"] = int(shared.frames.value), int(shared.updates.value)
             return action()
         finally:
             for lock in shared.locks:
                 lock.release()
 
-    def copy_weights() -> None:
-        snapshot.load_state_dict(net.state_dict())
-
-    def checkpoint() -> None:
-        saved = between_updates(lambda: {
-            "model": {k: v.clone() for k, v in net.state_dict().items()},
-            "optimizer": {n: {k: v.clone() for k, v in e.items()} for n, e in opt_state.items()},
-        })
-        run.checkpoint(saved, table.strings)
-
-    def run_eval() -> None:
-        between_updates(copy_weights)
-        run.evaluate(QAgent(snapshot, table))
-
-    if c["frame"] == 0 and c["last_eval"] is None:
-        run_eval()
-    procs = [ctx.Process(target=worker, args=(rank, cfg, shared, list(table.strings), int(c["frame"]), os.getpid()),
+    monitor.hold = hold
+    monitor.start()
+    procs = [ctx.Process(target=worker, args=(rank, cfg, shared, list(monitor.table.strings), int(c["frame"]), os.getpid()),
                          daemon=True, name=f"a3c-worker-{rank}") for rank in range(cfg.workers)]
     for p in procs:
         p.start()
-    bar = run.progress_bar(f"a3c/{cfg.encoder}") if progress else None
-    recent, lengths = deque(maxlen=200), deque(maxlen=200)
-    losses = {k: deque(maxlen=200) for k in ("policy_loss", "value_loss", "entropy")}
+    monitor.open_bar()
+
     def receive(message: tuple[str, int, Any]) -> None:
         kind, rank, stats = message
         if kind == "error":
             raise RuntimeError(f"A3C worker {rank} failed:\n{stats}")
-        for k in losses:
-            if k in stats:
-                losses[k].append(stats[k])
-        if "success" in stats:
-            recent.append(float(stats["success"]))
-            lengths.append(stats["length"])
-            c["episodes"] += 1
+        monitor.receive(stats)
 
     try:
         while True:
@@ -408,23 +545,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
                     receive(shared.messages.get_nowait())
             except queue.Empty:
                 pass
-            frame, c["updates"] = int(shared.frames.value), int(shared.updates.value)
-            if bar is not None:
-                bar.update(frame - c["frame"])
-            c["frame"] = frame
-            if run.log_due.due(frame):
-                row = {"fps": round(run.fps(), 1), "episodes": c["episodes"],
-                       "train_success": round(float(np.mean(recent)), 4) if recent else 0.0,
-                       "mean_length": round(float(np.mean(lengths)), 2) if lengths else "",
-                       **{k: (round(float(np.mean(v)), 5) if v else "") for k, v in losses.items()},
-                       "updates": c["updates"], "workers": cfg.workers}
-                run.log_progress(row, ("fps", "train_success", "policy_loss", "value_loss", "entropy"))
-                if bar is not None:
-                    bar.set_postfix(fps=f"{row['fps']:.0f}", success=f"{row['train_success']:.2f}", mt=c["last_eval"])
-            if run.eval_due.due(frame):
-                run_eval()
-            if run.checkpoint_due.due(frame):
-                checkpoint()
+            monitor.tick()
             if all(not p.is_alive() for p in procs) and shared.messages.empty():
                 break
             dead = [p for p in procs if not p.is_alive() and p.exitcode not in (0, None)]
@@ -438,15 +559,8 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
             p.join(timeout=30)
             if p.is_alive():
                 p.terminate()
-        if bar is not None:
-            bar.close()
-    c["frame"], c["updates"] = int(shared.frames.value), int(shared.updates.value)
-    copy_weights()
-    if c.get("last_eval_frame") != c["frame"]:
-        run.evaluate(QAgent(snapshot, table))
-    checkpoint()
-    return run.finish(lambda path, m: save_agent(path, snapshot, table, {**m, "name": f"a3c-{cfg.encoder}"}),
-                      {"workers": cfg.workers})
+        monitor.close_bar()
+    return monitor.finish()
 
 
 def config_fields() -> list[str]:

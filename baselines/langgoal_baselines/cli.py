@@ -4,6 +4,7 @@ Examples::
 
     langgoal-train --env LangGoal/KGW-Single-v0 --algo actrce --encoder gru --frames 2000000 --seed 0
     langgoal-train --env LangGoal/KGW-Single-v0 --algo a3c --workers 2 --frames 2000000 --seed 0
+    langgoal-train --env LangGoal/KGW-Single-v0 --algo a3c --ray auto --workers 64 --frames 20000000 --seed 0
     langgoal-train --env LangGoal/Doom-Easy-v0 --algo actrce --frame 84x150 --frames 3000000 --seed 0
     langgoal-train --run-dir runs/kgw-single-actrce-gru-s0 --resume --frames 3000000
 
@@ -22,6 +23,7 @@ records the resolved values.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 from pathlib import Path
@@ -68,6 +70,10 @@ def parser(algo: str = Config.algo) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--run-dir", default=None, help="output folder (default runs/{env}-{algo}-{encoder}-s{seed})")
     p.add_argument("--resume", action="store_true", help="go on from RUN_DIR/checkpoint.pt")
+    if module is a3c:
+        p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                       help="workers as Ray actors: on a Ray started here without ADDRESS, else on the cluster at ADDRESS "
+                            "(auto, HOST:6379, ray://HOST:10001); needs the ray extra. Default: local Hogwild processes")
     if module is dqn:
         p.add_argument("--advice-fraction", type=float, default=d.advice_fraction, help="advice only in this first fraction of frames")
     p.add_argument("--init-from", default="", help="start from the weights of this agent.pt/checkpoint.pt (pre-training)")
@@ -114,12 +120,19 @@ def main(argv: list[str] | None = None) -> int:
                   init_from=args.init_from)
     if args.algo == "a3c":
         cfg, run = a3c.Config(**common, **{k: getattr(args, k) for k in A3C_TUNED}), a3c.train
+        if args.ray is not None:
+            from langgoal_baselines import a3c_ray
+
+            run = functools.partial(a3c_ray.train, address=args.ray or None)
     else:
         cfg, run = dqn_config(args), train
     run_dir = Path(args.run_dir or f"runs/{cfg.env_id.split('/')[-1]}-{cfg.algo}-{cfg.encoder}-s{cfg.seed}")
     try:
         summary = run(cfg, run_dir, resume=args.resume, progress=not args.no_progress)
     except (CheckpointError, FileNotFoundError) as e:  # a bad --resume / --init-from file: say so, no traceback
+        print(f"langgoal-train: error: {e}", file=sys.stderr)
+        return 2
+    except ImportError as e:  # --ray without the ray extra: the message names its install command
         print(f"langgoal-train: error: {e}", file=sys.stderr)
         return 2
     from langgoal_baselines.plots import learning_curve
