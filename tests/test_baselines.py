@@ -22,7 +22,7 @@ import torch
 
 import langgoal_envs  # noqa: F401
 from langgoal_baselines.agent import QAgent, build_network, load_agent
-from langgoal_baselines.buffer import ReplayBuffer
+from langgoal_baselines.buffer import ReplayBuffer, pack, unpacked
 from langgoal_baselines.dqn import Config, advice_teachers, epsilon, recurrent_dqn_loss, train
 from langgoal_baselines.encoders import InstructionTable, UnseenInstructionError, make_encoder, trained_instructions
 from langgoal_baselines.networks import DoomNet, KGWComposeNet
@@ -89,7 +89,7 @@ def _episodes(buf: dict) -> list[slice]:
 def test_relabelled_transitions_carry_advice_and_recomputed_rewards(actrce_run):
     run, summary = actrce_run
     state = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=False)
-    buf, strings = state["buffer"], state["instructions"]
+    buf, strings = unpacked(state["buffer"]), state["instructions"]
     assert buf["added"] == buf["size"], "the test needs a buffer that never wrapped"
     episodes = _episodes(buf)
     # actrce: the episode under its mission + one knowledgeable + one discouraging advice each
@@ -121,7 +121,7 @@ def test_relabelled_compose_episodes_end_where_a_flag_ends_the_advice(tmp_path):
     summary = train(Config(env_id=COMPOSE, algo="actrce", **{**TINY, "total_frames": 1_500, "learning_starts": 10**9}), tmp_path,
                     progress=False)
     state = torch.load(tmp_path / "checkpoint.pt", map_location="cpu", weights_only=False)
-    buf, strings = state["buffer"], state["instructions"]
+    buf, strings = unpacked(state["buffer"]), state["instructions"]
     assert buf["added"] == buf["size"]
     language = kgw_language("compose")
     from langgoal_envs.kgw.rules import ENDED_BIT, FLAG, TERMINATES
@@ -141,10 +141,11 @@ def test_relabelled_compose_episodes_end_where_a_flag_ends_the_advice(tmp_path):
 def test_dqn_stores_only_its_own_missions(tmp_path):
     summary = train(Config(env_id=SINGLE, algo="dqn", **{**TINY, "total_frames": 1_000}), tmp_path, progress=False)
     state = torch.load(tmp_path / "checkpoint.pt", map_location="cpu", weights_only=False)
-    episodes = _episodes(state["buffer"])
+    buf = unpacked(state["buffer"])
+    episodes = _episodes(buf)
     assert len(episodes) == summary["episodes"] and summary["advice_episodes"] == 0
     train_split = set(kgw_language("single").instructions("train"))
-    assert {state["instructions"][int(state["buffer"]["mission"][e.start])] for e in episodes} <= train_split
+    assert {state["instructions"][int(buf["mission"][e.start])] for e in episodes} <= train_split
 
 
 def test_advice_budget_stops_relabelling(tmp_path):
@@ -373,6 +374,30 @@ def test_doom_net_sequential_minibatch_loss_trains():
     assert torch.isfinite(loss) and net.lstm.weight_hh.grad.abs().sum() > 0
 
 
+def test_the_buffer_checkpoints_packed_and_restores_exactly():
+    """``state_dict`` packs each array (zlib); ``load_state_dict`` restores it bit for bit, and also takes the plain
+    arrays older checkpoints hold; a packed array whose bytes do not fit its shape is refused by name."""
+    rng = np.random.default_rng(0)
+    buf = ReplayBuffer(50, {"image": ((9, 9, 7), np.uint8), "history": ((6,), np.int8)})
+    for steps in (7, 12, 9):
+        obs = {"image": rng.integers(0, 4, (steps + 1, 9, 9, 7), dtype=np.uint8), "history": rng.integers(0, 2, (steps + 1, 6), dtype=np.int8)}
+        buf.add_episode(obs, rng.integers(0, 4, steps), rng.random(steps).astype(np.float32), rng.random(steps) < 0.2, int(steps))
+    state = buf.state_dict()
+    assert isinstance(state["obs"]["image"]["zlib"], bytes) and len(state["obs"]["image"]["zlib"]) < buf.obs["image"][:28].nbytes
+    plain = unpacked(state)
+    for again in (state, plain):  # packed, and the plain arrays of an older checkpoint
+        copy = ReplayBuffer(50, {"image": ((9, 9, 7), np.uint8), "history": ((6,), np.int8)})
+        copy.load_state_dict(again)
+        for name in ("action", "reward", "terminated", "mission", "start"):
+            assert np.array_equal(getattr(copy, name), getattr(buf, name))
+        for part in ("obs", "next_obs"):
+            assert all(np.array_equal(getattr(copy, part)[k], getattr(buf, part)[k]) for k in buf.obs)
+        assert (copy.pos, copy.size, copy.added) == (buf.pos, buf.size, buf.added)
+    bad = {**state, "reward": {**pack(buf.reward[:28]), "shape": [29]}}
+    with pytest.raises(ValueError, match=r"holds 112 bytes, not the 116 of float32 \(29,\)"):
+        ReplayBuffer(50, {"image": ((9, 9, 7), np.uint8), "history": ((6,), np.int8)}).load_state_dict(bad)
+
+
 def test_entry_points_load_the_shipped_agents():
     from importlib.metadata import entry_points
 
@@ -453,6 +478,18 @@ def test_runs_end_in_valid_submissions_and_onehot_reports_unsupported_splits(act
     report = submit_runs([onehot], protocol=small)
     assert report["path"] is None and "cannot represent" in report["unsupported"]
     assert 0.0 <= report["summary"]["train"]["success_rate"][0] <= 1.0
+
+
+def test_the_monitor_shows_its_progress_when_asked(capsys):
+    """langgoal-train's MT evaluations show a bar (the run would otherwise sit silent through them)."""
+    from langgoal_baselines.evaluate import evaluate_split
+
+    net, table = build_network(SINGLE, "gru")
+    quiet = evaluate_split(QAgent(net, table), SINGLE, "train", episodes=4, num_envs=2)
+    assert capsys.readouterr().err == ""
+    shown = evaluate_split(QAgent(net, table), SINGLE, "train", episodes=4, num_envs=2, progress="MT evaluation at frame 0")
+    err = capsys.readouterr().err
+    assert "MT evaluation at frame 0" in err and "0/4 [" in err and shown == quiet
 
 
 def test_monitor_tells_the_agent_where_each_episode_starts():

@@ -119,12 +119,11 @@ def test_files_that_are_not_agents_are_refused(tmp_path):
 
 
 def test_resume_checkpoints_with_numpy_state_load_safely(run, tmp_path):
-    """The replay buffer (numpy arrays) and RNG state come back exactly through the safe loader."""
+    """The replay buffer (packed arrays) and RNG state come back exactly through the safe loader."""
     safe = load_checkpoint(run / "checkpoint.pt")
     trusted = torch.load(run / "checkpoint.pt", weights_only=False)
-    for key in ("obs", "next_obs"):
-        for k, v in trusted["buffer"][key].items():
-            assert isinstance(safe["buffer"][key][k], np.ndarray) and np.array_equal(safe["buffer"][key][k], v)
+    assert safe["buffer"] == trusted["buffer"]
+    assert isinstance(safe["buffer"]["obs"]["image"]["zlib"], bytes)
     assert safe["rng"] == trusted["rng"] and torch.equal(safe["torch_rng"], trusted["torch_rng"])
     # and a resume from it goes on
     summary = train(Config(env_id=SINGLE, algo="dqn", **{**TINY, "total_frames": 600}), run, resume=True, progress=False)

@@ -17,6 +17,7 @@ import torch
 import langgoal_envs  # noqa: F401
 from langgoal_baselines import cli, dqn
 from langgoal_baselines.agent import load_agent
+from langgoal_baselines.buffer import unpacked
 from langgoal_baselines.checkpoints import load_checkpoint
 from langgoal_envs.evaluation.protocol import Protocol
 from langgoal_envs.evaluation.runner import run_protocol
@@ -81,7 +82,7 @@ def test_doom_easy_run_on_shrunk_frames_learns_resumes_and_plays_the_protocol(tm
     assert int(ckpt["optimizer"]["state"][0]["step"]) == first["updates"]
     assert ckpt["metadata"]["net"] == {"frame": [60, 108]}
     # frames stored once, at the agent's size, and no next_obs copies (the sequence's next slot is the next frame)
-    assert ckpt["buffer"]["obs"]["image"].shape[1:] == (60, 108, 3) and ckpt["buffer"]["next_obs"] == {}
+    assert unpacked(ckpt["buffer"])["obs"]["image"].shape[1:] == (60, 108, 3) and ckpt["buffer"]["next_obs"] == {}
 
     assert cli.main([*common, "--resume", "--frames", "400"]) == 0
     resumed = json.loads((run / "summary.json").read_text())

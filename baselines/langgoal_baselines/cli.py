@@ -127,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         cfg, run = dqn_config(args), train
     run_dir = Path(args.run_dir or f"runs/{cfg.env_id.split('/')[-1]}-{cfg.algo}-{cfg.encoder}-s{cfg.seed}")
+    print(f"langgoal-train: {'resuming the run in' if args.resume else 'run folder'} {run_dir}", file=sys.stderr, flush=True)
     try:
         summary = run(cfg, run_dir, resume=args.resume, progress=not args.no_progress)
     except (CheckpointError, FileNotFoundError) as e:  # a bad --resume / --init-from file: say so, no traceback
@@ -141,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_submission:
         from langgoal_baselines.submit import submit_run
 
-        summary["submission"] = submit_run(run_dir)
+        summary["submission"] = submit_run(run_dir, progress=not args.no_progress)
     print(json.dumps(summary, indent=1))
     return 0
 

@@ -315,7 +315,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
 
     Returns a summary dict (frames, wall time, frames/s, last MT evaluation).
     """
-    run = Run.open(Config, cfg, run_dir, resume, PROGRESS_COLUMNS)
+    run = Run.open(Config, cfg, run_dir, resume, PROGRESS_COLUMNS, progress=progress)
     cfg, state, init, c = run.cfg, run.state, run.init, run.counters
     torch.set_num_threads(cfg.threads)
 
@@ -457,7 +457,8 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
             }
             run.log_progress(row, ("fps", "train_success", "epsilon", "loss", "q"))
             if bar is not None:
-                bar.set_postfix(fps=f"{row['fps']:.0f}", success=f"{row['train_success']:.2f}", mt=c["last_eval"], eps=f"{eps:.2f}")
+                bar.set_postfix(fps=f"{row['fps']:.0f}", success=f"{row['train_success']:.2f}", loss=row["loss"],
+                                mt=c["last_eval"], eps=f"{eps:.2f}")
         if run.eval_due.due(c["frame"]):
             run_eval()
         if run.checkpoint_due.due(c["frame"]):

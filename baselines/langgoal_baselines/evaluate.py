@@ -26,7 +26,8 @@ class EvalResult:
     mean_length: float
 
 
-def evaluate_split(agent, env_id: str, split: str = "train", episodes: int = 240, seed: int = EVAL_SEED, num_envs: int = 16) -> EvalResult:
+def evaluate_split(agent, env_id: str, split: str = "train", episodes: int = 240, seed: int = EVAL_SEED, num_envs: int = 16,
+                   progress: str | None = None) -> EvalResult:
     """Run ``agent.act_batch`` greedily on ``episodes`` episodes of ``split`` (missions drawn by the env).
 
     ``act_batch(obs, starts=)`` is told which sub-envs begin an episode, so a recurrent
@@ -34,8 +35,14 @@ def evaluate_split(agent, env_id: str, split: str = "train", episodes: int = 240
 
     Each of the ``num_envs`` sub-envs plays ``ceil(episodes / num_envs)``
     episodes; exactly ``episodes`` are counted (the first ones to finish per env).
+    ``progress``: a label for a progress bar over the episodes (None: no bar).
     """
     per_env = -(-episodes // num_envs)
+    bar = None
+    if progress is not None:
+        from tqdm import tqdm
+
+        bar = tqdm(total=per_env * num_envs, desc=progress, unit="episode", dynamic_ncols=True, leave=False)
     envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", instructions=split)
     try:
         obs, _ = envs.reset(seed=seed)
@@ -53,10 +60,14 @@ def evaluate_split(agent, env_id: str, split: str = "train", episodes: int = 240
                     successes[i].append(bool(info["success"][i]))
                     lengths[i].append(int(info["step"][i]))
                     done_count[i] += 1
+                    if bar is not None:
+                        bar.update(1)
             starts = autoreset  # this step reset those sub-envs: their observation begins an episode
             autoreset = term | trunc
     finally:
         envs.close()
+        if bar is not None:
+            bar.close()
     # round-robin over envs, then exactly `episodes`, so no env is over-represented
     flat_s = [successes[i][r] for r in range(per_env) for i in range(num_envs)][:episodes]
     flat_l = [lengths[i][r] for r in range(per_env) for i in range(num_envs)][:episodes]

@@ -94,8 +94,10 @@ class Run:
             and what the algorithm adds (``kind``, ``net``).
     """
 
-    def __init__(self, cfg: Any, run_dir: Path, state: dict | None, init: dict | None, progress_columns: list[str]) -> None:
+    def __init__(self, cfg: Any, run_dir: Path, state: dict | None, init: dict | None, progress_columns: list[str],
+                 progress: bool = False) -> None:
         self.cfg, self.dir, self.state, self.init = cfg, run_dir, state, init
+        self.progress = progress  # progress bars (training frames, evaluation episodes)
         # from the run's own config (on resume the checkpoint's, not the command line's defaults)
         self.meta: dict[str, Any] = {"env_id": cfg.env_id, "encoder": cfg.encoder, "algo": cfg.algo, "seed": cfg.seed}
         self.counters: dict[str, Any] = {"frame": 0, "updates": 0, "episodes": 0, "wall": 0.0, "last_eval": None}
@@ -117,10 +119,11 @@ class Run:
 
     @classmethod
     def open(cls, config_type: type, cfg: Any, run_dir: str | Path, resume: bool, progress_columns: list[str],
-             head: str = "q") -> "Run":
+             head: str = "q", progress: bool = False) -> "Run":
         """Start or resume a run in ``run_dir`` (nothing is written before the checkpoint has loaded).
 
         The algorithm adds what else its agent's metadata needs to ``run.meta`` (``kind``, ``net``).
+        ``progress``: show a bar during each MT evaluation too (the training bar is :meth:`progress_bar`).
         """
         run_dir = Path(run_dir)
         ckpt = run_dir / "checkpoint.pt"
@@ -134,7 +137,7 @@ class Run:
             saved.total_frames = cfg.total_frames
             cfg = saved
         init = load_init(cfg, head) if cfg.init_from and not state else None
-        return cls(cfg, run_dir, state, init, progress_columns)
+        return cls(cfg, run_dir, state, init, progress_columns, progress)
 
     # ------------------------------------------------------------------ time
     @property
@@ -159,7 +162,8 @@ class Run:
     def evaluate(self, agent: Any) -> EvalResult:
         """The training-time MT monitor on ``agent`` (greedy, ``eval_episodes`` fixed episodes), logged."""
         episodes = self.cfg.eval_episodes
-        result = evaluate_split(agent, self.cfg.env_id, "train", episodes, num_envs=min(16, episodes))
+        label = f"MT evaluation at frame {self.counters['frame']:,}" if self.progress else None
+        result = evaluate_split(agent, self.cfg.env_id, "train", episodes, num_envs=min(16, episodes), progress=label)
         c = self.counters
         c["last_eval"], c["last_eval_frame"] = result.success, c["frame"]
         self.eval_log.write({"frame": c["frame"], "wall": round(self.wall, 1), **asdict(result)})

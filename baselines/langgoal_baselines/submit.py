@@ -92,7 +92,7 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
         "description": f"langgoal_baselines {algo}/{encoder}, {frames:,} frames, langgoal-train defaults"
                        + (f", {first['workers']} workers" if algo == "a3c" else "")
                        + (f", frames shrunk to {first['frame']} in the agent" if first.get("frame") else "")
-                       + (f", advice in the first {budget:g} of frames" if budget is not None else "")
+                       + (f", advice in the first {budget:.0%} of frames" if budget is not None else "")
                        + (f", started from {pre_frames:,} frames of {pre[0]['algo']} pre-training (counted in training_frames)"
                           if pre[0] else ""),
         "authors": ["LangGoal baselines"],
@@ -132,6 +132,6 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     return report
 
 
-def submit_run(run_dir: str | Path) -> dict[str, Any]:
-    """The submission of a single run (one training seed)."""
-    return submit_runs([run_dir], overwrite=True)
+def submit_run(run_dir: str | Path, progress: bool = False) -> dict[str, Any]:
+    """The submission of a single run (one training seed); ``progress`` shows the protocol's episodes as they finish."""
+    return submit_runs([run_dir], overwrite=True, progress=progress)
