@@ -392,7 +392,7 @@ class Monitor:
     """
 
     def __init__(self, cfg: Config, run_dir: str | Path, resume: bool, progress: bool) -> None:
-        self.run = run = Run.open(Config, cfg, run_dir, resume, PROGRESS_COLUMNS, head="actor-critic")
+        self.run = run = Run.open(Config, cfg, run_dir, resume, PROGRESS_COLUMNS, head="actor-critic", progress=progress)
         self.cfg, state, init, self.c = run.cfg, run.state, run.init, run.counters
         cfg = self.cfg
         torch.set_num_threads(1)  # the workers use the cores; the monitor's evaluation takes one
@@ -477,7 +477,8 @@ class Monitor:
                    "updates": c["updates"], "workers": self.cfg.workers}
             run.log_progress(row, ("fps", "train_success", "policy_loss", "value_loss", "entropy"))
             if self.bar is not None:
-                self.bar.set_postfix(fps=f"{row['fps']:.0f}", success=f"{row['train_success']:.2f}", mt=c["last_eval"])
+                self.bar.set_postfix(fps=f"{row['fps']:.0f}", success=f"{row['train_success']:.2f}", entropy=row["entropy"],
+                                     value_loss=row["value_loss"], mt=c["last_eval"])
         if run.eval_due.due(frame):
             self.evaluate()
         if run.checkpoint_due.due(frame):
