@@ -18,6 +18,10 @@ import argparse
 import sys
 
 from langgoal_envs.evaluation.cli import add_backend_flags, backend, parse_agent_args
+from langgoal_envs.extras import missing_extra
+
+#: What the ``leaderboard`` extra installs (pictures, intervals): a missing one is named with its install command.
+LEADERBOARD_MODULES = frozenset({"matplotlib", "rliable", "pandas", "scipy", "arch"})
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -74,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "reproduce":
             board.reproduce(args.root, env=args.env, workers=backend(args), progress=not args.no_progress)
     except (SubmissionError, board.BoardError, OSError, ValueError, TypeError, RuntimeError, ImportError) as err:
+        if isinstance(err, ModuleNotFoundError) and (err.name or "").split(".")[0] in LEADERBOARD_MODULES:
+            err = missing_extra("leaderboard", f"langgoal leaderboard {args.command}", err)
         print(f"langgoal leaderboard {args.command}: {err}", file=sys.stderr)
         return 1
     return 0

@@ -24,3 +24,14 @@ def test_an_installed_copy_is_told_to_install_from_pypi(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, check=True,
                          env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"})
     assert out.stdout.strip() == "pip install 'langgoal-envs[doom]'"
+
+
+def test_the_leaderboard_without_its_extra_names_the_extra(tmp_path):
+    """``langgoal leaderboard build`` where matplotlib cannot be imported says which extra to install, no traceback."""
+    (tmp_path / "submissions").mkdir()
+    code = ("import sys; sys.modules['matplotlib'] = None; sys.modules['rliable'] = None\n"
+            "from langgoal_envs.leaderboard_cli import main; sys.exit(main(['build', '--root', sys.argv[1]]))")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 1, out
+    assert "optional extra 'leaderboard' is needed for langgoal leaderboard build" in out.stderr
+    assert extras.install_command("leaderboard") in out.stderr and "Traceback" not in out.stderr
