@@ -130,6 +130,20 @@ def test_cli_submission_through_ray_is_the_local_one_apart_from_the_backend(on_r
         evaluate_main([*common, "--workers", "2", "--ray"])
 
 
+@pytest.mark.parametrize("on_ray", ["init"], indirect=True)
+def test_evaluate_submission_through_ray_names_it_in_the_package_versions(on_ray, tmp_path):
+    from langgoal_envs.evaluation import evaluate_submission
+
+    meta = {"agent": "r", "authors": ["A"], "training_frames": 0, "advice_budget": None, "encoder": "none",
+            "code_commit": "abc1234", "date": "2026-01-01"}
+    local = evaluate_submission("random", tmp_path / "local.json", metadata=meta, env=SINGLE, protocol=SMALL, workers=2,
+                                progress=False)
+    remote = evaluate_submission("random", tmp_path / "ray.json", metadata=meta, env=SINGLE, protocol=SMALL,
+                                 workers=RayCluster(chunk=8), progress=False)
+    assert remote["metadata"]["package_versions"].pop("ray") == ray.__version__
+    assert remote == local
+
+
 def test_backend_settings_are_checked():
     with pytest.raises(ValueError, match="chunk=0; it must be a positive int"):
         RayCluster(chunk=0)
@@ -165,6 +179,40 @@ def test_the_ray_backends_import_ray_only_when_used():
             "print(sorted(m for m in sys.modules if m == 'ray' or m.startswith('ray.')))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
     assert out.stdout.strip() == "[]"
+
+
+def test_a_ray_worker_s_update_is_the_hogwild_update():
+    """The actor's rollout and gradient, flattened for Ray's object store and applied by the driver, move the
+    weights and Adam's state exactly as the Hogwild worker's update does; a parameter without a gradient
+    (frozen here) is skipped by the optimizer alike."""
+    import copy
+
+    from langgoal_baselines import a3c
+    from langgoal_baselines.a3c_ray import RolloutWorker, apply_flat, flat
+
+    cfg = a3c.Config(env_id=SINGLE, workers=1)
+    torch.manual_seed(0)
+    actor = RolloutWorker(cfg, 0, None, 0)  # the actor's body, run in this process
+    player = a3c.Player(cfg, 0, list(actor.player.table.strings), 0)  # a Hogwild worker of the same rank and frame
+    frozen = next(iter(dict(actor.player.local.named_parameters())))
+    for local in (actor.player.local, player.local):
+        local.get_parameter(frozen).requires_grad_(False)
+    net = copy.deepcopy(actor.player.local)
+    hog_net, start = copy.deepcopy(net), net.head.actor.weight.detach().clone()
+    hog_state, ray_state = a3c.shared_optimizer_state(cfg, hog_net), a3c.shared_optimizer_state(cfg, net)
+    hog_opt, ray_opt = a3c.make_optimizer(cfg, hog_net, hog_state), a3c.make_optimizer(cfg, net, ray_state)
+    for _ in range(3):
+        grads, frames, _ = actor.rollout(flat(list(net.parameters())))
+        apply_flat(net, ray_opt, grads)
+        player.local.load_state_dict(hog_net.state_dict())
+        rollout, _ = player.play()
+        a3c.learn(player.local, hog_net, hog_opt, rollout, cfg)
+        player.next_episode()
+        assert frames == len(rollout.actions)
+    assert all(torch.equal(a, b) for a, b in zip(net.state_dict().values(), hog_net.state_dict().values()))
+    assert all(torch.equal(ray_state[n][k], hog_state[n][k]) for n in hog_state for k in hog_state[n])
+    assert not torch.equal(net.head.actor.weight, start)  # three updates landed
+    assert float(ray_state[frozen]["step"]) == 0 and float(ray_state["head.actor.weight"]["step"]) == 3
 
 
 @pytest.mark.parametrize("on_ray", ["cluster"], indirect=True)
