@@ -626,3 +626,181 @@ def test_concurrent_submits_are_decided_one_at_a_time(tmp_path, official):
     assert all(rc == 0 or "duplicate entry" in err for rc, err in results), results
     assert len(list((root / "submissions").iterdir())) == 3 + 1
     assert sorted(p.name for p in root.iterdir()) == ["submissions"]  # the lock leaves nothing behind
+
+
+# ------------------------------------------------------------------ the page: summary, suite view, curves, instructions
+from langgoal_envs.evaluation import breakdown, curves, display  # noqa: E402
+from langgoal_envs.evaluation.protocol import env_facts  # noqa: E402
+
+PAGE = Protocol(episodes_per_split={"kgw": 15, "doom": 6})  # 5 episodes per KGW-Single instruction: its heat map is drawn
+
+
+def test_frames_and_advice_read_as_people_write_them():
+    assert [display.frames(n) for n in (0, 999, 1000, 12_345, 900_001, 999_600, 1_000_001, 2_000_003, 9_960_000, 2_500_000_000)] == \
+        ["0", "999", "1k", "12k", "900k", "1.0M", "1.0M", "2.0M", "10M", "2.5B"]
+    assert [display.advice(b) for b in (None, 1.0, 0.1, 0.01, 0.005, 0.0)] == ["none", "100%", "10%", "1%", "0.5%", "0%"]
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match=f"frames={bad!r}; it must be an int >= 0"):
+            display.frames(bad)
+    for bad in (2, -0.1, float("nan"), True):
+        with pytest.raises(ValueError, match=f"advice budget {bad!r}; it must be None or a fraction"):
+            display.advice(bad)
+
+
+def test_short_names_drop_only_what_the_section_says():
+    words = ["LangGoal/KGW-Single-v0", "KGW-Single-v0", "kgw"]
+    assert display.short_name("ACTRCE-DQN (gru, KGW-Single-v0, advice 0.01)", words) == "ACTRCE-DQN (gru, advice 0.01)"
+    assert display.short_name("ACTRCE-DQN (gru, KGW-Single-v0)", words) == "ACTRCE-DQN (gru)"
+    assert display.short_name("X (KGW-Single-v0)", words) == "X"
+    assert display.short_name("X (gru, KGW-Single-6Lava-v0)", words) == "X (gru, KGW-Single-6Lava-v0)"  # another env stays
+    assert display.short_name("KGW-Single-v0 agent", words) == "KGW-Single-v0 agent"  # only a trailing parenthesis
+    assert display.short_name("(KGW-Single-v0)", words) == "(KGW-Single-v0)"  # never an empty name
+    assert display.short_name("random (doom)", ["Doom-Easy-v0", "doom"]) == "random"
+
+
+def test_commits_link_only_into_a_repository_url():
+    c = "0123abc"
+    assert display.commit_url("https://github.com/me/agent/tree/main/x", c) == "https://github.com/me/agent/commit/0123abc"
+    assert display.commit_url("https://gitlab.com/me/agent.git", c) == "https://gitlab.com/me/agent/-/commit/0123abc"
+    for url in ("https://example.org/me/agent", "https://github.com/me", "javascript:alert(1)", None):
+        assert display.commit_url(url, c) is None, url
+    assert display.commit_url("https://github.com/me/agent", "unknown") is None
+
+
+def test_pretraining_shifts_the_learning_curve_and_counts_in_sample_efficiency():
+    """The committed "after pessimistic" entry: its curve starts at 0 frames, its row counts 900k (500k of pre-training)."""
+    data = json.loads((REPO / "leaderboard/submissions/actrce-minus-dqn-gru-kgw-single-v0-after-pessimi.json").read_text())
+    assert data["learning_curves"][ENV][0]["points"][0][0] == 0
+    drawn = curves.shifted(data, ENV)
+    assert drawn.pretraining == curves.PreTraining(500_000, "pessimistic") and drawn.problem is None
+    assert [x[0] for _, x, _ in drawn.runs] == [500_000, 500_000]
+    assert drawn.runs[0][1][-1] == 500_000 + data["learning_curves"][ENV][0]["points"][-1][0] <= data["metadata"]["training_frames"]
+    first = next(f for f, v in data["learning_curves"][ENV][0]["points"] if v >= 0.5)
+    assert curves.reach_by_seed(drawn, 0.5)[0] == first + 500_000
+    assert curves.shifted(dict(data, learning_curves={}), ENV) is None
+    meta = dict(data["metadata"], description="started from 2,000,000 frames of pessimistic pre-training")
+    with pytest.raises(ValueError, match="2,000,000 frames of pre-training, more than its training_frames 900,000"):
+        curves.pretraining(meta)
+    assert curves.shifted(dict(data, metadata=meta), ENV).problem.startswith("the description declares 2,000,000")
+    assert curves.pretraining(dict(meta, description="trained from scratch")) is None
+
+
+def test_frames_to_reach_is_the_first_point_at_the_level():
+    pts = [(0, 0.1), (100, 0.5), (200, 0.4), (300, 0.9)]
+    assert [curves.frames_to_reach(pts, lv) for lv in (0.05, 0.5, 0.75, 0.95)] == [0, 100, 300, None]
+    assert curves.frames_to_reach(pts, 0.5, offset=1000) == 1100
+    with pytest.raises(ValueError, match="level=0"):
+        curves.frames_to_reach(pts, 0)
+
+
+def test_per_instruction_groups_synonyms_by_canonical_instruction():
+    data = submission.build(META, {s: evaluate("random", [ENV, "LangGoal/KGW-Compose-v0"], progress=False, protocol=PAGE,
+                                               training_seed=s) for s in (0, 1)}, protocol=PAGE)
+    for env_id in data["results"]:
+        canonical = breakdown.canonical_forms(env_id)
+        for split in ("train", "test", "train-syn", "test-syn"):
+            block = data["results"][env_id]["splits"][split]
+            counts = breakdown.per_instruction(block, canonical)
+            base = {canonical(t) for t in env_facts(env_id).splits[breakdown.BASE_SPLIT[split]]}
+            assert set(counts) <= base  # synonym phrasings fall on their canonical instruction
+            if split in ("train", "test"):  # balanced: every instruction while episodes last
+                assert len(counts) == min(len(base), PAGE.n_episodes(env_id))
+            assert sum(n for _, n in counts.values()) == 2 * PAGE.n_episodes(env_id)
+            assert sum(s for s, _ in counts.values()) == sum(r["summary"]["successes"] for r in block["runs"])
+    raw = breakdown.per_instruction(data["results"][ENV]["splits"]["train-syn"])  # as written: the synonyms apart
+    assert len(raw) > len(breakdown.per_instruction(data["results"][ENV]["splits"]["train-syn"], breakdown.canonical_forms(ENV)))
+
+
+@pytest.fixture(scope="module")
+def page_board(tmp_path_factory):
+    """A board like the real one: reference agents on every KGW env, one agent trained per env, a pre-trained run."""
+    root = tmp_path_factory.mktemp("page") / "lb"
+    curve = [(0, 0.0), (500, 0.6), (1000, 0.9)]
+
+    def put(name, envs, agent="random", seeds=(0,), learning=None, **meta):
+        runs = {s: evaluate(agent, envs, progress=False, protocol=PAGE, training_seed=s) for s in seeds}
+        data = submission.build(dict(META, agent=name, privileged=agent == "oracle", **meta), runs, protocol=PAGE,
+                                learning_curves={e: {s: learning for s in seeds} for e in envs} if learning else None)
+        submission.write(root / "submissions" / f"{site.slug(name)}.json", data, protocol=PAGE)
+
+    put("random", "kgw")
+    put("oracle", "kgw", agent="oracle")
+    put("Agent X (gru, KGW-Single-v0)", [ENV], seeds=(0, 1), learning=curve, training_frames=900_001, advice_budget=1.0,
+        encoder="gru", description="langgoal_baselines actrce/gru, started from 200 frames of pessimistic pre-training")
+    put("Agent X (gru, KGW-Compose-v0)", ["LangGoal/KGW-Compose-v0"], learning=curve, training_frames=2_000_003,
+        advice_budget=0.01, url="https://github.com/me/agent", code_commit="0123abcd")
+    for name in ("random", "oracle"):
+        assert board.verify(root / "submissions" / f"{name}.json", name, root, protocol=PAGE, progress=False)[0] == []
+    site.build(root, PAGE)
+    return root
+
+
+def _section(page, anchor):
+    return page.split(f'<section id="{anchor}"', 1)[1].split("</section>", 1)[0]
+
+
+def test_env_sections_open_with_a_summary_in_reading_form(page_board):
+    page = (page_board / "index.html").read_text()
+    for env_id in ("LangGoal/KGW-Single-v0", "LangGoal/KGW-Single-6Lava-v0", "LangGoal/KGW-Compose-v0"):
+        section = _section(page, site.slug(env_id))
+        assert section.index("<table") == section.index(f'<table class="board summary" id="summary-{site.slug(env_id)}"')
+        assert section.index("<details") > section.index("</table>")  # the split tables come after, collapsed
+        for split in ("train", "test", "train-syn", "test-syn"):
+            assert section.index(f'id="board-{site.slug(env_id)}-{split}"') > section.index("<details")
+    single = _section(page, "kgw-single-v0")
+    entries = {e.name: e for e in site.load_entries(page_board, PAGE)}
+    x = entries[site.slug("Agent X (gru, KGW-Single-v0)")].data
+    row = single.split('data-entry="agent-x-gru-kgw-single-v0"', 1)[1].split("</tr>", 1)[0]
+    assert '<span title="Agent X (gru, KGW-Single-v0) \u2014 by Tester">Agent X (gru)</span>' in row  # env dropped, full name kept
+    assert '<td class="frames" data-value="900001" title="900,001 training frames">900k</td>' in row
+    assert 'title="teacher advice in the first 100% of training frames">100%</td>' in row
+    agg = {s: x["results"][ENV]["splits"][s]["aggregate"] for s in ("train", "test")}
+    assert f'<td class="gap" data-value="{agg["train"]["success_iqm"] - agg["test"]["success_iqm"]!r}">' in row
+    # pre-training of 200 frames: the curve's 0.6 at 500 frames reaches 0.5 at 700, its 0.9 at 1000 reaches 0.75 at 1200
+    assert '<td class="reach" data-level="0.5" data-value="700"' in row and '<td class="reach" data-level="0.75" data-value="1200"' in row
+    assert 'data-level="0.5" title="the entry submitted no learning curve">no curve</td>' in single  # random and oracle
+    compose = _section(page, "kgw-compose-v0")
+    assert ">2.0M</td>" in compose and ">1%</td>" in compose and "Agent X (gru)<" in compose
+    assert "No per-instruction heat map for LangGoal/KGW-Compose-v0" in compose  # 15 episodes for 17 instructions
+    assets = {p.name for p in (page_board / "assets").glob("*.png")}
+    assert {"instructions-kgw-single-v0.png", "learning-kgw-single-v0.png", "efficiency-kgw-single-v0.png"} <= assets
+    assert "instructions-kgw-compose-v0.png" not in assets
+    assert "shifted right by its 200 frames of pessimistic pre-training" in single
+    # a commit links only where the entry names a repository
+    subs = _section(page, "submissions")
+    assert '<a href="https://github.com/me/agent/commit/0123abcd" rel="nofollow noopener noreferrer">' in subs
+    assert subs.count("/commit/") == 1
+    # every column heading has its definition, and the definitions block holds them all
+    columns = _section(page, "columns")
+    for head, _ in site.COLUMNS.values():
+        assert f"<dt>{head.split(' {')[0]}" in columns
+    assert " style=" not in page and "<script" not in page  # nothing the CSP would have to block
+
+
+def test_suite_view_gathers_agents_trained_per_env(page_board):
+    page = (page_board / "index.html").read_text()
+    table = page.split('id="suite-kgw-summary"', 1)[1].split("</table>", 1)[0]
+    rows = {r.split('"', 1)[0]: r for r in table.split('data-agent="')[1:]}
+    assert set(rows) == {"oracle", "random", "Agent X (gru)"}
+    x = rows["Agent X (gru)"]
+    assert 'class="covers" data-value="2"' in x and ">2 of 3<" in x
+    assert x.count(">missing</td>") == 2 and 'data-env="LangGoal/KGW-Single-6Lava-v0" data-split="train"' in x
+    entries = {e.name: e for e in site.load_entries(page_board, PAGE)}
+    values = [entries[site.slug(f"Agent X (gru, {e})")].data["results"][f"LangGoal/{e}"]["splits"]["train"]["aggregate"]["success_iqm"]
+              for e in ("KGW-Single-v0", "KGW-Compose-v0")]
+    assert f'class="mean" data-split="train" data-value="{sum(values) / 2!r}"' in x  # over covered envs only, no 0
+    # verified oracle and random first; the unverified agent apart, below them
+    verified, unverified = table.split('<tbody class="group-unverified">', 1)
+    assert 'data-agent="oracle"' in verified and 'data-agent="random"' in verified and "Agent X" in unverified
+
+
+def test_suite_agents_do_not_merge_two_claims_for_one_env(page_board):
+    entries = site.load_entries(page_board, PAGE)
+    clash = copy.deepcopy(next(e for e in entries if e.name == "random"))
+    clash.name, clash.data["metadata"]["agent"] = "random-single", "random (KGW-Single-v0)"
+    clash.data["results"] = {ENV: clash.data["results"][ENV]}
+    from langgoal_envs.evaluation.suite_agents import suite_agents
+
+    agents = {a.name: a for a in suite_agents([*entries, clash], site._env_order(entries), "kgw")}
+    assert {"random", "random (KGW-Single-v0)"} <= set(agents)  # apart, under their full names
+    assert list(agents["random"].entries) == ["LangGoal/KGW-Single-v0", "LangGoal/KGW-Single-6Lava-v0", "LangGoal/KGW-Compose-v0"]

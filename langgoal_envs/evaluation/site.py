@@ -4,28 +4,55 @@
 file stops the build with its name and the validator's message) and the
 verification records ``root/verified/*.json``, and writes
 
-* ``root/index.html``: the protocol's description, then per env one ranked
-  table per split (success rate IQM over training seeds with its interval,
-  CSR area, mean length, seeds, training frames, advice, encoder, verified
-  mark), the CSR curves and learning curves as pictures;
-* ``root/assets/style.css``, ``root/assets/*.png`` (matplotlib, Agg);
+* ``root/index.html``, one page, in this order:
+
+  - the protocol's description;
+  - per suite with two or more envs on the board (KGW, Doom), the **suite view**
+    (:mod:`.suite_agents`): one row per agent, entries trained per env gathered under
+    the agent's name, its MT and ZSL success IQM on each env (``missing`` where it has
+    no entry), the mean over the envs it covers and how many it covers; below it,
+    collapsed, the per-split IQM over training seeds x envs of the entries that cover
+    every env (stratified-bootstrap intervals);
+  - per env, the **summary table** first: one row per entry, MT / ZSL / MT+syn /
+    ZSL+syn success IQM with their 95% intervals, the ZSL gap (MT - ZSL), sample
+    efficiency (frames to reach success 0.5 and 0.75 on the learning curve,
+    :mod:`.curves`), training frames (rounded, :mod:`.display`), encoder, advice
+    budget (a percentage of frames); then the pictures (learning curves, sample
+    efficiency, success per instruction as a heat map, :mod:`.breakdown`); then,
+    collapsed under ``<details>``, the four per-split tables (CSR area, mean
+    length, seeds, date) and the CSR curves. Details stay on the same page rather
+    than on per-env pages: one file is what ``build`` checks and swaps in whole,
+    and ``<details>`` opens without any script;
+  - goal embeddings, the definition of every column (once, ``#columns``; each
+    column heading carries its definition as a tooltip too), the submissions
+    (links, and commits linked where the entry names a repository on a known forge);
+
+* ``root/assets/style.css``, ``root/assets/*.png`` (:mod:`.plots`, matplotlib Agg);
 * ``root/submission.schema.json`` (the format's JSON Schema),
 
 all rendered into a temporary folder first and moved into place only when
 complete, under the board's lock (:mod:`.lock`): a failed build leaves the
 previous page whole.
 
+Inside an env's section names do not repeat that env: "ACTRCE-DQN (gru,
+KGW-Single-v0)" reads "ACTRCE-DQN (gru)" there (:func:`.display.short_name`),
+with the full name as its tooltip and in ``data-agent``. A learning curve of a
+pre-trained run is shifted by its pre-training frames (:func:`.curves.pretraining`
+reads them from the description: the format has no field for them).
+
 Submissions are untrusted: every string goes through :func:`html.escape`,
 links are emitted only for ``http``/``https`` URLs (with
 ``rel="nofollow noopener noreferrer"``), file names of pictures come from env
 ids and not from submissions, agent names in pictures are drawn as plain
 text (no mathtext), and the page carries a Content-Security-Policy that
-allows no script at all (it needs none).
+allows no script at all (it needs none) and no inline style (the key of each
+row is an inline SVG whose colour is an attribute, not a style).
 
 Ranking: entries verified for every training seed first, then the rest in a
 group of their own, clearly labelled (a forged file that adds up must not
-outrank a reproduced one); within a group, success-rate IQM, then CSR-area
-IQM (faster successes first), then agent name.
+outrank a reproduced one); within a group, MT success IQM (the split's own
+success IQM in a per-split table), then CSR-area IQM (faster successes first),
+then agent name.
 """
 
 from __future__ import annotations
@@ -39,14 +66,14 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-from urllib.parse import urlparse
 
 import numpy as np
 
-from langgoal_envs.evaluation import metrics, submission
+from langgoal_envs.evaluation import breakdown, curves, display, metrics, plots, submission
 from langgoal_envs.evaluation.lock import board_lock
 from langgoal_envs.evaluation.names import slug  # noqa: F401  (entries and env sections are named by it)
-from langgoal_envs.evaluation.protocol import PROTOCOL, FAMILIES, Protocol
+from langgoal_envs.evaluation.protocol import FAMILIES, PROTOCOL, Protocol, env_facts, family
+from langgoal_envs.evaluation.suite_agents import SuiteAgent, redundant_words, suite_agents
 from langgoal_envs.language.base import SPLIT_NAMES
 
 SPLIT_TITLES = {
@@ -55,31 +82,98 @@ SPLIT_TITLES = {
     "train-syn": "train-syn (MT + synonyms)",
     "test-syn": "test-syn (ZSL + synonyms)",
 }
+#: Short column headings of the splits in the summary tables.
+SPLIT_HEADS = {"train": "MT", "test": "ZSL", "train-syn": "MT + syn", "test-syn": "ZSL + syn"}
 CSP = "default-src 'none'; img-src 'self'; style-src 'self'; base-uri 'none'; form-action 'none'"
+#: Fewest episodes per instruction and training seed for a per-instruction heat map (fewer: noise, so none is drawn).
+MIN_HEATMAP_EPISODES = 5
+
+#: Every column of the page's tables: (heading, definition). The definitions block and the headings' tooltips read it.
+COLUMNS: dict[str, tuple[str, str]] = {
+    "rank": ("#", "Rank within the entry's group (verified entries, then the others, in brackets)."),
+    "agent": ("Agent", "The submitted agent name, linked to the entry's URL if it gives one (inside an env's section "
+                       "without that env; the full name and the authors are its tooltip), and 'privileged' for an "
+                       "agent that takes the env (bind) or reads more than the observation. The line before it is "
+                       "the entry's colour and line style in the env's pictures."),
+    "mark": ("Verified", "\u2713: every training seed's outcomes reproduced by langgoal leaderboard verify; "
+                         "\u2713 k/n: k of n seeds; \u2014: not verified."),
+    "train": ("MT", "Multitask success on the train split (training instructions, new layouts): the IQM over training "
+                    "seeds of each seed's success rate, with its 95% interval below it (two or more seeds: "
+                    "stratified-bootstrap interval of the IQM, rliable; one seed: Wilson interval over its episodes)."),
+    "test": ("ZSL", "Zero-shot success on the test split (held-out instructions; KGW-Single-v0 holds none out, its "
+                    "test split is held-out layouts of the same instructions): IQM and 95% interval as for MT."),
+    "train-syn": ("MT + syn", "Success on train-syn: training instructions with a word replaced by a synonym."),
+    "test-syn": ("ZSL + syn", "Success on test-syn: held-out instructions with a word replaced by a synonym."),
+    "gap": ("ZSL gap", "MT success IQM minus ZSL success IQM: how much success is lost on held-out instructions "
+                       "(negative: ZSL scored higher)."),
+    "reach": ("Frames to {level}", "Sample efficiency (BabyAI): training frames until the submitted learning curve "
+                                     "(MT success during training) first reaches success {level}, pre-training "
+                                     "included; mean over training seeds. 'not reached' when a seed never did (the "
+                                     "ones that did are named below it); 'no curve' when the entry has none."),
+    "frames": ("Frames", "Training frames (env frames used for training, pre-training included), rounded: "
+                         "900k = about 900,000; the exact count is the tooltip."),
+    "encoder": ("Encoder", "The goal (instruction) encoder, as submitted: gru, onehot, pretrained (a frozen "
+                           "sentence encoder), none."),
+    "advice": ("Advice", "Advice budget: the share of training frames during which the teacher gave hindsight "
+                         "advice (100% = throughout training, 1% = the first 1% of frames); none = no advice "
+                         "(e.g. DQN, and agents that are not trained)."),
+    "csr": ("CSR area", "Area under the cumulative success rate curve (appendix F): the mean of CSR(x) for x = 1..T, "
+                        "the success rate discounted by how long successes took (IQM over training seeds)."),
+    "length": ("Mean length", "Mean episode length over every episode (steps)."),
+    "seeds": ("Seeds", "Training seeds (independent training runs) the entry reports."),
+    "date": ("Date", "Submission date."),
+    "covers": ("Envs", "How many of the suite's envs the agent has an entry on."),
+    "mean": ("Mean {split}", "Mean of the agent's {split} success IQM over the envs it covers (a missing env counts "
+                             "neither as 0 nor at all)."),
+}
 
 STYLE = """\
-body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 2rem auto; max-width: 72rem; padding: 0 1rem; color: #1d1d1f; }
+body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 1.5rem auto; max-width: 76rem; padding: 0 1rem; color: #1d1d1f; line-height: 1.35; }
 h1 { margin-bottom: .2rem; }
-h2 { margin-top: 2.5rem; border-bottom: 1px solid #ddd; padding-bottom: .3rem; }
-p.protocol { max-width: 60rem; line-height: 1.45; }
-nav a { margin-right: 1rem; }
-table.board { border-collapse: collapse; margin: 1rem 0 1.5rem; width: 100%; font-size: .92rem; }
+h2 { margin-top: 2.2rem; border-bottom: 1px solid #ddd; padding-bottom: .3rem; }
+p, dd, li { overflow-wrap: anywhere; }
+p.protocol { max-width: 62rem; line-height: 1.45; font-size: .92rem; }
+nav { display: flex; flex-wrap: wrap; gap: .2rem 1rem; }
+.scroll { overflow-x: auto; max-width: 100%; }
+table.board { border-collapse: collapse; margin: .6rem 0 .4rem; width: 100%; font-size: .9rem; }
 table.board caption { text-align: left; font-weight: 600; padding: .3rem 0; }
-table.board th, table.board td { border-bottom: 1px solid #e5e5e5; padding: .3rem .5rem; text-align: right; vertical-align: top; }
-table.board th.agent, table.board td.agent { text-align: left; }
+table.board th, table.board td { border-bottom: 1px solid #e5e5e5; padding: .3rem .45rem; text-align: right; vertical-align: top; }
+table.board th { font-size: .82rem; }
+table.board th.agent, table.board td.agent { text-align: left; min-width: 12rem; }
+table.board thead th.env { text-align: center; border-bottom: 1px solid #bbb; }
+table.board td.agent { position: sticky; left: 0; background: #fff; z-index: 1; }
+table.board tbody tr:nth-child(odd) td.agent { background: #fafafa; }
+@media (max-width: 40rem) { body { padding: 0 .6rem; } table.board th.agent, table.board td.agent { min-width: 8.5rem; } }
 table.board tbody tr:nth-child(odd) { background: #fafafa; }
 table.board tr.group th { text-align: left; font-weight: 600; font-size: .85rem; padding-top: .6rem; background: #eef6f0; }
 table.board tbody.group-unverified tr.group th { background: #fdf1e1; color: #7a4b00; }
 table.board tbody.group-unverified td.rank::before { content: "("; }
 table.board tbody.group-unverified td.rank::after { content: ")"; }
-.authors { color: #666; font-size: .82rem; }
-.badge { background: #fde7c8; border-radius: .3rem; font-size: .75rem; padding: 0 .3rem; margin-left: .3rem; }
-td.interval, td.date, td.frames { white-space: nowrap; }
+.ci, .seedsnote { display: block; color: #666; font-size: .74rem; }
+.ci { white-space: nowrap; }
+td.missing, td.none { color: #999; }
+td.missing { font-style: italic; }
+.authors { color: #666; font-size: .78rem; }
+.badge { background: #fde7c8; border-radius: .3rem; font-size: .72rem; padding: 0 .3rem; margin-left: .3rem; }
+svg.key { vertical-align: middle; margin-right: .35rem; }
+td.interval, td.date, td.frames, td.split { white-space: nowrap; }
+td.reach { min-width: 5.5rem; }
 table.entries td { text-align: left; }
 .verified { color: #1a7f37; font-weight: 600; }
 .unverified { color: #999; }
-figure { margin: 1rem 0; }
+p.legend, p.note { font-size: .8rem; color: #555; margin: .2rem 0 .8rem; }
+.figures { display: grid; grid-template-columns: repeat(auto-fit, minmax(min(100%, 30rem), 1fr)); gap: .8rem 1.2rem; align-items: start; }
+figure { margin: .6rem 0; }
 figure img { max-width: 100%; height: auto; border: 1px solid #eee; }
+figcaption { font-size: .8rem; color: #444; }
+figure.wide { grid-column: 1 / -1; }
+details { margin: .6rem 0; }
+details > summary { cursor: pointer; color: #0b5cad; font-size: .9rem; }
+td.packages { min-width: 8rem; font-size: .78rem; }
+td.packages summary { font-size: .8rem; }
+dl.columns { display: grid; grid-template-columns: minmax(7rem, max-content) 1fr; gap: .3rem 1rem; font-size: .88rem; }
+dl.columns dt { font-weight: 600; }
+dl.columns dd { margin: 0; }
 footer { margin-top: 3rem; color: #777; font-size: .85rem; }
 """
 
@@ -124,11 +218,8 @@ def _e(value: Any) -> str:
     return html.escape(str(value), quote=True)
 
 
-def _safe_url(url: str | None) -> str | None:
-    if not url:
-        return None
-    parsed = urlparse(url)
-    return url if parsed.scheme in ("http", "https") and parsed.netloc else None
+_safe_url = display.safe_url
+_label = plots.label
 
 
 def _fmt(x: float, digits: int = 3) -> str:
@@ -163,11 +254,12 @@ GROUPS = {
 }
 
 
-def _grouped_body(ranked: Sequence[Entry], columns: int, row: Callable[[int, Entry], str]) -> str:
+def _grouped_body(ranked: Sequence[Any], columns: int, row: Callable[[int, Any], str]) -> str:
     """Table bodies, one per non-empty group (verified, then not), ranks counted within each group.
 
-    An unverified entry never outranks a verified one: its numbers may be anything the
-    validator cannot refute (an all-success file with recomputed aggregates passes it).
+    ``ranked`` holds entries or suite agents (anything with ``verified``). An unverified entry
+    never outranks a verified one: its numbers may be anything the validator cannot refute
+    (an all-success file with recomputed aggregates passes it).
     """
     groups = {g: [e for e in ranked if e.verified == (g == "verified")] for g in GROUPS}
     labelled = bool(groups["unverified"])  # a board whose every entry is verified needs no labels
@@ -181,56 +273,150 @@ def _grouped_body(ranked: Sequence[Entry], columns: int, row: Callable[[int, Ent
     return "".join(out)
 
 
+def _th(key: str, css: str = "", **fmt: Any) -> str:
+    """A column heading with its definition (:data:`COLUMNS`) as the tooltip."""
+    head, definition = COLUMNS[key]
+    cls = f' class="{css}"' if css else ""
+    return f'<th{cls} scope="col" title="{_e(definition.format(**fmt))}">{_e(head.format(**fmt))}</th>'
+
+
+def _interval(block: dict[str, Any]) -> tuple[float, float, str]:
+    """A split's 95% interval and what it is: the IQM's bootstrap interval (2+ seeds) or one seed's Wilson interval."""
+    agg = block["aggregate"]
+    if agg["runs"] >= 2:
+        lo, hi = agg["success_iqm_ci"]
+        return lo, hi, f"95% stratified-bootstrap interval of the IQM over {agg['runs']} training seeds (rliable)"
+    lo, hi = block["runs"][0]["summary"]["success_ci"]
+    return lo, hi, "95% Wilson interval over the episodes (one training seed)"
+
+
+def _mark(entry: Entry) -> str:
+    seeds = entry.data["metadata"]["training_seeds"]
+    if entry.verified:
+        return '<span class="verified" title="outcomes reproduced by langgoal leaderboard verify">&#10003;</span>'
+    if entry.verified_seeds:
+        return f'<span class="verified">&#10003; {len(set(seeds) & set(entry.verified_seeds))}/{len(seeds)} seeds</span>'
+    return '<span class="unverified">&mdash;</span>'
+
+
+def _key(style: plots.Style | None) -> str:
+    """The row's line in the pictures, drawn inline (SVG attributes: the CSP allows no inline style)."""
+    if style is None:
+        return ""
+    dash = f' stroke-dasharray="{style.dasharray}"' if style.dasharray else ""
+    return (f'<svg class="key" width="26" height="10" aria-hidden="true"><line x1="1" y1="5" x2="25" y2="5" '
+            f'stroke="{style.colour}" stroke-width="3"{dash}/></svg>')
+
+
+def _agent_cell(meta: dict[str, Any], shown: str, style: plots.Style | None = None, authors: bool = True) -> str:
+    """Name (linked when the entry has an http(s) URL; the full name as tooltip), privileged badge, authors."""
+    url = _safe_url(meta.get("url"))
+    tip = (meta["agent"] if shown != meta["agent"] else "") + ("" if authors else f" \u2014 by {', '.join(meta['authors'])}")
+    title = f' title="{_e(tip.strip())}"' if tip.strip() else ""
+    name = (f'<a href="{_e(url)}" rel="nofollow noopener noreferrer"{title}>{_e(shown)}</a>' if url
+            else f"<span{title}>{_e(shown)}</span>")
+    out = _key(style) + name
+    if meta["privileged"]:
+        out += '<span class="badge" title="takes the env (bind) or reads more than the observation, as an oracle does">privileged</span>'
+    if authors:
+        out += f'<div class="authors">{_e(", ".join(meta["authors"]))}</div>'
+    return out
+
+
+def _shown(entry: Entry, env_id: str) -> str:
+    """The entry's name inside ``env_id``'s section: without that env (or its family)."""
+    return display.short_name(entry.data["metadata"]["agent"], redundant_words([env_id], family(env_id)))
+
+
+def _frames_cell(n: int) -> str:
+    return f'<td class="frames" data-value="{n}" title="{n:,} training frames">{display.frames(n)}</td>'
+
+
+def _advice_cell(budget: float | None) -> str:
+    text = display.advice(budget)
+    title = "no teacher advice" if budget is None else f"teacher advice in the first {text} of training frames"
+    return f'<td class="advice" data-value="{_e(budget)}" title="{_e(title)}">{_e(text)}</td>'
+
+
 def _row(rank: int, entry: Entry, env_id: str, split: str) -> str:
     meta = entry.data["metadata"]
     block = entry.data["results"][env_id]["splits"][split]
     agg = block["aggregate"]
-    n_runs = agg["runs"]
-    if n_runs >= 2:
-        lo, hi = agg["success_iqm_ci"]
-        ci_title = f"95% stratified-bootstrap interval of the IQM over {n_runs} training seeds (rliable)"
-    else:
-        lo, hi = block["runs"][0]["summary"]["success_ci"]
-        ci_title = "95% Wilson interval over the episodes (one training seed)"
-    name = _e(meta["agent"])
-    url = _safe_url(meta.get("url"))
-    agent = f'<a href="{_e(url)}" rel="nofollow noopener noreferrer">{name}</a>' if url else name
-    if meta["privileged"]:
-        agent += '<span class="badge" title="takes the env (bind) or reads more than the observation, as an oracle does">privileged</span>'
-    agent += f'<div class="authors">{_e(", ".join(meta["authors"]))}</div>'
-    seeds = meta["training_seeds"]
-    if entry.verified_seeds and set(seeds) <= set(entry.verified_seeds):
-        verified = '<span class="verified" title="outcomes reproduced by langgoal leaderboard verify">&#10003;</span>'
-    elif entry.verified_seeds:
-        verified = f'<span class="verified">&#10003; {len(set(seeds) & set(entry.verified_seeds))}/{len(seeds)} seeds</span>'
-    else:
-        verified = '<span class="unverified">&mdash;</span>'
-    advice = "none" if meta["advice_budget"] is None else f"{meta['advice_budget']:g}"
+    lo, hi, ci_title = _interval(block)
     return (
-        f'<tr data-agent="{name}" data-entry="{_e(entry.name)}">'
-        f'<td class="rank">{rank}</td><td class="agent">{agent}</td><td class="mark">{verified}</td>'
+        f'<tr data-agent="{_e(meta["agent"])}" data-entry="{_e(entry.name)}">'
+        f'<td class="rank">{rank}</td><td class="agent">{_agent_cell(meta, _shown(entry, env_id))}</td><td class="mark">{_mark(entry)}</td>'
         f'<td class="success" data-value="{agg["success_iqm"]!r}">{_fmt(agg["success_iqm"])}</td>'
         f'<td class="interval" data-low="{lo!r}" data-high="{hi!r}" title="{_e(ci_title)}">[{_fmt(lo)}, {_fmt(hi)}]</td>'
         f'<td class="csr" data-value="{agg["csr_area_iqm"]!r}">{_fmt(agg["csr_area_iqm"])}</td>'
         f'<td class="length" data-value="{agg["mean_length"]!r}">{_fmt(agg["mean_length"], 2)}</td>'
-        f'<td class="seeds">{len(seeds)}</td><td class="frames">{meta["training_frames"]:,}</td>'
-        f'<td class="advice">{_e(advice)}</td><td class="encoder">{_e(meta["encoder"])}</td><td class="date">{_e(meta["date"])}</td></tr>'
+        f'<td class="seeds">{len(meta["training_seeds"])}</td>{_frames_cell(meta["training_frames"])}'
+        f'{_advice_cell(meta["advice_budget"])}<td class="encoder">{_e(meta["encoder"])}</td><td class="date">{_e(meta["date"])}</td></tr>'
     )
 
 
 def _table(entries: Sequence[Entry], env_id: str, split: str) -> str:
+    """One split's detail table (collapsed under the summary)."""
     body = _grouped_body(_ranked(entries, env_id, split), 12, lambda rank, e: _row(rank, e, env_id, split))
+    heads = "".join(_th(k, "agent" if k == "agent" else "") for k in ("rank", "agent", "mark"))
     return (
-        f'<table class="board" id="board-{slug(env_id)}-{split}" data-env="{_e(env_id)}" data-split="{split}">'
+        f'<div class="scroll"><table class="board" id="board-{slug(env_id)}-{split}" data-env="{_e(env_id)}" data-split="{split}">'
         f"<caption>{_e(SPLIT_TITLES[split])}</caption>"
-        '<thead><tr><th>#</th><th class="agent">Agent</th><th>Verified</th><th>Success (IQM)</th>'
-        "<th>95% interval</th><th>CSR area</th><th>Mean length</th><th>Seeds</th><th>Training frames</th>"
-        f"<th>Advice</th><th>Encoder</th><th>Date</th></tr></thead>{body}</table>"
+        f'<thead><tr>{heads}<th scope="col" title="{_e(COLUMNS[split][1])}">Success (IQM)</th>'
+        f'<th scope="col">95% interval</th>{_th("csr")}{_th("length")}{_th("seeds")}{_th("frames")}'
+        f"{_th('advice')}{_th('encoder')}{_th('date')}</tr></thead>{body}</table></div>"
     )
 
 
+def _reach_cell(entry: Entry, env_id: str, level: float) -> str:
+    """Frames to reach ``level`` on the entry's learning curves, pre-training included (:mod:`.curves`)."""
+    drawn = curves.shifted(entry.data, env_id)
+    if drawn is None:
+        return f'<td class="reach none" data-level="{level:g}" title="the entry submitted no learning curve">no curve</td>'
+    by_seed = curves.reach_by_seed(drawn, level)
+    title = "; ".join(f"seed {s}: {'not reached' if f is None else f'{f:,}'}" for s, f in sorted(by_seed.items()))
+    reached = [f for f in by_seed.values() if f is not None]
+    if len(reached) == len(by_seed):
+        mean = round(sum(reached) / len(reached))
+        return (f'<td class="reach" data-level="{level:g}" data-value="{mean}" title="{_e(title)}">'
+                f"{display.frames(mean)}</td>")
+    note = (f'<span class="seedsnote">{len(reached)} of {len(by_seed)} seeds did: '
+            f'{", ".join(display.frames(f) for f in sorted(reached))}</span>' if reached else "")
+    return f'<td class="reach none" data-level="{level:g}" title="{_e(title)}">not reached{note}</td>'
+
+
+def _summary_row(rank: int, entry: Entry, env_id: str, style: plots.Style) -> str:
+    meta = entry.data["metadata"]
+    splits = entry.data["results"][env_id]["splits"]
+    cells = []
+    for split in SPLIT_NAMES:
+        lo, hi, title = _interval(splits[split])
+        value = splits[split]["aggregate"]["success_iqm"]
+        cells.append(f'<td class="split" data-split="{split}" data-value="{value!r}" data-low="{lo!r}" data-high="{hi!r}" '
+                     f'title="{_e(title)}">{_fmt(value)}<span class="ci">{_fmt(lo, 2)}&ndash;{_fmt(hi, 2)}</span></td>')
+    gap = splits["train"]["aggregate"]["success_iqm"] - splits["test"]["aggregate"]["success_iqm"]
+    return (
+        f'<tr data-agent="{_e(meta["agent"])}" data-entry="{_e(entry.name)}"><td class="rank">{rank}</td>'
+        f'<td class="agent">{_agent_cell(meta, _shown(entry, env_id), style, authors=False)}</td><td class="mark">{_mark(entry)}</td>'
+        + "".join(cells)
+        + f'<td class="gap" data-value="{gap!r}">{gap:+.3f}</td>'
+        + "".join(_reach_cell(entry, env_id, level) for level in curves.LEVELS)
+        + f'{_frames_cell(meta["training_frames"])}<td class="encoder">{_e(meta["encoder"])}</td>{_advice_cell(meta["advice_budget"])}</tr>'
+    )
+
+
+def _summary_table(ranked: Sequence[Entry], env_id: str, style: dict[str, plots.Style]) -> str:
+    """The env's summary: one row per entry, every split side by side (ranked by MT success)."""
+    heads = (_th("rank") + _th("agent", "agent") + _th("mark") + "".join(_th(s) for s in SPLIT_NAMES) + _th("gap")
+             + "".join(_th("reach", level=f"{lv:g}") for lv in curves.LEVELS) + _th("frames") + _th("encoder") + _th("advice"))
+    columns = 3 + len(SPLIT_NAMES) + 1 + len(curves.LEVELS) + 3
+    body = _grouped_body(ranked, columns, lambda rank, e: _summary_row(rank, e, env_id, style[e.name]))
+    return (f'<div class="scroll"><table class="board summary" id="summary-{slug(env_id)}" data-env="{_e(env_id)}">'
+            f"<thead><tr>{heads}</tr></thead>{body}</table></div>")
+
+
 def _suite_table(entries: Sequence[Entry], fam: str, env_ids: Sequence[str], split: str) -> str:
-    """IQM over (training seeds x envs) of agents that cover every env of the family, stratified by env."""
+    """IQM over (training seeds x envs) of entries that cover every env of the family, stratified by env."""
     rows = []
     for entry in entries:
         res = entry.data["results"]
@@ -242,20 +428,62 @@ def _suite_table(entries: Sequence[Entry], fam: str, env_ids: Sequence[str], spl
         rows.append((point, entry, lo, hi, scores.shape[0]))
     rows.sort(key=lambda r: (not r[1].verified, -r[0], r[1].data["metadata"]["agent"].lower()))
     by_entry = {id(r[1]): r for r in rows}
+    words = redundant_words(env_ids, fam)
 
     def row(rank: int, e: Entry) -> str:
         p, _, lo, hi, n = by_entry[id(e)]
-        return (f'<tr data-agent="{_e(e.data["metadata"]["agent"])}" data-entry="{_e(e.name)}"><td class="rank">{rank}</td>'
-                f'<td class="agent">{_e(e.data["metadata"]["agent"])}</td>'
+        meta = e.data["metadata"]
+        return (f'<tr data-agent="{_e(meta["agent"])}" data-entry="{_e(e.name)}"><td class="rank">{rank}</td>'
+                f'<td class="agent">{_agent_cell(meta, display.short_name(meta["agent"], words), authors=False)}</td>'
                 f'<td class="success" data-value="{p!r}">{_fmt(p)}</td>'
                 f'<td class="interval">{f"[{_fmt(lo)}, {_fmt(hi)}]" if n >= 2 else "&mdash; (one seed)"}</td>'
                 f'<td class="seeds">{n}</td></tr>')
 
     body = _grouped_body([r[1] for r in rows], 5, row)
     return (
-        f'<table class="board suite" id="suite-{fam}-{split}" data-split="{split}"><caption>{_e(SPLIT_TITLES[split])}</caption>'
+        f'<div class="scroll"><table class="board suite" id="suite-{fam}-{split}" data-split="{split}"><caption>{_e(SPLIT_TITLES[split])}</caption>'
         '<thead><tr><th>#</th><th class="agent">Agent</th><th>Success (IQM over seeds &times; envs)</th>'
-        f"<th>95% stratified-bootstrap interval</th><th>Seeds</th></tr></thead>{body}</table>"
+        f"<th>95% stratified-bootstrap interval</th><th>Seeds</th></tr></thead>{body}</table></div>"
+    )
+
+
+def _suite_summary(entries: Sequence[Entry], fam: str, env_ids: Sequence[str]) -> str:
+    """The suite view (:mod:`.suite_agents`): agents across the suite's envs, MT and ZSL on each, means over covered envs."""
+    agents = suite_agents(entries, env_ids, fam)
+    shown_splits = ("train", "test")
+
+    def row(rank: int, a: SuiteAgent) -> str:
+        cells = []
+        for env_id in env_ids:
+            for split in shown_splits:
+                value = a.success(env_id, split)
+                if value is None:
+                    cells.append(f'<td class="missing" data-env="{_e(env_id)}" data-split="{split}" '
+                                 f'title="no entry of this agent on {_e(env_id)}">missing</td>')
+                else:
+                    cells.append(f'<td class="split" data-env="{_e(env_id)}" data-split="{split}" data-value="{value!r}" '
+                                 f'title="{_e(a.entries[env_id].data["metadata"]["agent"])}">{_fmt(value)}</td>')
+        names = "; ".join({e.name: e.data["metadata"]["agent"] for e in a.entries.values()}.values())
+        first = next(iter(a.entries.values()))
+        marks = all(e.verified for e in a.entries.values())
+        mark = ('<span class="verified" title="every entry of this agent verified">&#10003;</span>' if marks
+                else '<span class="unverified">&mdash;</span>')
+        means = "".join(f'<td class="mean" data-split="{s}" data-value="{a.mean(s)!r}">{_fmt(a.mean(s))}</td>' for s in shown_splits)
+        return (f'<tr data-agent="{_e(a.name)}" data-entries="{_e(names)}"><td class="rank">{rank}</td>'
+                f'<td class="agent">{_agent_cell(dict(first.data["metadata"], agent=names), a.name, authors=False)}</td>'
+                f'<td class="mark">{mark}</td><td class="covers" data-value="{len(a.entries)}" '
+                f'title="{_e(", ".join(a.entries))}">{len(a.entries)} of {len(env_ids)}</td>{"".join(cells)}{means}</tr>')
+
+    env_heads = "".join(f'<th class="env" colspan="2" scope="colgroup">{_e(e.split("/")[-1])}</th>' for e in env_ids)
+    split_heads = "".join(_th(s) for _ in env_ids for s in shown_splits)
+    mean_heads = "".join(_th("mean", split=SPLIT_HEADS[s]) for s in shown_splits)
+    columns = 4 + 2 * len(env_ids) + len(shown_splits)
+    body = _grouped_body(agents, columns, row)
+    return (
+        f'<div class="scroll"><table class="board suite-summary" id="suite-{fam}-summary">'
+        f'<thead><tr><th colspan="4"></th>{env_heads}<th colspan="{len(shown_splits)}" class="env" scope="colgroup">covered envs</th></tr>'
+        f'<tr>{_th("rank")}{_th("agent", "agent")}{_th("mark")}{_th("covers")}{split_heads}{mean_heads}</tr></thead>'
+        f"{body}</table></div>"
     )
 
 
@@ -266,15 +494,22 @@ def _entries_table(entries: Sequence[Entry]) -> str:
         url = _safe_url(meta.get("url"))
         link = f'<a href="{_e(url)}" rel="nofollow noopener noreferrer">{_e(url)}</a>' if url else ""
         versions = ", ".join(f"{k} {v}" for k, v in meta["package_versions"].items())
+        commit = f'<code title="{_e(meta["code_commit"])}">{_e(meta["code_commit"][:12])}</code>'
+        commit_link = display.commit_url(meta.get("url"), meta["code_commit"])
+        if commit_link:
+            commit = f'<a href="{_e(commit_link)}" rel="nofollow noopener noreferrer">{commit}</a>'
         rows.append(
             f'<tr data-entry="{_e(entry.name)}"><td>{_e(meta["agent"])}</td><td>{_e(", ".join(meta["authors"]))}</td>'
-            f'<td>{_e(meta.get("description", ""))}</td><td>{link}</td><td><code>{_e(meta["code_commit"][:12])}</code></td>'
-            f"<td>{_e(versions)}</td></tr>"
+            f'<td>{_e(meta.get("description", ""))}</td><td>{link}</td><td class="commit">{commit}</td>'
+            f'<td class="packages"><details><summary>{len(meta["package_versions"])} packages</summary>{_e(versions)}</details></td></tr>'
         )
     return (
-        '<section id="submissions"><h2>Submissions</h2><table class="board entries"><thead><tr><th>Agent</th><th>Authors</th>'
+        '<section id="submissions"><h2>Submissions</h2><p class="note">As submitted: descriptions are the submitters\' '
+        "own words (the Advice columns give each budget as a share of training frames). A commit links to its page "
+        "when the entry's link is a repository on GitHub, GitLab, Codeberg or Bitbucket.</p>"
+        '<div class="scroll"><table class="board entries"><thead><tr><th>Agent</th><th>Authors</th>'
         "<th>Description</th><th>Link</th><th>Commit</th><th>Packages</th></tr></thead><tbody>"
-        + "".join(rows) + "</tbody></table></section>"
+        + "".join(rows) + "</tbody></table></div></section>"
     )
 
 
@@ -305,86 +540,145 @@ def _embeddings_table(entries: Sequence[Entry]) -> str:
         "over those that do not (below 1: the encoder groups instructions by it; p: permutation test); synonym "
         "recall@1 / @5 of the canonical instruction among all; zero-shot: Spearman correlation between a held-out "
         "instruction's distance to the nearest training one and the agent's success on it. &ndash; = not "
-        "applicable.</p><table class=\"board embeddings\"><thead><tr><th class=\"agent\">Agent</th><th>Env</th>"
+        "applicable.</p><div class=\"scroll\"><table class=\"board embeddings\"><thead><tr><th class=\"agent\">Agent</th><th>Env</th>"
         f"<th>Seed</th><th>Instructions &times; dim</th>{heads}<th>Synonyms R@1 / R@5</th><th>Zero-shot &rho;</th>"
-        "</tr></thead><tbody>" + "".join(rows) + "</tbody></table></section>"
+        "</tr></thead><tbody>" + "".join(rows) + "</tbody></table></div></section>"
     )
 
 
-def _label(text: str) -> str:
-    """Agent names in pictures: plain text (matplotlib would parse ``$...$`` as math)."""
-    return text.replace("$", r"\$")
+def _columns_section() -> str:
+    """Every column's definition, once per page."""
+    items = []
+    for key, (head, definition) in COLUMNS.items():
+        if key == "reach":
+            levels = [f"{lv:g}" for lv in curves.LEVELS]
+            head = head.format(level=", ".join(levels))
+            definition = definition.format(level=" (or ".join(levels) + ")" * (len(levels) - 1))
+        elif key == "mean":
+            head, definition = "Mean MT, mean ZSL", definition.format(split="MT (ZSL)")
+        items.append(f"<dt>{_e(head)}</dt><dd>{_e(definition)}</dd>")
+    return ('<section id="columns"><h2>Columns</h2><dl class="columns">' + "".join(items)
+            + "<dt>Suite view</dt><dd>Entries trained per env are one agent when their names agree once the suite's "
+            "env names are dropped (e.g. ACTRCE-DQN (gru, KGW-Single-v0) and ACTRCE-DQN (gru, KGW-Compose-v0)); an "
+            "agent ranks by verification, then by the number of envs it covers, then by mean MT success over them."
+            "</dd></dl></section>")
 
 
-def _colours(entries: Sequence[Entry]) -> dict[str, str]:
-    """One colour per entry, the same in every picture."""
-    return {e.name: f"C{i % 10}" for i, e in enumerate(sorted(entries, key=lambda e: e.name))}
+def _styles(ranked: Sequence[Entry]) -> dict[str, plots.Style]:
+    """One picture style per entry of an env section, in the summary's order."""
+    return {e.name: s for e, s in zip(ranked, plots.styles(len(ranked)))}
 
 
-def _plots(entries: Sequence[Entry], env_id: str, assets: Path) -> list[tuple[str, str]]:
-    """Write this env's CSR (and learning-curve) pictures; returns ``[(file name, caption)]``."""
-    import matplotlib
+def _figure(name: str, caption: str, css: str = "") -> str:
+    cls = f' class="{css}"' if css else ""
+    return f'<figure{cls}><img src="assets/{_e(name)}" alt="{_e(caption)}"><figcaption>{_e(caption)}</figcaption></figure>'
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    out = []
-    colour = _colours(entries)
-    ranked = _ranked(entries, env_id, "train")
-    fig, axes = plt.subplots(1, len(SPLIT_NAMES), figsize=(4 * len(SPLIT_NAMES), 3.3), sharey=True, constrained_layout=True)
-    steps = None
-    for ax, split in zip(axes, SPLIT_NAMES):
-        for entry in ranked:
-            res = entry.data["results"][env_id]
-            steps = res["max_steps"]
-            curves = [metrics.csr_curve([r["success"] for r in run["episodes"]], [r["length"] for r in run["episodes"]], steps)
-                      for run in res["splits"][split]["runs"]]
-            ax.step(np.arange(steps + 1), np.mean(curves, axis=0), where="post", color=colour[entry.name],
-                    label=_label(entry.data["metadata"]["agent"]))
-        ax.set_title(split)
-        ax.set_xlabel("episode length x")
-        ax.set_xlim(0, steps)
-        ax.set_ylim(0, 1.02)
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("CSR(x)")
-    axes[-1].legend(loc="lower right", fontsize=7)
-    fig.suptitle(f"{env_id}: cumulative success rate (mean over training seeds)", fontsize=10)
+def _learning_figures(ranked: Sequence[Entry], env_id: str, style: dict[str, plots.Style], assets: Path) -> str:
+    """Learning curves (pre-trained runs shifted, :mod:`.curves`) and sample efficiency, when any entry has curves."""
+    with_curves = [e for e in ranked if e.data.get("learning_curves", {}).get(env_id)]
+    if not with_curves:
+        return ""
+    series, offsets, notes, rows = [], {}, [], []
+    for entry in with_curves:
+        shown = _shown(entry, env_id)
+        drawn = curves.shifted(entry.data, env_id)
+        if drawn.problem:
+            notes.append(f"{shown}: not shifted ({drawn.problem})")
+        if drawn.pretraining:
+            offsets[shown] = drawn.pretraining.frames
+            notes.append(f"{shown}: shifted right by its {display.frames(drawn.pretraining.frames)} frames of "
+                         f"{drawn.pretraining.algo} pre-training")
+        series.append((style[entry.name], shown, [(s, np.array(x), np.array(y)) for s, x, y in drawn.runs]))
+        rows.append((style[entry.name], shown, {lv: curves.reach_by_seed(drawn, lv) for lv in curves.LEVELS}))
+    slugged = slug(env_id)
+    plots.learning_figure(assets / f"learning-{slugged}.png", env_id, series, curves.LEVELS, offsets)
+    x_max = max(int(max(x.max() for _, x, _ in runs)) for _, _, runs in series)
+    plots.efficiency_figure(assets / f"efficiency-{slugged}.png", env_id, rows, max(x_max, 1))
+    levels = " and ".join(f"{lv:g}" for lv in curves.LEVELS)
+    learning = (f"{env_id}: MT success during training, as each submission reports it (one line per training seed); "
+                f"dotted: success {levels}." + (" " + "; ".join(notes) + "." if notes else ""))
+    efficiency = (f"{env_id}: sample efficiency, the training frames at which each seed's learning curve first reaches "
+                  f"success {levels} (filled: reached; hollow, right: not reached within its training).")
+    return _figure(f"learning-{slugged}.png", learning) + _figure(f"efficiency-{slugged}.png", efficiency)
+
+
+def _heatmap(ranked: Sequence[Entry], env_id: str, protocol: Protocol, assets: Path) -> str:
+    """Success per instruction (:mod:`.breakdown`) as a heat map, or a note saying why there is none."""
+    canonical = breakdown.canonical_forms(env_id)
+    facts = env_facts(env_id)
+    columns = {base: list(dict.fromkeys(canonical(t) for t in facts.splits[base])) for base in ("train", "test")}
+    per_seed = protocol.n_episodes(env_id) / max(len(columns["train"]), len(columns["test"]))
+    if per_seed < MIN_HEATMAP_EPISODES:
+        return (f'<p class="note">No per-instruction heat map for {_e(env_id)}: its splits hold up to '
+                f"{max(len(c) for c in columns.values()):,} instructions for {protocol.n_episodes(env_id):,} episodes, "
+                f"under {MIN_HEATMAP_EPISODES} episodes per instruction and training seed.</p>")
+    values = {}
+    for split in SPLIT_NAMES:
+        cols = columns[breakdown.BASE_SPLIT[split]]
+        grid = np.full((len(ranked), len(cols)), np.nan)
+        for i, entry in enumerate(ranked):
+            counts = breakdown.per_instruction(entry.data["results"][env_id]["splits"][split], canonical)
+            for j, instruction in enumerate(cols):
+                s, n = counts.get(instruction, (0, 0))
+                if n:
+                    grid[i, j] = s / n
+        values[split] = grid
+    name = f"instructions-{slug(env_id)}.png"
+    plots.heatmap_figure(assets / name, env_id, [_shown(e, env_id) for e in ranked], columns, values)
+    return _figure(name, f"{env_id}: success per instruction and entry, in per cent (top: the train and test "
+                         "instructions as written; bottom: their synonym phrasings, grouped by the instruction they "
+                         "rephrase; grey: no episodes).", "wide")
+
+
+def _csr_figure(ranked: Sequence[Entry], env_id: str, style: dict[str, plots.Style], assets: Path) -> str:
+    steps = ranked[0].data["results"][env_id]["max_steps"]
+    series = []
+    for entry in ranked:
+        res = entry.data["results"][env_id]
+        by_split = {split: np.mean([metrics.csr_curve([r["success"] for r in run["episodes"]], [r["length"] for r in run["episodes"]], steps)
+                                    for run in res["splits"][split]["runs"]], axis=0) for split in SPLIT_NAMES}
+        series.append((style[entry.name], _shown(entry, env_id), by_split))
     name = f"csr-{slug(env_id)}.png"
-    fig.savefig(assets / name, dpi=90, metadata={"Software": None})
-    plt.close(fig)
-    out.append((name, f"{env_id}: cumulative success rate CSR(x), the fraction of episodes that succeeded within x steps (appendix F), per split."))
-
-    with_curves = [e for e in ranked if env_id in e.data.get("learning_curves", {})]
-    if with_curves:
-        fig, ax = plt.subplots(figsize=(6.5, 3.6), constrained_layout=True)
-        for entry in with_curves:
-            for j, curve in enumerate(entry.data["learning_curves"][env_id]):
-                pts = np.array(curve["points"], dtype=float)
-                ax.plot(pts[:, 0], pts[:, 1], color=colour[entry.name], alpha=0.8,
-                        label=_label(entry.data["metadata"]["agent"]) if j == 0 else None)
-        ax.set_xlabel("training frames")
-        ax.set_ylabel("success rate")
-        ax.set_ylim(0, 1.02)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-        ax.set_title(f"{env_id}: learning curves (one line per training seed)", fontsize=10)
-        name = f"learning-{slug(env_id)}.png"
-        fig.savefig(assets / name, dpi=90, metadata={"Software": None})
-        plt.close(fig)
-        out.append((name, f"{env_id}: success rate during training, as reported by each submission."))
-    return out
+    plots.csr_figure(assets / name, env_id, series, steps)
+    return _figure(name, f"{env_id}: cumulative success rate CSR(x), the fraction of episodes that succeeded within x "
+                         "steps (appendix F), per split.")
 
 
-def _favicon(assets: Path) -> None:
-    import matplotlib
+def _env_section(entries: Sequence[Entry], env_id: str, protocol: Protocol, assets: Path) -> str:
+    ranked = _ranked(entries, env_id, "train")
+    style = _styles(ranked)
+    steps = ranked[0].data["results"][env_id]["max_steps"]
+    levels = " and ".join(f"{lv:g}" for lv in curves.LEVELS)
+    legend = ("Success: IQM over training seeds, 95% interval below it. ZSL gap = MT &minus; ZSL. Frames to "
+              f"{levels}: training frames until the learning curve first reaches that success, mean over seeds. "
+              'Advice: share of training frames with teacher advice. <a href="#columns">Every column explained</a>.')
+    figures = _learning_figures(ranked, env_id, style, assets) + _heatmap(ranked, env_id, protocol, assets)
+    details = "".join(_table(entries, env_id, s) for s in SPLIT_NAMES) + _csr_figure(ranked, env_id, style, assets)
+    return (
+        f'<section id="{slug(env_id)}" class="env" data-env="{_e(env_id)}"><h2>{_e(env_id)}</h2>'
+        f"<p>{protocol.n_episodes(env_id):,} episodes per split, step limit T = {steps}. Ranked by MT success "
+        "(verified entries first).</p>"
+        f'{_summary_table(ranked, env_id, style)}<p class="legend">{legend}</p>'
+        f'<div class="figures">{figures}</div>'
+        f'<details class="splits"><summary>Per-split tables (CSR area, mean length, seeds, date) and CSR curves</summary>'
+        f"{details}</details></section>"
+    )
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    fig = plt.figure(figsize=(0.32, 0.32), dpi=100)
-    fig.patch.set_facecolor("#1a7f37")
-    fig.savefig(assets / "favicon.png", metadata={"Software": None})
-    plt.close(fig)
+def _suite_section(entries: Sequence[Entry], fam: str, fam_envs: Sequence[str]) -> str:
+    title = fam.upper() if fam == "kgw" else fam.capitalize()
+    tables = "".join(_suite_table(entries, fam, fam_envs, s) for s in SPLIT_NAMES)
+    return (
+        f'<section id="suite-{fam}" class="suite"><h2>{title} suite</h2>'
+        f"<p>Every agent on {_e(', '.join(e.split('/')[-1] for e in fam_envs))}: entries trained per env are gathered "
+        "under the agent's name (without the env); MT and ZSL success IQM per env, <em>missing</em> where the agent "
+        "has no entry, and the mean over the envs it covers. Ranked by verification, envs covered, mean MT. "
+        '<a href="#columns">Columns explained</a>.</p>'
+        f"{_suite_summary(entries, fam, fam_envs)}"
+        "<details><summary>IQM over training seeds &times; envs per split, for entries that cover every env "
+        f"(stratified-bootstrap intervals)</summary>{tables}</details></section>"
+    )
 
 
 def build(root: str | Path = "leaderboard", protocol: Protocol = PROTOCOL) -> Path:
@@ -424,34 +718,20 @@ def _render(entries: Sequence[Entry], out: Path, protocol: Protocol) -> None:
     assets = out / "assets"
     assets.mkdir()
     (assets / "style.css").write_text(STYLE, encoding="utf-8")
-    _favicon(assets)
+    plots.favicon(assets / "favicon.png")
     (out / "submission.schema.json").write_text(json.dumps(submission.SCHEMA, indent=2) + "\n", encoding="utf-8")
 
     envs = _env_order(entries)
-    sections = []
-    for env_id in envs:
-        first = next(e for e in entries if env_id in e.data["results"])
-        steps = first.data["results"][env_id]["max_steps"]
-        tables = "".join(_table(entries, env_id, s) for s in SPLIT_NAMES)
-        figures = "".join(
-            f'<figure><img src="assets/{_e(n)}" alt="{_e(c)}"><figcaption>{_e(c)}</figcaption></figure>'
-            for n, c in _plots(entries, env_id, assets)
-        )
-        sections.append(
-            f'<section id="{slug(env_id)}"><h2>{_e(env_id)}</h2>'
-            f"<p>{protocol.n_episodes(env_id):,} episodes per split, step limit T = {steps}.</p>{tables}{figures}</section>"
-        )
-    from langgoal_envs.evaluation.protocol import family
-
-    summaries = []
+    sections = [_env_section(entries, env_id, protocol, assets) for env_id in envs]
+    suites, nav = [], []
     for fam in FAMILIES:
         fam_envs = [e for e in envs if family(e) == fam]
         if len(fam_envs) >= 2:
-            tables = "".join(_suite_table(entries, fam, fam_envs, s) for s in SPLIT_NAMES)
-            summaries.append(f'<section id="suite-{fam}"><h2>{fam.upper() if fam == "kgw" else fam.capitalize()} suite</h2>'
-                             f"<p>Agents evaluated on all of {_e(', '.join(fam_envs))}.</p>{tables}</section>")
-    nav = "".join(f'<a href="#{slug(e)}">{_e(e)}</a>' for e in envs) + '<a href="#submissions">Submissions</a>'
-    body = ("".join(summaries + sections) + _embeddings_table(entries) + _entries_table(entries)
+            suites.append(_suite_section(entries, fam, fam_envs))
+            nav.append(f'<a href="#suite-{fam}">{fam.upper() if fam == "kgw" else fam.capitalize()} suite</a>')
+    nav += [f'<a href="#{slug(e)}">{_e(e.split("/")[-1])}</a>' for e in envs]
+    nav += ['<a href="#columns">Columns</a>', '<a href="#submissions">Submissions</a>']
+    body = ("".join(suites + sections) + _embeddings_table(entries) + _columns_section() + _entries_table(entries)
             if entries else "<p>No submissions yet.</p>")
     page = (
         "<!DOCTYPE html>\n"
@@ -464,13 +744,13 @@ def _render(entries: Sequence[Entry], out: Path, protocol: Protocol) -> None:
         '<link rel="stylesheet" href="assets/style.css"></head><body>'
         "<header><h1>LangGoal leaderboard</h1>"
         f'<p class="protocol">{_e(protocol.describe())}</p>'
-        "<p>Intervals: with two or more training seeds, the 95% stratified-bootstrap interval of the IQM; with one, "
-        "the 95% Wilson interval over its episodes. &#10003; = outcomes reproduced by <code>langgoal leaderboard "
-        "verify</code>; entries not verified for every training seed are ranked apart, below the verified ones "
-        "(the validator checks that a file adds up, not that an agent produced it). <em>privileged</em> = the agent "
-        "takes the env (<code>bind</code>) or reads more than the observation (the reference oracle plans with the "
-        f"env's rules). {len(entries)} submission(s).</p>"
-        f"<nav>{nav}</nav></header>{body}"
+        '<p class="protocol">Intervals: with two or more training seeds, the 95% stratified-bootstrap interval of the IQM; '
+        "with one, the 95% Wilson interval over its episodes. &#10003; = outcomes reproduced by <code>langgoal "
+        "leaderboard verify</code>; entries not verified for every training seed are ranked apart, below the verified "
+        "ones (the validator checks that a file adds up, not that an agent produced it). <em>privileged</em> = the "
+        "agent takes the env (<code>bind</code>) or reads more than the observation (the reference oracle plans with "
+        f"the env's rules). {len(entries)} submission(s).</p>"
+        f"<nav>{''.join(nav)}</nav></header>{body}"
         '<footer>Built by <code>langgoal leaderboard build</code> from <code>leaderboard/submissions/</code>; '
         "format: <code>submission.schema.json</code>.</footer></body></html>\n"
     )

@@ -1,0 +1,114 @@
+"""How the leaderboard page writes numbers, names and links.
+
+* :func:`frames`: training frames rounded for reading (``900,001`` -> ``"900k"``,
+  ``2,000,003`` -> ``"2.0M"``); the page keeps the exact count in a tooltip.
+* :func:`advice`: the advice budget (a fraction of training frames) as a percentage
+  (``1.0`` -> ``"100%"``, ``0.01`` -> ``"1%"``, ``None`` -> ``"none"``).
+* :func:`short_name`: an agent name without the items of its trailing parenthesis that
+  only repeat where it is shown (``"ACTRCE-DQN (gru, KGW-Single-v0)"`` in KGW-Single-v0's
+  section reads ``"ACTRCE-DQN (gru)"``).
+* :func:`safe_url` (http/https links only) and :func:`commit_url` (a commit hash links
+  only when the entry's URL is a repository on a known forge).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Iterable
+from urllib.parse import urlparse
+
+#: Forges whose repository URLs are ``https://HOST/OWNER/REPO``, and the path of a commit under a repository.
+FORGES: dict[str, str] = {
+    "github.com": "commit",
+    "gitlab.com": "-/commit",
+    "codeberg.org": "commit",
+    "bitbucket.org": "commits",
+}
+_PATH_PART = re.compile(r"^[A-Za-z0-9_.-]+$")
+_COMMIT = re.compile(r"^[0-9a-f]{7,40}$")
+
+
+def frames(n: int) -> str:
+    """``n`` frames rounded for reading: exact below 1,000, then ``k`` (whole), ``M`` and ``B`` (one decimal below 10).
+
+    Raises:
+        ValueError: ``n`` is not an int >= 0 (a bool is refused too).
+    """
+    if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+        raise ValueError(f"frames={n!r}; it must be an int >= 0")
+    if n < 1000:
+        return str(n)
+    for unit, scale in (("k", 10**3), ("M", 10**6), ("B", 10**9)):
+        value = n / scale
+        text = f"{value:.0f}" if unit == "k" else f"{value:.1f}"
+        if unit != "k" and float(text) >= 10:
+            text = f"{value:.0f}"  # 9.96M reads 10M, not 10.0M
+        if float(text) < 1000 or unit == "B":  # 999,600 rounds to 1000k: write it as 1.0M
+            return f"{text}{unit}"
+    raise AssertionError("unreachable")
+
+
+def advice(budget: float | None) -> str:
+    """The advice budget as a share of training frames (``"100%"``), or ``"none"`` for an agent given no advice.
+
+    Raises:
+        ValueError: ``budget`` is not None or a finite number in 0..1.
+    """
+    if budget is None:
+        return "none"
+    if isinstance(budget, bool) or not isinstance(budget, (int, float)) or not math.isfinite(budget) or not 0 <= budget <= 1:
+        raise ValueError(f"advice budget {budget!r}; it must be None or a fraction of frames in 0..1")
+    return f"{budget * 100:.3g}%"
+
+
+def short_name(name: str, redundant: Iterable[str]) -> str:
+    """``name`` without the items of its trailing ``(a, b, ...)`` that equal one of ``redundant`` (case-blind).
+
+    Only whole comma-separated items of a parenthesis that ends the name are dropped (an
+    empty parenthesis goes with them), so ``"X (gru, KGW-Single-v0)"`` loses the env but
+    ``"X (gru, KGW-Single-6Lava-v0)"`` keeps it where ``redundant`` is KGW-Single-v0's.
+    A name that would be left empty is returned whole.
+    """
+    drop = {r.casefold() for r in redundant}
+    match = re.fullmatch(r"(.*?)\s*\(([^()]*)\)", name)
+    if not match or not drop:
+        return name
+    head, inner = match.groups()
+    items = [item.strip() for item in inner.split(",")]
+    kept = [item for item in items if item.casefold() not in drop]
+    if len(kept) == len(items) or not head:
+        return name
+    return f"{head} ({', '.join(kept)})" if kept else head
+
+
+def safe_url(url: str | None) -> str | None:
+    """``url`` if it is an http(s) URL with a host, else None (no ``javascript:``, ``data:``, relative links)."""
+    if not url:
+        return None
+    parsed = urlparse(url)
+    return url if parsed.scheme in ("http", "https") and parsed.netloc else None
+
+
+def commit_url(url: str | None, commit: str) -> str | None:
+    """The web page of ``commit`` when ``url`` is a repository on one of :data:`FORGES`, else None.
+
+    The repository is the URL's first two path segments (``/OWNER/REPO``, a ``.git`` suffix
+    dropped), so a link into the repository (``.../tree/main/x``) names it too. A commit of
+    ``"unknown"`` or anything but 7-40 lowercase hex digits links nowhere.
+    """
+    url = safe_url(url)
+    if url is None or not _COMMIT.match(commit or ""):
+        return None
+    parsed = urlparse(url)
+    host = (parsed.hostname or "").lower()
+    host = host[4:] if host.startswith("www.") else host
+    if host not in FORGES:
+        return None
+    parts = [p for p in parsed.path.split("/") if p]
+    if len(parts) < 2:
+        return None
+    owner, repo = parts[0], parts[1].removesuffix(".git")
+    if not (_PATH_PART.match(owner) and _PATH_PART.match(repo)):
+        return None
+    return f"https://{host}/{owner}/{repo}/{FORGES[host]}/{commit}"
