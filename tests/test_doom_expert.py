@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import re
+
 import gymnasium as gym
+import numpy as np
 import pytest
 
 import langgoal_envs
@@ -39,3 +42,11 @@ def test_gallery_picture(tmp_path):
     out = tmp_path / "gallery.png"
     assert gallery.main([str(out), "--seed", "4"]) == 0
     assert out.stat().st_size > 10_000
+    title, frames = gallery.episode_frames("LangGoal/Doom-Easy-v0", 4)
+    # labelled first and last frames, and the frame before the target is reached, where it is still in view
+    assert frames[0][1] == "step 0: start" and frames[-1][1].endswith("last frame (success)")
+    assert re.fullmatch(r"step \d+: [A-Za-z]+ next", frames[1][1]) and len(frames) == 3
+    assert not np.array_equal(frames[1][0], frames[2][0])
+    rows = [gallery.episode_frames(env_id, 4 + k)[0] for k, env_id in enumerate(["LangGoal/Doom-Easy-v0", "LangGoal/Doom-Medium-v0"])]
+    missions = [t.split('"')[1] for t in rows]
+    assert missions[0] != missions[1]  # each row its own mission (seed S + row)

@@ -1,8 +1,11 @@
 """A picture of what the agents see: ``python -m langgoal_envs.doom.gallery OUT.png [--seed S]``.
 
-One row per registered Doom env: the first frame of an episode, then the
-frames at which the scripted expert reaches objects (for the composition env
-the HUD's thumbnails appear there), with the mission written above.
+One row per registered Doom env, each with its own mission (row ``k`` plays
+reset seed ``S + k``): the first frame of a scripted-expert episode, then for
+each object it reaches the frame just before (the object in full view: at the
+reaching step itself it fills or leaves the view), then the episode's last
+frame (for the composition env the HUD's thumbnails show there). Each frame is
+captioned with its step and what it shows; the mission and outcome head the row.
 """
 
 from __future__ import annotations
@@ -13,8 +16,8 @@ import gymnasium as gym
 import numpy as np
 
 
-def episode_frames(env_id: str, seed: int) -> tuple[str, list[np.ndarray]]:
-    """The mission and the frames worth showing of one expert episode."""
+def episode_frames(env_id: str, seed: int) -> tuple[str, list[tuple[np.ndarray, str]]]:
+    """The row's title and its captioned frames ``(image, caption)`` of one expert episode."""
     import langgoal_envs  # noqa: F401  (registers the ids)
     from langgoal_envs.doom.expert import DoomExpert
 
@@ -23,17 +26,19 @@ def episode_frames(env_id: str, seed: int) -> tuple[str, list[np.ndarray]]:
         expert = DoomExpert().bind(env)
         obs, info = env.reset(seed=seed)
         expert.reset()
-        frames, reached = [obs["image"]], 0
+        frames, step = [(obs["image"], "step 0: start")], 0
         while True:
-            obs, _, terminated, truncated, info = env.step(expert.act(obs))
-            if len(info["reached"]) > reached:
-                reached = len(info["reached"])
-                frames.append(obs["image"])
+            before = obs["image"]
+            obs, _, terminated, truncated, new = env.step(expert.act(obs))
+            step += 1
+            for index in new["reached"][len(info["reached"]):]:  # indices into the room's objects
+                frames.append((before, f"step {step - 1}: {new['objects'][index]} next"))
+            info = new
             if terminated or truncated:
                 break
-        if len(frames) == 1:
-            frames.append(obs["image"])
-        return f"{env_id.split('/')[-1]}: {obs['mission']} ({'success' if info['success'] else 'failure'})", frames
+        outcome = "success" if info["success"] else "failure"
+        frames.append((obs["image"], f"step {step}: last frame ({outcome})"))
+        return f"{env_id.split('/')[-1]}, seed {seed}: \"{obs['mission']}\" ({outcome} in {step} steps)", frames
     finally:
         env.close()
 
@@ -51,19 +56,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("out", help="PNG file to write")
     parser.add_argument("--seed", type=int, default=0, help="reset seed of every episode (default 0)")
     args = parser.parse_args(argv)
-    rows = [episode_frames(env_id, args.seed) for env_id in DOOM_ENVS]
+    rows = [episode_frames(env_id, args.seed + k) for k, env_id in enumerate(DOOM_ENVS)]
     cols = max(len(f) for _, f in rows)
-    h, w = rows[0][1][0].shape[:2]
-    fig, axes = plt.subplots(len(rows), 1, figsize=(2.6 * cols, 1.75 * len(rows)), squeeze=False)
-    for ax, (title, frames) in zip(axes[:, 0], rows):
-        strip = np.full((h, cols * (w + 6) - 6, 3), 255, dtype=np.uint8)
-        for c, frame in enumerate(frames):
-            strip[:, c * (w + 6) : c * (w + 6) + w] = frame
-        ax.imshow(strip)
-        ax.set_title(title, fontsize=8, loc="left")
-        ax.axis("off")
-    fig.tight_layout()
-    fig.savefig(args.out, dpi=110)
+    fig, axes = plt.subplots(len(rows), cols, figsize=(2.4 * cols, 1.75 * len(rows)), squeeze=False)
+    for r, (title, frames) in enumerate(rows):
+        for c, ax in enumerate(axes[r]):
+            ax.axis("off")
+            if c < len(frames):
+                ax.imshow(frames[c][0])
+                ax.set_title(frames[c][1], fontsize=7)
+        axes[r, 0].text(0, -0.28, title, transform=axes[r, 0].transAxes, fontsize=8, ha="left", va="bottom")
+    fig.subplots_adjust(left=0.02, right=0.98, top=0.95, bottom=0.04, hspace=0.55, wspace=0.05)
+    fig.savefig(args.out, dpi=110, bbox_inches="tight")
     plt.close(fig)
     print(f"wrote {args.out}")
     return 0
