@@ -35,8 +35,9 @@ from typing import Any
 from langgoal_envs.evaluation import runner
 from langgoal_envs.extras import missing_extra
 
-#: Episodes per Ray task. Measured on KGW (oracle, 2 CPUs; examples/ray_eval_speed.py):
-#: 25 loses to per-task overhead, 100 leaves too few tasks to balance small suites.
+#: Episodes per Ray task. 25, 50 and 100 were within noise of each other (actrce-dqn on KGW-Single,
+#: 2 CPUs, examples/ray_speed.py --chunks 25,50,100); 50 keeps the agent's per-task build small
+#: against its episodes and gives the KGW suite 240 tasks to balance over a cluster's CPUs.
 RAY_CHUNK = 50
 #: Times a task whose worker died is run again.
 MAX_RETRIES = 3
