@@ -29,6 +29,7 @@ from langgoal_envs.evaluation import names, submission
 from langgoal_envs.evaluation.lock import board_lock
 from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, suite
 from langgoal_envs.evaluation.runner import run_protocol
+from langgoal_envs.language.base import SPLIT_NAMES
 from langgoal_envs.evaluation.names import slug
 
 #: Reference agents of ``reproduce``: spec -> metadata (``privileged`` is set from the agent: the oracle binds).
@@ -143,12 +144,14 @@ def verify(
     protocol: Protocol = PROTOCOL,
     workers: int | None = 1,
     progress: bool = True,
+    overall: Any = None,
 ) -> tuple[list[str], Path | None]:
     """Re-run ``agent`` on a submission's episodes; ``(differences, record path or None)``.
 
     When every episode matches and the file is a stored entry (or byte-identical
     to one), the entry's verification record gains these training seeds. An
     agent that takes the env (``bind``) verifies only an entry marked privileged.
+    Each seed's bar names the entry and the seed; ``overall`` (a larger job's bar) moves with them.
     """
     raw = Path(path).read_bytes()
     data = submission.loads(raw)
@@ -159,7 +162,8 @@ def verify(
         raise ValueError(f"training seeds {unknown} are not in the submission's {data['metadata']['training_seeds']}")
     envs = list(data["results"])
     played = {s: run_protocol(agent, envs, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
-                              workers=workers, progress=progress) for s in seeds}
+                              workers=workers, progress=progress, overall=overall,
+                              label=f"verify {data['metadata']['agent']}, training seed {s}") for s in seeds}
     problems = compare(data, {s: p.outcomes for s, p in played.items()})
     if any(p.privileged for p in played.values()) and not data["metadata"]["privileged"]:
         problems.insert(0, "the agent takes the env through bind(env), which makes it privileged, but the submission "
@@ -209,13 +213,49 @@ def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: P
     Entries verified earlier with a loadable agent (the shipped baselines) whose envs lie in
     ``env`` are re-verified too, so their rows are re-scored on the protocol's episodes.
     """
+    from tqdm.auto import tqdm
+
     from langgoal_envs.evaluation import site
 
     root = Path(root)
+    # The plan, said first: the reference agents' runs, then each trained entry's re-verification.
+    trained = []
+    for record_path in sorted((root / "verified").glob("*.json")) if (root / "verified").is_dir() else ():
+        spec = json.loads(record_path.read_text(encoding="utf-8")).get("agent")
+        stored = root / "submissions" / record_path.name
+        if spec in REFERENCE_AGENTS or not stored.exists():
+            continue
+        data = submission.load(stored)
+        if set(data["results"]) <= set(suite(env)):
+            trained.append((spec, stored, _episodes(data, protocol)))
+    per_suite = sum(protocol.n_episodes(e) for e in suite(env)) * len(SPLIT_NAMES)
+    total = per_suite * len(REFERENCE_AGENTS) + sum(n for _, _, n in trained)
+    log(f"reproduce on {env}: {len(REFERENCE_AGENTS)} reference agents ({', '.join(REFERENCE_AGENTS)}), then "
+        f"{len(trained)} trained entries re-verified: {total:,} episodes in all")
+    overall = tqdm(total=total, desc=f"reproduce {env}: all", unit="ep", disable=not progress, dynamic_ncols=True, position=0)
+    try:
+        _reproduce(root, env, protocol, workers, progress, log, trained, overall)
+    finally:
+        overall.close()
+    index = site.build(root, protocol)
+    log(f"page: {index}")
+    return index
+
+
+def _episodes(data: Mapping[str, Any], protocol: Protocol) -> int:
+    """Episodes a verification of every training seed of a submission plays."""
+    return len(data["metadata"]["training_seeds"]) * sum(protocol.n_episodes(e) * len(data["results"][e]["splits"])
+                                                        for e in data["results"])
+
+
+def _reproduce(root: Path, env: str, protocol: Protocol, workers: int | None, progress: bool,
+               log: Callable[[str], None], trained: list, overall: Any) -> None:
+    """The runs of :func:`reproduce`, in its plan's order, advancing its ``overall`` bar."""
     for spec, meta in REFERENCE_AGENTS.items():
         # One entry per agent and suite: "random" is the KGW suite's, "random (doom)" the Doom suite's.
         meta = dict(meta, agent=spec if env == "kgw" else f"{spec} ({env})")
-        played = run_protocol(spec, env, "all", training_seed=0, protocol=protocol, workers=workers, progress=progress)
+        played = run_protocol(spec, env, "all", training_seed=0, protocol=protocol, workers=workers, progress=progress,
+                              label=f"evaluate {meta['agent']}", overall=overall)
         data = submission.build(dict(meta, privileged=played.privileged), {0: played.outcomes}, protocol=protocol)
         stored = root / "submissions" / f"{entry_name(data)}.json"
         if stored.exists():
@@ -237,23 +277,16 @@ def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: P
         finally:
             tmp.unlink(missing_ok=True)
         log(f"{spec}: submitted {stored}")
-        problems, record = verify(stored, spec, root, protocol=protocol, workers=workers, progress=progress)
+        overall.total += _episodes(submission.load(stored), protocol)  # a new entry is verified by a second run
+        overall.refresh()
+        problems, record = verify(stored, spec, root, protocol=protocol, workers=workers, progress=progress, overall=overall)
         if problems:
             raise BoardError(f"{spec} did not reproduce its own outcomes: {problems[0]}")
         log(f"{spec}: verified ({record})")
     # Trained entries (e.g. the shipped ACTRCE-DQN checkpoints): re-run each agent recorded by an
     # earlier verification, so the main job scores them on the protocol's episodes again.
-    for record_path in sorted((root / "verified").glob("*.json")) if (root / "verified").is_dir() else ():
-        spec = json.loads(record_path.read_text(encoding="utf-8")).get("agent")
-        stored = root / "submissions" / record_path.name
-        if spec in REFERENCE_AGENTS or not stored.exists():
-            continue
-        if not set(submission.load(stored)["results"]) <= set(suite(env)):
-            continue
-        problems, record = verify(stored, spec, root, protocol=protocol, workers=workers, progress=progress)
+    for spec, stored, _ in trained:
+        problems, record = verify(stored, spec, root, protocol=protocol, workers=workers, progress=progress, overall=overall)
         if problems:
             raise BoardError(f"{stored.name} no longer reproduces with agent {spec!r}: {problems[0]}")
         log(f"{spec}: {stored.name} re-verified ({record})")
-    index = site.build(root, protocol)
-    log(f"page: {index}")
-    return index

@@ -208,6 +208,8 @@ def run_protocol(
     protocol: Protocol = PROTOCOL,
     workers: "int | None | ChunkBackend" = 1,
     progress: bool = True,
+    label: str | None = None,
+    overall: Any = None,
 ) -> ProtocolRun:
     """Play ``agent`` on the protocol's episodes of ``env`` (id, suite or list) and ``splits``.
 
@@ -221,8 +223,11 @@ def run_protocol(
     otherwise. ``workers`` may also be a :class:`ChunkBackend` (such as
     :class:`~langgoal_envs.evaluation.ray_backend.RayCluster`) that runs the
     chunks; the outcomes are the same. A tqdm bar
-    counts episodes unless ``progress=False``. ``privileged`` in the result is
-    true if any agent it built took the env through ``bind(env)``.
+    counts episodes unless ``progress=False``, titled ``label`` (default
+    ``evaluate AGENT``) and naming the env it is on; ``overall``, a bar of a
+    larger job (``langgoal leaderboard reproduce``), is advanced with it.
+    ``privileged`` in the result is true if any agent it built took the env
+    through ``bind(env)``.
     """
     env_ids = suite(env) if isinstance(env, str) else tuple(e for item in env for e in suite(item))
     split_names = split_list(splits)
@@ -248,13 +253,23 @@ def run_protocol(
     total = sum(stop - start for _, _, start, stop in units)
     from tqdm.auto import tqdm
 
-    bar = tqdm(total=total, desc=f"evaluate {agent if isinstance(agent, str) else getattr(agent, '__name__', 'agent')}",
-               unit="ep", disable=not progress, dynamic_ncols=True)
+    name = agent if isinstance(agent, str) else getattr(agent, "__name__", "agent")
+    bar = tqdm(total=total, desc=label or f"evaluate {name}", unit="ep", disable=not progress, dynamic_ncols=True,
+               leave=overall is None, position=None if overall is None else 1)
+    if overall is not None:  # the larger job's bar moves with this one
+        update = bar.update
+
+        def both(n: int = 1) -> None:
+            update(n)
+            overall.update(n)
+
+        bar.update = both
     pieces: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
     privileged = False
     try:
         if backend is None and workers == 1:
             for env_id in env_ids:
+                bar.set_postfix_str(env_id.split("/")[-1], refresh=False)
                 e = gym.make(env_id)
                 try:
                     bot = make_agent(agent, e, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
@@ -269,6 +284,7 @@ def run_protocol(
             for env_id, s, start, rows, bound in results:
                 pieces[(env_id, s, start)] = rows
                 privileged |= bound
+                bar.set_postfix_str(f"{env_id.split('/')[-1]} {s}", refresh=False)
                 bar.update(len(rows))
     finally:
         bar.close()
