@@ -187,13 +187,15 @@ def test_resume_after_kill_loses_nothing_before_the_checkpoint(tmp_path):
            "--eval-episodes", "16", "--learning-starts", "500", "--buffer-size", "20000", "--no-progress", "--no-submission"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     ckpt = run / "checkpoint.pt"
-    deadline = time.time() + 120
-    while time.time() < deadline and proc.poll() is None:
+    deadline = time.time() + 600  # generous: on a loaded machine the first checkpoint can take minutes
+    reached = False
+    while time.time() < deadline and proc.poll() is None and not reached:
         if ckpt.exists():
-            state = torch.load(ckpt, map_location="cpu", weights_only=False)
-            if state["counters"]["frame"] >= 1500:
-                break
+            reached = torch.load(ckpt, map_location="cpu", weights_only=False)["counters"]["frame"] >= 1500
         time.sleep(0.2)
+    if not reached and proc.poll() is None:
+        proc.kill()
+        pytest.fail("no checkpoint at frame 1500 within 600 s")
     assert proc.poll() is None, f"training ended before it could be killed: {proc.stderr.read().decode()[-2000:]}"
     time.sleep(1.0)  # let it run past the checkpoint, so rows after it exist to be dropped
     proc.send_signal(signal.SIGKILL)
@@ -211,6 +213,17 @@ def test_resume_after_kill_loses_nothing_before_the_checkpoint(tmp_path):
     summary = json.loads((run / "summary.json").read_text())
     assert summary["frames"] >= 5000 and summary["updates"] > saved["counters"]["updates"]
     assert (run / "curve.png").stat().st_size > 0
+
+
+def test_a_run_s_initial_weights_follow_its_seed(tmp_path):
+    """The nets are built after the seed is set: the same seed starts from the same weights, another seed not."""
+    few = {**TINY, "total_frames": 32, "learning_starts": 10**9, "eval_episodes": 2}
+    weights = {}
+    for name, seed in (("a", 3), ("b", 3), ("c", 4)):
+        train(Config(env_id=SINGLE, algo="dqn", seed=seed, **few), tmp_path / name, progress=False)
+        weights[name] = load_agent(tmp_path / name / "agent.pt").net.state_dict()
+    assert all(torch.equal(weights["a"][k], weights["b"][k]) for k in weights["a"])
+    assert not all(torch.equal(weights["a"][k], weights["c"][k]) for k in weights["a"])
 
 
 def test_teacher_k_zero_relabels_with_every_achieved_description():

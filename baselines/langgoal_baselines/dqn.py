@@ -325,6 +325,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     run.meta.update(kind=kind, net=net_options(cfg))
     layout = obs_layout(envs.single_observation_space, parse_frame(cfg.frame))
     instructions = state["instructions"] if state else (init["instructions"] if init else None)
+    torch.manual_seed(cfg.seed)  # before the nets are built: a run's initial weights follow its seed
     net, target, table, optimizer = build_learner(cfg, instructions)
     recurrent = getattr(net, "recurrent", False)
     buffer = ReplayBuffer(cfg.buffer_size, layout, store_next=not recurrent)
@@ -332,7 +333,6 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     budget = AdviceBudget(cfg.advice_fraction, cfg.total_frames)
     rng = np.random.default_rng(cfg.seed)  # actions, minibatches
     advice_rng = np.random.default_rng([cfg.seed, 1])  # teachers' sampling
-    torch.manual_seed(cfg.seed)
     c.setdefault("advice", 0)
     if state:
         net.load_state_dict(state["model"])
