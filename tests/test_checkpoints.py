@@ -95,7 +95,9 @@ def test_damaged_files_name_the_file_and_what_to_do(run, tmp_path, how, capsys):
     argv = ["--env", SINGLE, "--run-dir", str(resumed), "--resume", "--no-progress", "--no-submission"]
     assert train_cli(argv) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f"langgoal-train: error: cannot load '{resumed / 'checkpoint.pt'}'") and "Traceback" not in err
+    first, error = err.splitlines()[0], err.splitlines()[1]  # the run folder named, then the error in one line
+    assert first == f"langgoal-train: resuming the run in {resumed}"
+    assert error.startswith(f"langgoal-train: error: cannot load '{resumed / 'checkpoint.pt'}'") and "Traceback" not in err
 
 
 def test_resume_of_a_missing_run_folder_creates_nothing(tmp_path, capsys):
