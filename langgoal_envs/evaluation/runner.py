@@ -269,7 +269,7 @@ def run_protocol(
     try:
         if backend is None and workers == 1:
             for env_id in env_ids:
-                bar.set_postfix_str(env_id.split("/")[-1], refresh=False)
+                bar.set_postfix_str(env_id.split("/")[-1])  # shown at once: one env change per env
                 e = gym.make(env_id)
                 try:
                     bot = make_agent(agent, e, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
