@@ -16,6 +16,10 @@ from typing import Any
 import numpy as np
 
 
+#: The per-transition arrays besides the observations (one value per slot).
+PER_TRANSITION = ("action", "reward", "terminated", "mission", "start")
+
+
 class ReplayBuffer:
     """``capacity`` transitions ``(obs, action, reward, next_obs, terminated, mission id)``.
 
@@ -130,11 +134,7 @@ class ReplayBuffer:
             "capacity": self.capacity,
             "obs": {k: pack(v[:n]) for k, v in self.obs.items()},
             "next_obs": {k: pack(v[:n]) for k, v in self.next_obs.items()},
-            "action": pack(self.action[:n]),
-            "reward": pack(self.reward[:n]),
-            "terminated": pack(self.terminated[:n]),
-            "mission": pack(self.mission[:n]),
-            "start": pack(self.start[:n]),
+            **{name: pack(getattr(self, name)[:n]) for name in PER_TRANSITION},
             "pos": self.pos,
             "size": self.size,
             "added": self.added,
@@ -150,7 +150,7 @@ class ReplayBuffer:
             self.obs[k][:n] = unpack(state["obs"][k])
         for k in self.next_obs:
             self.next_obs[k][:n] = unpack(state["next_obs"][k])
-        for name in ("action", "reward", "terminated", "mission", "start"):
+        for name in PER_TRANSITION:
             getattr(self, name)[:n] = unpack(state[name])
         self.pos, self.size, self.added = int(state["pos"]), int(n), int(state["added"])
 
@@ -179,6 +179,6 @@ def unpacked(state: dict[str, Any]) -> dict[str, Any]:
     out = dict(state)
     for part in ("obs", "next_obs"):
         out[part] = {k: unpack(v) for k, v in state[part].items()}
-    for name in ("action", "reward", "terminated", "mission", "start"):
+    for name in PER_TRANSITION:
         out[name] = unpack(state[name])
     return out
