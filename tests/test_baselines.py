@@ -245,6 +245,28 @@ def test_teacher_k_zero_relabels_with_every_achieved_description():
         Config(discouraging_k=-2)
 
 
+def test_changed_settings_are_what_the_flags_changed_from_the_env_s_defaults():
+    """A submission's name and description say which settings differ from langgoal-train's for that env."""
+    from dataclasses import asdict
+
+    from langgoal_baselines import a3c, dqn
+    from langgoal_baselines.submit import changed_settings, settings_flags
+
+    kgw = asdict(Config(env_id=SINGLE, total_frames=5, seed=3, eval_every=7, threads=1, checkpoint_every=9))
+    assert changed_settings(kgw) == {}  # length, seed and schedules are not the agent's settings
+    assert changed_settings({**kgw, "learning_rate": 3e-4, "teacher_k": 0}) == {"learning_rate": 3e-4, "teacher_k": 0}
+    easy = "LangGoal/Doom-Easy-v0"
+    assert changed_settings(asdict(dqn.config_for(easy, algo="dqn", frame="60x108"))) == {}  # the preset is the default
+    # every 16 frames with its own derived target sync (500 updates) changes one setting; an explicit sync is a second
+    assert changed_settings(asdict(dqn.config_for(easy, algo="dqn", train_every=16))) == {"train_every": 16}
+    both = changed_settings(asdict(dqn.config_for(easy, algo="dqn", train_every=16, target_sync_frames=2_000)))
+    assert settings_flags(both) == "--train-every 16, --target-sync-frames 2000"
+    # a key an older run's config.json lacks is not a change
+    assert changed_settings({k: v for k, v in kgw.items() if k != "discouraging_k"}) == {}
+    sgd = asdict(a3c.Config(env_id=easy, optimizer="sgd", workers=5, frame="60x108"))
+    assert changed_settings(sgd) == {"optimizer": "sgd"}  # the worker count is stated apart, in the description
+
+
 def test_epsilon_schedule():
     cfg = Config()
     assert epsilon(cfg, 0) == 1.0 and epsilon(cfg, 10_000) == pytest.approx(0.01) and epsilon(cfg, 10**6) == pytest.approx(0.01)
@@ -474,6 +496,20 @@ def test_runs_end_in_valid_submissions_and_onehot_reports_unsupported_splits(act
     assert data["metadata"]["training_frames"] == summary["frames"] and data["metadata"]["advice_budget"] == 1.0
     assert set(report["summary"]) == {"train", "test", "train-syn", "test-syn"}
     assert data["metadata"]["agent"] == "ACTRCE-DQN (gru, KGW-Single-v0)"
+    # the description names every setting the run changed (TINY's), not "defaults" alone
+    assert "langgoal-train defaults but --buffer-size 20000, --batch-size 32, --learning-starts 500," in data["metadata"]["description"]
+    # seeds trained with different settings are different agents: one submission refuses them
+    other = tmp_path / "other"
+    other.mkdir()
+    for name in ("config.json", "summary.json", "eval.csv", "agent.pt"):
+        (other / name).write_bytes((run / name).read_bytes())
+    config = json.loads((run / "config.json").read_text())
+    (other / "config.json").write_text(json.dumps({**config, "seed": 1, "train_every": 4}))
+    with pytest.raises(ValueError, match="differ in their settings: --buffer-size 20000.* vs .*--train-every 4"):
+        submit_runs([run, other], tmp_path / "mixed.json", protocol=small)
+    # and the update schedule is part of the entry's name, so the two never share one
+    assert load(submit_runs([other], tmp_path / "every4.json", protocol=small)["path"])["metadata"]["agent"] == \
+        "ACTRCE-DQN (gru, KGW-Single-v0, update every 4)"
     # a partial advice budget is its own entry: it must not collide with the full-budget one
     partial = tmp_path / "partial"
     train(Config(env_id=SINGLE, algo="actrce", advice_fraction=0.5, **{**TINY, "total_frames": 600}), partial, progress=False)

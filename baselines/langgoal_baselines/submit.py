@@ -27,6 +27,13 @@ AGENT_NAMES = {"actrce": "ACTRCE-DQN", "actrce-minus": "ACTRCE-minus DQN", "pess
                "a3c": "GA-A3C"}
 #: Algorithms that take no advice (their submissions have no advice budget).
 NO_ADVICE = ("dqn", "a3c")
+#: Config fields that are not the agent's settings: what the run is, its length, its logging, evaluation and
+#: checkpoint schedule and how it ran (A3C's worker count is in the description), or settings the
+#: name and description state in their own words (advice budget, frame size, pre-training).
+NOT_SETTINGS = ("env_id", "algo", "encoder", "total_frames", "seed", "eval_every", "eval_episodes", "log_every",
+                "checkpoint_every", "threads", "init_from", "learn", "workers", "advice_fraction", "frame")
+#: Changed settings that also go into the entry's name, so that these variants of an agent never share one.
+IN_NAME = {"train_every": "update every {}", "optimizer": "{}"}
 
 
 class RunAgents:
@@ -42,6 +49,32 @@ class RunAgents:
 def learning_curve(run_dir: Path) -> list[tuple[int, float]]:
     """``[(frames, MT success), ...]`` from a run's ``eval.csv``."""
     return sorted(dict(curve_points(run_dir)[0]).items())  # one point per frame count (the latest)
+
+
+def changed_settings(config: dict[str, Any]) -> dict[str, Any]:
+    """The run's settings that differ from what ``langgoal-train`` uses on its env when no flag is given.
+
+    DQN's defaults are the env family's preset (:func:`~langgoal_baselines.dqn.config_for`; on ViZDoom the
+    target sync derived from the run's own ``train_every`` counts as a default), A3C's its ``Config``.
+    Fields in :data:`NOT_SETTINGS` and fields an older run's ``config.json`` lacks are left out.
+    """
+    from dataclasses import asdict
+
+    from langgoal_baselines import a3c, dqn
+
+    env_id, algo = config["env_id"], config["algo"]
+    if algo == "a3c":
+        derived = asdict(a3c.Config(env_id=env_id))
+    else:
+        base = asdict(dqn.config_for(env_id, algo=algo))
+        derived = asdict(dqn.config_for(env_id, algo=algo, train_every=config.get("train_every", base["train_every"])))
+        derived["train_every"] = base["train_every"]
+    return {k: v for k, v in config.items() if k in derived and k not in NOT_SETTINGS and v != derived[k]}
+
+
+def settings_flags(changed: dict[str, Any]) -> str:
+    """``changed`` settings as the ``langgoal-train`` flags that give them: ``--train-every 16, --optimizer sgd``."""
+    return ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in changed.items())
 
 
 def pretraining(config: dict[str, Any]) -> dict[str, Any] | None:
@@ -70,6 +103,9 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
         for key in ("env_id", "algo", "encoder", "advice_fraction", "frame"):
             if cfg.get(key) != first.get(key):
                 raise ValueError(f"runs differ in {key}: {first.get(key)!r} vs {cfg.get(key)!r}; one submission holds one agent")
+        if changed_settings(cfg) != changed_settings(first):
+            raise ValueError(f"runs differ in their settings: {settings_flags(changed_settings(first)) or 'defaults'} vs "
+                             f"{settings_flags(changed_settings(cfg)) or 'defaults'}; one submission holds one agent")
     pre = [pretraining(c) for c in configs]
     if any((p or {}).get("algo") != (pre[0] or {}).get("algo") for p in pre[1:]):
         raise ValueError(f"runs differ in pre-training: {pre}; one submission holds one agent")
@@ -81,6 +117,10 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     # One submission per env and agent: the env (and an advice budget under 1, and pre-training)
     # is part of the name, so entries never collide.
     partial = f", advice {budget:g}" if budget is not None and budget < 1.0 else ""
+    changed = changed_settings(first)
+    for key, label in IN_NAME.items():
+        if key in changed:
+            partial += ", " + label.format(changed[key])
     if first.get("frame"):
         partial += f", {first['frame']} frames"  # the agent's own frame size is part of what it is
     if pre[0]:
@@ -90,6 +130,7 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     meta = {
         "agent": name,
         "description": f"langgoal_baselines {algo}/{encoder}, {frames:,} frames, langgoal-train defaults"
+                       + (f" but {settings_flags(changed)}" if changed else "")
                        + (f", {first['workers']} workers" if algo == "a3c" else "")
                        + (f", frames shrunk to {first['frame']} in the agent" if first.get("frame") else "")
                        + (f", advice in the first {budget:.0%} of frames" if budget is not None else "")
