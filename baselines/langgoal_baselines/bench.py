@@ -10,7 +10,10 @@ actions), the loop without gradient steps (acting, recording, relabelling,
 buffer writes), and the full training loop (everything: acting, relabelling,
 learning, logging, evaluation off), each in frames/s; and the milliseconds of
 one gradient step alone (Double-DQN loss, backward, Adam) on a minibatch of
-the env's own observations, which bounds the full loop's rate. DQN runs take
+the env's own observations, which bounds the full loop's rate, with its
+arithmetic (GFLOP counted by torch's ``FlopCounterMode``) as a share of this
+machine's float32 peak, a 2048x2048 matmul on the same threads timed in the
+same run. DQN runs take
 the env's preset (:func:`langgoal_baselines.dqn.config_for`: on ViZDoom one
 update every 4 frames on easy, 16 on hard, each on a run of 32 consecutive
 frames); ``--train-every`` and ``--frame`` override it.
@@ -51,8 +54,39 @@ def env_only(env_id: str, frames: int, num_envs: int = 16) -> float:
     return frames / (time.perf_counter() - start)
 
 
-def gradient_step_ms(cfg: Config, steps: int = 100) -> float:
-    """Milliseconds per gradient step of ``cfg``'s run (its loss, backward, fused Adam, as in training).
+def matmul_gflops(threads: int, n: int = 2048, repeats: int = 5) -> float:
+    """GFLOP/s of the best of ``repeats`` float32 ``n x n`` matmuls on ``threads`` torch threads: the machine's peak here."""
+    import torch
+
+    torch.set_num_threads(threads)
+    a, b = torch.randn(n, n), torch.randn(n, n)
+    a @ b  # warm-up
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        a @ b
+        best = min(best, time.perf_counter() - start)
+    return 2 * n**3 / best / 1e9
+
+
+def counted_gflop(fn) -> float:
+    """GFLOP that torch's ``FlopCounterMode`` counts in one call of ``fn`` (convolutions and matmuls, forward and backward)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    counter = FlopCounterMode(display=False)
+    with counter:
+        fn()
+    return counter.get_total_flops() / 1e9
+
+
+def arithmetic(ms: float, gflop: float, peak: float) -> str:
+    """`` (5.06 GFLOP: 50.6 GFLOP/s, 38% of the matmul peak)``: a step's work and its share of ``peak``."""
+    rate = gflop / (ms / 1e3)
+    return f" ({gflop:.2f} GFLOP: {rate:.1f} GFLOP/s, {rate / peak:.0%} of the matmul peak)"
+
+
+def gradient_step_ms(cfg: Config, steps: int = 100) -> tuple[float, float]:
+    """``(milliseconds, GFLOP)`` per gradient step of ``cfg``'s run (its loss, backward, fused Adam, as in training).
 
     The minibatch is drawn as training draws it (:func:`~langgoal_baselines.dqn.minibatch`: transitions,
     or runs of consecutive frames for a recurrent net) from a buffer of the env's own random-play
@@ -100,7 +134,7 @@ def gradient_step_ms(cfg: Config, steps: int = 100) -> float:
     start = time.perf_counter()
     for _ in range(steps):
         step()
-    return (time.perf_counter() - start) / steps * 1e3
+    return (time.perf_counter() - start) / steps * 1e3, counted_gflop(step)
 
 
 def loop(env_id: str, frames: int, threads: int, learn: bool, **overrides) -> tuple[float, float]:
@@ -153,8 +187,8 @@ def envs_alone(env_id: str, frames: int, workers: int) -> float:
         return float(sum(pool.starmap(_env_alone, [(env_id, frames // workers, k) for k in range(workers)])))
 
 
-def a3c_update_ms(cfg: a3c.Config, steps: int = 50) -> float:
-    """Milliseconds of one A3C update on a full rollout (loss, backward, clip, optimizer step), one thread."""
+def a3c_update_ms(cfg: a3c.Config, steps: int = 50) -> tuple[float, float]:
+    """``(milliseconds, GFLOP)`` of one A3C update on a full rollout (loss, backward, clip, optimizer step), one thread."""
     import copy
 
     import torch
@@ -180,7 +214,7 @@ def a3c_update_ms(cfg: a3c.Config, steps: int = 50) -> float:
     start = time.perf_counter()
     for _ in range(steps):
         update()
-    return (time.perf_counter() - start) / steps * 1e3
+    return (time.perf_counter() - start) / steps * 1e3, counted_gflop(update)
 
 
 def main_a3c(args: argparse.Namespace) -> int:
@@ -194,8 +228,10 @@ def main_a3c(args: argparse.Namespace) -> int:
     for name, learn in (("loop without learning:", False), ("full A3C training loop:", True)):
         steady, whole = timed_run(a3c.train, a3c.Config(**base, learn=learn))
         print(f"{name:<36}{steady:>10,.0f}       ({whole:,.0f})")
-    ms = a3c_update_ms(a3c.Config(**base))
-    print(f"one update alone, rollout of {a3c.Config.rollout}: {ms:>7.1f} ms")
+    peak = matmul_gflops(1)
+    print(f"float32 matmul peak, 1 thread: {peak:>10,.1f} GFLOP/s")
+    ms, gflop = a3c_update_ms(a3c.Config(**base))
+    print(f"one update alone, rollout of {a3c.Config.rollout}: {ms:>7.1f} ms" + arithmetic(ms, gflop, peak))
     return 0
 
 
@@ -225,8 +261,10 @@ def main(argv: list[str] | None = None) -> int:
     for name, learn in (("loop without learning:", False), ("full ACTRCE-DQN training loop:", True)):
         steady, whole = loop(args.env, args.frames, args.threads, learn, **given)
         print(f"{name:<36}{steady:>10,.0f}       ({whole:,.0f})")
-    ms = gradient_step_ms(cfg, args.steps)
-    print(f"one gradient step alone, batch {shape}: {ms:>7.1f} ms")
+    peak = matmul_gflops(args.threads)
+    print(f"float32 matmul peak, {args.threads} thread{'s' if args.threads > 1 else ''}: {peak:>10,.1f} GFLOP/s")
+    ms, gflop = gradient_step_ms(cfg, args.steps)
+    print(f"one gradient step alone, batch {shape}: {ms:>7.1f} ms" + arithmetic(ms, gflop, peak))
     return 0
 
 

@@ -59,7 +59,7 @@ def test_training_speed_bench_prints_each_loop(capsys):
     assert set(rates) >= {"batched env alone (random actions)", "loop without learning", "full ACTRCE-DQN training loop",
                           "one gradient step alone, batch 64"}, out
     assert all(rate > 0 for rate in rates.values())
-    assert out[-1].endswith(" ms")
+    assert " ms (" in out[-1] and out[-1].endswith("% of the matmul peak)")
 
 
 def test_a3c_speed_bench_prints_each_loop(capsys):
@@ -71,4 +71,4 @@ def test_a3c_speed_bench_prints_each_loop(capsys):
     rates = {name: float(rest.split()[0].replace(",", "")) for name, rest in (line.split(":", 1) for line in out if ":" in line)}
     assert set(rates) >= {"env alone, one per worker (random actions)", "loop without learning", "full A3C training loop",
                           "one update alone, rollout of 20"}, out
-    assert all(rate > 0 for rate in rates.values()) and out[-1].endswith(" ms")
+    assert all(rate > 0 for rate in rates.values()) and " ms (" in out[-1] and out[-1].endswith("% of the matmul peak)")
