@@ -11,6 +11,7 @@ import pytest
 from langgoal_envs.evaluation import Protocol, evaluate, evaluate_submission, submission
 from langgoal_envs.evaluation.cli import main as evaluate_main
 from langgoal_envs.evaluation.cli import parse_agent_args
+from langgoal_envs.evaluation.protocol import suite
 
 SMALL = Protocol(episodes_per_split={"kgw": 12, "doom": 6})
 
@@ -47,6 +48,16 @@ def test_parallel_equals_serial():
     serial = evaluate("random", "kgw", "test,train-syn", protocol=SMALL, progress=False)
     parallel = evaluate("random", "kgw", "test,train-syn", protocol=SMALL, workers=2, progress=False)
     assert serial == parallel
+
+
+def test_a_broken_agent_fails_fast_on_local_workers(tmp_path):
+    """A broken agent raises its own error after a few load attempts, not one per queued chunk."""
+    log = tmp_path / "attempts.log"
+    chunks = len(suite("kgw")) * 4 * 20  # the KGW suite's envs x 4 splits x 20 chunks of 50 episodes
+    with pytest.raises(ValueError, match="the agent cannot load"):
+        evaluate("ray_agents:broken", "kgw", "all", agent_kwargs={"log": str(log)}, workers=2, progress=False)
+    attempts = log.read_text().count("load")
+    assert 1 <= attempts <= 6, f"{attempts} load attempts for {chunks} chunks"
 
 
 class OneThreadOnly:

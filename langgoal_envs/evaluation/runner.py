@@ -175,8 +175,15 @@ def _local_chunks(calls: Sequence[ChunkCall], workers: int) -> Iterator[ChunkRes
     with ProcessPoolExecutor(max_workers=min(workers, len(calls)), mp_context=ctx,
                              initializer=_one_thread_per_worker) as pool:
         futures = [pool.submit(play_chunk, *call) for call in calls]
-        for fut in as_completed(futures):
-            yield fut.result()
+        try:
+            for fut in as_completed(futures):
+                yield fut.result()
+        except BaseException:
+            # The first error (a broken agent fails in every chunk) ends the run: leaving the pool
+            # waits for its work, so the chunks not started yet are cancelled, not each run to fail.
+            for fut in futures:
+                fut.cancel()
+            raise
 
 
 def evaluate(
