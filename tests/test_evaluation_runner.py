@@ -80,6 +80,18 @@ def test_parallel_workers_compute_on_one_thread_each():
     assert len(rows["LangGoal/KGW-Single-v0"]["train"]) == 12
 
 
+def test_serial_evaluation_computes_on_one_thread_and_restores_the_caller_s():
+    torch = pytest.importorskip("torch")
+    before, omp = torch.get_num_threads(), os.environ.get("OMP_NUM_THREADS")
+    torch.set_num_threads(2)
+    try:
+        rows = evaluate(OneThreadOnly, "LangGoal/KGW-Single-v0", "train", protocol=SMALL, workers=1, progress=False)
+        assert len(rows["LangGoal/KGW-Single-v0"]["train"]) == 12
+        assert torch.get_num_threads() == 2 and os.environ.get("OMP_NUM_THREADS") == omp
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_bind_and_reset_seed():
     Recorder.log = []
     evaluate(Recorder, "LangGoal/KGW-Single-v0", "train", protocol=SMALL, progress=False)

@@ -24,6 +24,7 @@ on a cluster, ``langgoal evaluate --ray``). It plays every chunk with
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import operator
 import os
@@ -122,6 +123,37 @@ def _one_thread_per_worker() -> None:
     torch = sys.modules.get("torch")  # imported while unpickling the agent spec, if at all
     if torch is not None:
         torch.set_num_threads(1)
+
+
+@contextlib.contextmanager
+def one_compute_thread() -> Iterator[Callable[[], None]]:
+    """The serial evaluation computes on one thread, as every worker does; the caller's settings come back after.
+
+    torch in the main process defaults to a thread per core: on a busy 2-core machine a batch-1 Q-net
+    then ran 57x slower than on one thread (888.6 s against 15.7 s for 1,000 KGW-Single episodes, measured
+    side by side under three training runs). Yields the limiter, to call again once the agent is built
+    (building it may import torch).
+    """
+    saved_env = {var: os.environ.get(var) for var in THREAD_VARS}
+    saved_threads: list[int] = []
+
+    def limit() -> None:
+        torch = sys.modules.get("torch")
+        if torch is not None and not saved_threads:
+            saved_threads.append(torch.get_num_threads())
+        _one_thread_per_worker()
+
+    limit()
+    try:
+        yield limit
+    finally:
+        for var, value in saved_env.items():
+            if value is None:
+                os.environ.pop(var, None)
+            else:
+                os.environ[var] = value
+        if saved_threads:
+            sys.modules["torch"].set_num_threads(saved_threads[0])
 
 
 def _play_split(bot: Any, env: gym.Env, env_id: str, split: str, protocol: Protocol, start: int = 0,
@@ -275,16 +307,18 @@ def run_protocol(
     privileged = False
     try:
         if backend is None and workers == 1:
-            for env_id in env_ids:
-                bar.set_postfix_str(env_id.split("/")[-1])  # shown at once: one env change per env
-                e = gym.make(env_id)
-                try:
-                    bot = make_agent(agent, e, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
-                    privileged |= binds(bot)
-                    for s in split_names:
-                        pieces[(env_id, s, 0)] = _play_split(bot, e, env_id, s, protocol, bar=bar)
-                finally:
-                    e.close()
+            with one_compute_thread() as limit:
+                for env_id in env_ids:
+                    bar.set_postfix_str(env_id.split("/")[-1])  # shown at once: one env change per env
+                    e = gym.make(env_id)
+                    try:
+                        bot = make_agent(agent, e, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
+                        limit()
+                        privileged |= binds(bot)
+                        for s in split_names:
+                            pieces[(env_id, s, 0)] = _play_split(bot, e, env_id, s, protocol, bar=bar)
+                    finally:
+                        e.close()
         else:
             calls = [(agent, agent_kwargs, training_seed, *u, protocol) for u in units]
             results = backend.map_chunks(calls) if backend is not None else _local_chunks(calls, workers)
