@@ -166,6 +166,17 @@ def test_curves_cut_at_max_frames_and_keep_the_latest_point_per_frame(tmp_path):
     assert learning_curve([tmp_path], tmp_path / "c.png", max_frames=150).stat().st_size > 0
 
 
+def test_progress_plot_draws_a_column_and_names_the_columns_it_lacks(tmp_path):
+    from langgoal_baselines.plots import progress_plot
+
+    (tmp_path / "progress.csv").write_text("frame,entropy,loss\n50,1.09,\n150,0.7,0.2\n")
+    png = progress_plot([tmp_path], "entropy", tmp_path / "e.png", labels=["run"])
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    progress_plot([tmp_path], "loss", tmp_path / "l.png")  # a blank cell (no update yet) is skipped
+    with pytest.raises(ValueError, match=r"no column 'q'; its columns: \['entropy', 'frame', 'loss'\]"):
+        progress_plot([tmp_path], "q", tmp_path / "q.png")
+
+
 def test_init_from_starts_from_the_pretrained_weights(actrce_run, tmp_path):
     run, _ = actrce_run
     # no gradient step: the run's final weights are the ones it started from

@@ -57,3 +57,38 @@ def learning_curve(run_dirs: Sequence[str | Path], out: str | Path, title: str =
     fig.savefig(out)
     plt.close(fig)
     return out
+
+
+def progress_plot(run_dirs: Sequence[str | Path], column: str, out: str | Path, title: str = "",
+                  labels: Sequence[str] | None = None) -> Path:
+    """Plot one ``progress.csv`` column (A3C's ``entropy``, DQN's ``loss``...) against frames for each run.
+
+    Raises ValueError naming the columns a run has when one lacks ``column``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    series = []
+    for k, run in enumerate(run_dirs):
+        rows = read_csv(Path(run) / "progress.csv")
+        if not rows or column not in rows[0]:
+            have = sorted(rows[0]) if rows else []
+            raise ValueError(f"{run}: progress.csv has no column {column!r}; its columns: {have}")
+        points = [(int(r["frame"]), float(r[column])) for r in rows if r[column] != ""]
+        series.append((labels[k] if labels else Path(run).name, points))
+    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+    for label, points in series:
+        if points:
+            ax.plot(*zip(*points), lw=1.2, label=label)
+    ax.set_xlabel("frames")
+    ax.set_ylabel(column)
+    ax.grid(alpha=0.3)
+    ax.set_title(title or column)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    out = Path(out)
+    fig.savefig(out)
+    plt.close(fig)
+    return out
