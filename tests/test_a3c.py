@@ -27,7 +27,7 @@ from langgoal_baselines.networks import DoomNet, PolicyValue
 SINGLE = "LangGoal/KGW-Single-v0"
 COMPOSE = "LangGoal/KGW-Compose-v0"
 EASY = "LangGoal/Doom-Easy-v0"
-TINY = dict(workers=2, eval_every=10**9, eval_episodes=16, log_every=500, checkpoint_every=1_000)
+TINY = dict(workers=2, optimizer="adam", eval_every=10**9, eval_episodes=16, log_every=500, checkpoint_every=1_000)
 
 
 def _rows(path: Path) -> list[dict[str, str]]:
@@ -208,7 +208,7 @@ def test_trained_agent_evaluates_and_submits_through_the_protocol(a3c_run, tmp_p
     data = load(report["path"])
     validate(data, small)
     meta = data["metadata"]
-    assert meta["agent"] == "GA-A3C (gru, KGW-Single-v0)" and meta["advice_budget"] is None
+    assert meta["agent"] == "GA-A3C (gru, KGW-Single-v0, adam)" and meta["advice_budget"] is None
     assert meta["training_frames"] == resumed["frames"] and "2 workers" in meta["description"]
 
 
@@ -216,6 +216,19 @@ def test_a_resume_of_a_missing_a3c_run_creates_nothing(tmp_path):
     with pytest.raises(FileNotFoundError, match="no checkpoint at"):
         a3c.train(a3c.Config(**TINY), tmp_path / "absent", resume=True, progress=False)
     assert not (tmp_path / "absent").exists()
+
+
+def test_the_default_sgd_run_keeps_no_optimizer_state_and_resumes(tmp_path):
+    """SGD (their code, the default) has no state to share or checkpoint; a resumed run goes on updating."""
+    run = tmp_path / "sgd"
+    small = dict(env_id=SINGLE, workers=1, eval_every=10**9, eval_episodes=4, log_every=200, checkpoint_every=300)
+    first = a3c.train(a3c.Config(total_frames=600, **small), run, progress=False)
+    saved = load_checkpoint(run / "checkpoint.pt", required=("config", "counters", "model", "optimizer"))
+    assert saved["config"]["optimizer"] == "sgd" and saved["optimizer"] == {}
+    resumed = a3c.train(a3c.Config(total_frames=900, **small), run, resume=True, progress=False)
+    assert resumed["frames"] >= 900 and resumed["updates"] > first["updates"]
+    final = torch.load(run / "checkpoint.pt", weights_only=True)["model"]
+    assert any(not torch.equal(final[k], v) for k, v in saved["model"].items())
 
 
 @pytest.mark.skipif(importlib.util.find_spec("vizdoom") is None, reason="vizdoom not installed")

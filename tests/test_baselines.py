@@ -274,8 +274,8 @@ def test_changed_settings_are_what_the_flags_changed_from_the_env_s_defaults():
     assert settings_flags(both) == "--train-every 16, --target-sync-frames 2000"
     # a key an older run's config.json lacks is not a change
     assert changed_settings({k: v for k, v in kgw.items() if k != "discouraging_k"}) == {}
-    sgd = asdict(a3c.Config(env_id=easy, optimizer="sgd", workers=5, frame="60x108"))
-    assert changed_settings(sgd) == {"optimizer": "sgd"}  # the worker count is stated apart, in the description
+    adam = asdict(a3c.Config(env_id=easy, optimizer="adam", workers=5, frame="60x108"))
+    assert changed_settings(adam) == {"optimizer": "adam"}  # the worker count is stated apart, in the description
 
 
 def test_epsilon_schedule():

@@ -31,7 +31,7 @@ from langgoal_envs.leaderboard_cli import main as leaderboard_main  # noqa: E402
 TESTS = Path(__file__).resolve().parent
 SINGLE = "LangGoal/KGW-Single-v0"
 SMALL = Protocol(episodes_per_split={"kgw": 30, "doom": 4})
-TINY = dict(workers=2, eval_every=10**9, eval_episodes=16, log_every=500, checkpoint_every=1_000)
+TINY = dict(workers=2, optimizer="adam", eval_every=10**9, eval_episodes=16, log_every=500, checkpoint_every=1_000)
 
 #: Seconds any one test (with its share of the fixture) may take before it is failed.
 TEST_LIMIT = 240
@@ -190,7 +190,7 @@ def test_a_ray_worker_s_update_is_the_hogwild_update():
     from langgoal_baselines import a3c
     from langgoal_baselines.a3c_ray import RolloutWorker, apply_flat, flat
 
-    cfg = a3c.Config(env_id=SINGLE, workers=1)
+    cfg = a3c.Config(env_id=SINGLE, workers=1, optimizer="adam")
     torch.manual_seed(0)
     actor = RolloutWorker(cfg, 0, None, 0)  # the actor's body, run in this process
     player = a3c.Player(cfg, 0, list(actor.player.table.strings), 0)  # a Hogwild worker of the same rank and frame

@@ -37,9 +37,11 @@ the rollout's steps (not averaged). Choices, documented in the README:
 * ``value_coef`` 0.5 on the squared error, the usual A3C/A2C weight; their
   code takes ``0.5 * (0.5 * adv**2)``, an effective 0.25 (``--value-coef 0.25``
   reproduces it).
-* Their code steps plain SGD on the shared parameters; ``optimizer`` picks
-  ``adam`` (a shared Adam, the default: it learned KGW-Single faster in a
-  side-by-side measurement, README) or ``sgd``.
+* ``optimizer``: ``sgd``, their code's plain SGD on the shared parameters (the
+  default), or ``adam`` (a shared Adam). At their learning rate Adam killed the
+  Doom net: after 600k Doom-Easy frames every conv output and every unit of the
+  FC layer was zero on every frame, so the policy could not see (README,
+  "GA-A3C"); SGD's net kept seeing.
 * Actions are sampled without gradients and the rollout's loss is computed
   afterwards in one batched pass over its frames (an LSTM unrolled from the
   rollout's first state on Doom). The weights do not change during a
@@ -94,7 +96,7 @@ class Config:
     seed: int = 0
     workers: int = field(default_factory=lambda: os.cpu_count() or 1)  # Hogwild processes, one compute thread each
     learning_rate: float = 1e-3
-    optimizer: str = "adam"  # adam (shared state) | sgd (their code); see the README's measurement
+    optimizer: str = "sgd"  # sgd (their code) | adam (shared state); Adam at 1e-3 killed the Doom net (README)
     gamma: float = 0.99
     gae_tau: float = 1.0
     rollout: int = 20  # steps per update (fewer where an episode ends)

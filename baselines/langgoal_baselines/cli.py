@@ -43,7 +43,7 @@ A3C_TUNED = ("workers", "learning_rate", "optimizer", "gamma", "gae_tau", "rollo
 NOTES = {"teacher_k": "advice per episode from each teacher of achieved goals, 0 = all; KGW-Compose uses 0. ",
          "discouraging_k": "advice per episode from the discouraging teacher, 0 = all. ",
          "workers": "Hogwild worker processes, one compute thread each; default: the CPU count. ",
-         "optimizer": "adam (shared state) or sgd (Chaplot et al.'s code). ",
+         "optimizer": "sgd (Chaplot et al.'s code) or adam (shared state; killed the Doom net at 1e-3, README). ",
          "value_coef": "weight of the summed squared value error (their code: 0.25). ",
          "frame": "Doom: HxW the agent shrinks frames to in its forward pass, e.g. 84x150; empty = full frame. ",
          "batch_size": "transitions, or sequences on the recurrent Doom net. ",
