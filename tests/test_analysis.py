@@ -12,6 +12,8 @@ import pytest
 pytest.importorskip("torch")
 pytest.importorskip("sklearn")
 
+import torch  # noqa: E402
+
 import langgoal_envs  # noqa: E402,F401
 from langgoal_baselines import analysis  # noqa: E402
 from langgoal_baselines.agent import QAgent, build_network  # noqa: E402
@@ -186,3 +188,37 @@ def test_attach_adds_a_validated_block_that_the_page_shows(tmp_path):
     page = site.build(board).read_text()
     assert '<section id="goal-embeddings">' in page and "Synonyms R@1 / R@5" in page
     assert f"{block['attributes']['object']['ratio']:.2f}" in page
+
+
+def test_activity_finds_a_dead_layer_and_a_blind_net():
+    """A live net's scores change with the frame; kill one conv layer (its ReLU never passes) and they do not."""
+    from langgoal_baselines.activity import activity, report
+    from langgoal_baselines.agent import actrce_dqn
+    from langgoal_baselines.analysis import main
+
+    agent = actrce_dqn("LangGoal/KGW-Single-v0")
+    alive = activity(agent, "LangGoal/KGW-Single-v0", frames=8)
+    assert all(layer["active_units"] > 0 for layer in alive["layers"]) and alive["score_spread"] > 0.01
+    assert sum(alive["greedy"]) == 8 and len(alive["greedy"]) == 4
+    last = [m for m in agent.net.modules() if isinstance(m, torch.nn.Conv2d)][-1]
+    with torch.no_grad():
+        last.bias.fill_(-1e4)
+    dead = activity(agent, "LangGoal/KGW-Single-v0", frames=8)
+    by_name = {layer["layer"]: layer for layer in dead["layers"]}
+    assert by_name["convs.6"]["active_units"] == 0 and by_name["convs.0"] == alive["layers"][0]
+    assert dead["score_spread"] == 0.0 and max(dead["greedy"]) == 8
+    assert "convs.6" in report(dead) and "0 / 128" in report(dead)
+    with pytest.raises(ValueError, match="frames=1; it must be an int >= 2"):
+        activity(agent, "LangGoal/KGW-Single-v0", frames=1)
+    with pytest.raises(SystemExit):
+        main(["activity", "--agent", "actrce-dqn", "--env", "LangGoal/KGW-Single-v0", "--frames", "1"])
+
+
+def test_activity_command_writes_its_numbers(tmp_path, capsys):
+    from langgoal_baselines.analysis import main
+
+    out = tmp_path / "activity.json"
+    assert main(["activity", "--agent", "actrce-dqn", "--env", "LangGoal/KGW-Single-v0", "--frames", "4", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["frames"] == 4 and data["layers"][0]["layer"] == "convs.0"
+    assert "action scores' spread across frames" in capsys.readouterr().out

@@ -39,9 +39,9 @@ the rollout's steps (not averaged). Choices, documented in the README:
   reproduces it).
 * ``optimizer``: ``sgd``, their code's plain SGD on the shared parameters (the
   default), or ``adam`` (a shared Adam). At their learning rate Adam killed the
-  Doom net: after 600k Doom-Easy frames every conv output and every unit of the
-  FC layer was zero on every frame, so the policy could not see (README,
-  "GA-A3C"); SGD's net kept seeing.
+  Doom net: after 600k Doom-Easy frames the last conv layer and the FC layer
+  had no unit above zero on any frame, so the policy could not see (README,
+  "GA-A3C"; ``langgoal-analyze activity``); SGD's net kept seeing.
 * Actions are sampled without gradients and the rollout's loss is computed
   afterwards in one batched pass over its frames (an LSTM unrolled from the
   rollout's first state on Doom). The weights do not change during a

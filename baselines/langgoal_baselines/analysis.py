@@ -478,8 +478,8 @@ def load_analysed_agent(spec: str, env_id: str, training_seed: int) -> Any:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``langgoal-analyze embeddings --agent SPEC --env ID --out DIR [--submission FILE] ...``."""
-    parser = argparse.ArgumentParser(prog="langgoal-analyze", description="What an agent's goal encoder learned.")
+    """``langgoal-analyze embeddings --agent SPEC --env ID --out DIR [...]`` or ``langgoal-analyze activity --agent SPEC --env ID``."""
+    parser = argparse.ArgumentParser(prog="langgoal-analyze", description="What an agent's goal encoder learned; whether its net is alive.")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("embeddings", help="correlation-distance matrix, t-SNE map and their numbers",
                        description=__doc__.split("\n\n")[0])
@@ -494,12 +494,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--permutations", type=int, default=Config.permutations, help="draws per permutation test")
     p.add_argument("--seed", type=int, default=Config.seed, help="seed of the permutation tests and t-SNE")
     p.add_argument("--perplexity", type=float, help="t-SNE perplexity (default min(30, (n-1)/3))")
+    a = sub.add_parser("activity", help="dead units and whether the frames change the action scores",
+                       description="Is the net alive: active units per layer and the action scores' spread "
+                                   "across the env's first frames (langgoal_baselines.activity).")
+    a.add_argument("--agent", required=True, help="a .pt agent or checkpoint, a run folder, or a spec (actrce-dqn, module:factory)")
+    a.add_argument("--env", required=True, help="a LangGoal env id, e.g. LangGoal/Doom-Easy-v0")
+    a.add_argument("--training-seed", type=int, default=0, help="which seed's agent (a spec; default 0)")
+    a.add_argument("--frames", type=int, default=20, help="reset frames (seeds 0..N-1) to look at (default 20)")
+    a.add_argument("--out", help="also write the numbers to this JSON file")
     args = parser.parse_args(list(argv) if argv is not None else None)
 
     import langgoal_envs
 
     if args.env not in langgoal_envs.env_ids():
         parser.error(f"unknown env {args.env!r}; choose one of: {', '.join(langgoal_envs.env_ids())}")
+    if args.command == "activity":
+        from langgoal_baselines import activity
+
+        if args.frames < 2:
+            parser.error(f"--frames {args.frames}: it must be >= 2 (a spread needs two frames)")
+        return activity.run(load_analysed_agent(args.agent, args.env, args.training_seed), args.env, args.frames, args.out)
     if args.permutations < 1:
         parser.error(f"--permutations {args.permutations}: it must be >= 1")
     config = Config(args.permutations, args.seed, args.perplexity)
