@@ -24,18 +24,39 @@ def curve_points(run_dir: str | Path, max_frames: int | None = None) -> tuple[li
     return [p for p in ev if keep(p[0])], [p for p in pr if keep(p[0])]
 
 
+def _axes():
+    """A figure and axes of the run pictures' size, on the file-only backend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(figsize=(7, 4.2), dpi=110)
+
+
+def _save(fig, ax, out: str | Path, ylabel: str, title: str) -> Path:
+    """Label a frames axis, add grid, title and legend, write ``out`` and close the figure."""
+    import matplotlib.pyplot as plt
+
+    ax.set_xlabel("frames")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.set_title(title)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    out = Path(out)
+    fig.savefig(out)
+    plt.close(fig)
+    return out
+
+
 def learning_curve(run_dirs: Sequence[str | Path], out: str | Path, title: str = "", labels: Sequence[str] | None = None,
                    max_frames: int | None = None) -> Path:
     """Plot MT evaluation success (solid) and recent training success (faint) against frames for each run.
 
     ``max_frames`` cuts every run there, so runs of different lengths compare on one axis.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+    fig, ax = _axes()
     for k, run in enumerate(run_dirs):
         run = Path(run)
         label = labels[k] if labels else run.name
@@ -46,17 +67,8 @@ def learning_curve(run_dirs: Sequence[str | Path], out: str | Path, title: str =
         if pr:
             ax.plot(*zip(*pr), alpha=0.35, lw=1,
                     color=None if line is None else line.get_color(), label=f"{label} (training episodes)")
-    ax.set_xlabel("frames")
-    ax.set_ylabel("success rate")
     ax.set_ylim(-0.02, 1.02)
-    ax.grid(alpha=0.3)
-    ax.set_title(title or "learning curve")
-    ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
-    out = Path(out)
-    fig.savefig(out)
-    plt.close(fig)
-    return out
+    return _save(fig, ax, out, "success rate", title or "learning curve")
 
 
 def progress_plot(run_dirs: Sequence[str | Path], column: str, out: str | Path, title: str = "",
@@ -65,11 +77,6 @@ def progress_plot(run_dirs: Sequence[str | Path], column: str, out: str | Path, 
 
     Raises ValueError naming the columns a run has when one lacks ``column``.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     series = []
     for k, run in enumerate(run_dirs):
         rows = read_csv(Path(run) / "progress.csv")
@@ -78,17 +85,8 @@ def progress_plot(run_dirs: Sequence[str | Path], column: str, out: str | Path, 
             raise ValueError(f"{run}: progress.csv has no column {column!r}; its columns: {have}")
         points = [(int(r["frame"]), float(r[column])) for r in rows if r[column] != ""]
         series.append((labels[k] if labels else Path(run).name, points))
-    fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+    fig, ax = _axes()
     for label, points in series:
         if points:
             ax.plot(*zip(*points), lw=1.2, label=label)
-    ax.set_xlabel("frames")
-    ax.set_ylabel(column)
-    ax.grid(alpha=0.3)
-    ax.set_title(title or column)
-    ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
-    out = Path(out)
-    fig.savefig(out)
-    plt.close(fig)
-    return out
+    return _save(fig, ax, out, column, title or column)
