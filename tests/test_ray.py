@@ -224,9 +224,9 @@ def test_a3c_on_ray_trains_and_its_checkpoints_resume_locally_and_back(on_ray, t
 
     run = tmp_path / "run"
     # the command line, as a user runs it; Ray is connected already, so it joins that one
-    assert train_main(["--algo", "a3c", "--env", SINGLE, "--ray", "--workers", "2", "--frames", "2000", "--run-dir", str(run),
-                       "--eval-every", str(10**9), "--eval-episodes", "16", "--log-every", "500", "--checkpoint-every",
-                       "1000", "--no-progress", "--no-submission"]) == 0
+    assert train_main(["--algo", "a3c", "--optimizer", "adam", "--env", SINGLE, "--ray", "--workers", "2", "--frames", "2000",
+                       "--run-dir", str(run), "--eval-every", str(10**9), "--eval-episodes", "16", "--log-every", "500",
+                       "--checkpoint-every", "1000", "--no-progress", "--no-submission"]) == 0
     first = json.loads((run / "summary.json").read_text())
     on_ray_ckpt = load_checkpoint(run / "checkpoint.pt", required=("config", "counters", "model", "optimizer"))
     assert first["frames"] >= 2_000 and first["updates"] > 0 and first["workers"] == 2 and first["episodes"] > 0
