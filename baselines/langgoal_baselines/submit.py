@@ -64,12 +64,13 @@ def changed_settings(config: dict[str, Any]) -> dict[str, Any]:
 
     env_id, algo = config["env_id"], config["algo"]
     if algo == "a3c":
-        derived = asdict(a3c.Config(env_id=env_id))
+        defaults = asdict(a3c.Config(env_id=env_id))
     else:
-        base = asdict(dqn.config_for(env_id, algo=algo))
-        derived = asdict(dqn.config_for(env_id, algo=algo, train_every=config.get("train_every", base["train_every"])))
-        derived["train_every"] = base["train_every"]
-    return {k: v for k, v in config.items() if k in derived and k not in NOT_SETTINGS and v != derived[k]}
+        defaults = asdict(dqn.config_for(env_id, algo=algo))
+        # the target sync follows the schedule: the one the run's own train_every gives is its default
+        every = config.get("train_every", defaults["train_every"])
+        defaults["target_sync_frames"] = dqn.config_for(env_id, algo=algo, train_every=every).target_sync_frames
+    return {k: v for k, v in config.items() if k in defaults and k not in NOT_SETTINGS and v != defaults[k]}
 
 
 def settings_flags(changed: dict[str, Any]) -> str:
@@ -99,13 +100,15 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     runs = [Path(r) for r in run_dirs]
     configs = [json.loads((r / "config.json").read_text()) for r in runs]
     first = configs[0]
+    changed = changed_settings(first)
     for cfg in configs[1:]:
         for key in ("env_id", "algo", "encoder", "advice_fraction", "frame"):
             if cfg.get(key) != first.get(key):
                 raise ValueError(f"runs differ in {key}: {first.get(key)!r} vs {cfg.get(key)!r}; one submission holds one agent")
-        if changed_settings(cfg) != changed_settings(first):
-            raise ValueError(f"runs differ in their settings: {settings_flags(changed_settings(first)) or 'defaults'} vs "
-                             f"{settings_flags(changed_settings(cfg)) or 'defaults'}; one submission holds one agent")
+        other = changed_settings(cfg)
+        if other != changed:
+            raise ValueError(f"runs differ in their settings: {settings_flags(changed) or 'defaults'} vs "
+                             f"{settings_flags(other) or 'defaults'}; one submission holds one agent")
     pre = [pretraining(c) for c in configs]
     if any((p or {}).get("algo") != (pre[0] or {}).get("algo") for p in pre[1:]):
         raise ValueError(f"runs differ in pre-training: {pre}; one submission holds one agent")
@@ -117,7 +120,6 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     # One submission per env and agent: the env (and an advice budget under 1, and pre-training)
     # is part of the name, so entries never collide.
     partial = f", advice {budget:g}" if budget is not None and budget < 1.0 else ""
-    changed = changed_settings(first)
     for key, label in IN_NAME.items():
         if key in changed:
             partial += ", " + label.format(changed[key])
