@@ -11,7 +11,17 @@ An agent is any object with ``act(observation) -> action``. Optional:
   before its episodes. An agent that has it is *privileged*: privilege is what
   an agent is given (the env, not just observations), never its name, so
   ``evaluate_submission``, ``langgoal evaluate`` and ``langgoal leaderboard
-  verify`` mark or check it from the agent itself (:func:`binds`).
+  verify`` mark or check it from the agent itself (:func:`binds`);
+* ``act_batch(observations, starts=None) -> actions``: actions for a batch
+  (arrays stacked, ``"mission"`` a list of strings, as a Gymnasium vector env
+  gives them; ``starts`` marks the rows that begin an episode). An agent that
+  has it plays KGW envs in lockstep groups of
+  :data:`~langgoal_envs.evaluation.runner.LOCKSTEP` episodes side by side, one
+  batch per step (a batched net is many times faster so): each row's action
+  must depend only on that row's episode, and ``reset()`` is called once per
+  group, without a seed. An agent whose randomness needs each episode's agent
+  seed sets ``lockstep = False`` and is played one episode at a time
+  (:func:`plays_lockstep`).
 
 An agent spec is a registered name or ``"package.module:factory"``. A factory
 is a callable returning an agent (a class works). It is called with the
@@ -160,6 +170,11 @@ def make_agent(
     if binds(agent):
         agent.bind(env)
     return agent
+
+
+def plays_lockstep(agent: Any) -> bool:
+    """Whether the protocol plays ``agent`` in lockstep groups: it has a callable ``act_batch`` and no ``lockstep = False``."""
+    return callable(getattr(agent, "act_batch", None)) and getattr(agent, "lockstep", True) is not False
 
 
 def check_agent(agent: Any) -> None:

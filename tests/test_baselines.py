@@ -469,6 +469,38 @@ def test_entry_points_load_the_shipped_agents():
         shipped_checkpoint(SINGLE, "actrce", "pretrained")
 
 
+class OneByOne:
+    """An agent's ``act`` and ``reset`` without its ``act_batch``: the protocol plays it one episode at a time."""
+
+    def __init__(self, agent):
+        self.agent = agent
+
+    def reset(self, seed=None):
+        self.agent.reset(seed)
+
+    def act(self, obs):
+        return self.agent.act(obs)
+
+
+def test_the_shipped_agents_play_lockstep_groups_as_they_play_single_episodes():
+    """The protocol plays a greedy net in lockstep batches; its outcomes are those of one episode at a time."""
+    from langgoal_envs.evaluation import Protocol, evaluate
+    from langgoal_envs.agents import plays_lockstep
+
+    from langgoal_baselines.agent import actrce_dqn, dqn
+
+    small = Protocol(episodes_per_split={"kgw": 60, "doom": 10})
+    for factory, env_id in ((actrce_dqn, SINGLE), (dqn, "LangGoal/KGW-Compose-v0")):
+        agent = factory(env_id)
+        assert plays_lockstep(agent)
+        batched = evaluate(factory, env_id, "train,test", protocol=small, progress=False)
+        one_by_one = evaluate(OneByOne(agent), env_id, "train,test", protocol=small, progress=False)
+        assert batched == one_by_one
+    explorer = actrce_dqn(SINGLE)
+    explorer.epsilon = 0.1  # its exploration needs the per-episode agent seeds
+    assert not plays_lockstep(explorer)
+
+
 def test_shipped_agents_are_per_training_seed():
     """The protocol passes each training seed to the factory: a two-seed entry gets each seed's own agent."""
     from langgoal_baselines.agent import actrce_dqn

@@ -160,3 +160,64 @@ def test_ready_agent_object():
 
     by_object = evaluate(KGWExpert(), "LangGoal/KGW-Compose-v0", "test", protocol=SMALL, progress=False)
     assert by_object == evaluate("oracle", "LangGoal/KGW-Compose-v0", "test", protocol=SMALL, progress=False)
+
+
+class Batched:
+    """A deterministic batched agent: each row's action is a function of that row's observation.
+
+    Records every ``act_batch`` call (rows, starts) and every ``reset`` seed. ``lockstep`` is the
+    protocol's opt-out attribute; ``width`` makes it return that many actions (a broken agent).
+    """
+
+    calls: list = []
+
+    def __init__(self, action_space, lockstep=True, width=None):
+        self.n, self.lockstep, self.width = int(action_space.n), lockstep, width
+
+    def reset(self, seed=None):
+        Batched.calls.append(("reset", seed))
+
+    def act(self, obs):
+        return int(obs["image"].astype(int).sum() * 7 + len(obs["mission"])) % self.n
+
+    def act_batch(self, obs, starts=None):
+        Batched.calls.append(("batch", len(obs["mission"]), obs["image"].shape, list(starts)))
+        rows = [self.act({"image": obs["image"][i], "mission": obs["mission"][i]}) for i in range(len(obs["mission"]))]
+        return rows[: self.width] if self.width is not None else rows
+
+
+MANY = Protocol(episodes_per_split={"kgw": 130, "doom": 6})
+
+
+def test_a_batched_agent_plays_kgw_in_lockstep_groups_with_the_per_episode_outcomes():
+    from langgoal_envs.evaluation.runner import LOCKSTEP
+
+    env_id = "LangGoal/KGW-Compose-v0"
+    Batched.calls = []
+    per_episode = evaluate(Batched, env_id, "train", agent_kwargs={"lockstep": False}, protocol=MANY, progress=False)
+    assert not [c for c in Batched.calls if c[0] == "batch"]  # lockstep=False: act, one episode at a time
+    assert [c[1] for c in Batched.calls] == list(MANY.agent_seeds(env_id, "train"))
+    Batched.calls = []
+    batched = evaluate(Batched, env_id, "train", protocol=MANY, progress=False)
+    assert batched == per_episode
+    batches = [c for c in Batched.calls if c[0] == "batch"]
+    # every call holds exactly LOCKSTEP rows, short groups padded: 130 episodes are 3 groups, one reset each
+    assert {c[1] for c in batches} == {LOCKSTEP} and batches[0][2] == (LOCKSTEP, 9, 9, 7)
+    assert [c for c in Batched.calls if c[0] == "reset"] == [("reset", None)] * 3
+    assert sum(all(c[3]) for c in batches) == 3 and all(all(c[3]) or not any(c[3]) for c in batches)
+
+
+def test_lockstep_outcomes_do_not_depend_on_chunks_or_workers():
+    from langgoal_envs.evaluation.runner import play_chunk
+
+    env_id = "LangGoal/KGW-Single-v0"
+    serial = evaluate(Batched, env_id, "test", protocol=MANY, progress=False)[env_id]["test"]
+    assert evaluate(Batched, env_id, "test", protocol=MANY, workers=2, progress=False)[env_id]["test"] == serial
+    # a chunk that cuts a lockstep group (episodes 30-69) plays those episodes as the whole split did
+    _, _, start, rows, _ = play_chunk(Batched, None, None, env_id, "test", 30, 70, MANY)
+    assert (start, rows) == (30, serial[30:70])
+
+
+def test_a_batched_agent_with_the_wrong_number_of_actions_is_named():
+    with pytest.raises(ValueError, match="act_batch returned 3 actions for a batch of 50 observations"):
+        evaluate(Batched, "LangGoal/KGW-Single-v0", "train", agent_kwargs={"width": 3}, protocol=SMALL, progress=False)

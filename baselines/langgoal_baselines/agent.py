@@ -123,11 +123,19 @@ class QAgent:
         self._rng = np.random.default_rng(0)
         self._state = None
         self._goals: dict[str, GoalEncoding] = {}
+        self._batch_goals: tuple[tuple[str, ...], GoalEncoding] | None = None
+
+    @property
+    def lockstep(self) -> bool:
+        """Whether the protocol may play this agent in lockstep batches: only greedy (exploration draws
+        from one generator that the per-episode agent seeds reseed; a batch has no such seed)."""
+        return self.epsilon == 0.0
 
     def reset(self, seed: int | None = None) -> None:
         """Start an episode: forget the recurrent state and the cached goal encodings; reseed the exploration."""
         self._state = None
         self._goals = {}
+        self._batch_goals = None
         if seed is not None:
             self._rng = np.random.default_rng(seed)
 
@@ -168,7 +176,10 @@ class QAgent:
         """
         if starts is not None and getattr(self.net, "recurrent", False):
             self._state = self.net.reset_state(self._state, torch.as_tensor(np.asarray(starts, dtype=bool)))
-        return self._greedy(obs, self.encode(obs["mission"]))
+        missions = tuple(obs["mission"])
+        if self._batch_goals is None or self._batch_goals[0] != missions:  # a lockstep group keeps its missions
+            self._batch_goals = (missions, self.encode(missions))
+        return self._greedy(obs, self._batch_goals[1])
 
     def _greedy(self, obs: Mapping[str, Any], goal: GoalEncoding) -> np.ndarray:
         image, history = obs_tensors(obs)

@@ -15,6 +15,16 @@ With ``workers > 1`` the agent must be a spec string or a picklable factory,
 and each worker computes on one thread (OpenMP, MKL, OpenBLAS and torch set
 to 1), so ``workers`` is the number of cores an evaluation uses.
 
+An agent with ``act_batch`` (see :mod:`langgoal_envs.agents`) plays KGW episodes
+side by side: the episodes of a split are cut into lockstep groups of
+:data:`LOCKSTEP`, aligned on the episode index, each group played as one
+batch of exactly that many rows with episode ``i`` always in row
+``i % LOCKSTEP`` (rows without an episode repeat a played one and are ignored).
+A batched net's rows then see the same batch shape and position however the
+split is chunked or spread over workers, so the outcomes stay those of a
+single-process run. It is the protocol's one batched schedule, not an option:
+a verification plays the agent the way its submission was played.
+
 ``workers`` may also be a backend that runs the same chunks elsewhere: an
 object with a ``chunk`` size (episodes per work unit) and ``map_chunks``,
 such as :class:`langgoal_envs.evaluation.ray_backend.RayCluster` (Ray tasks
@@ -36,12 +46,16 @@ from pathlib import Path
 from typing import Any, Protocol as TypingProtocol, runtime_checkable
 
 import gymnasium as gym
+import numpy as np
 
-from langgoal_envs.agents import as_action, binds, make_agent, reset_agent
+from langgoal_envs.agents import as_action, binds, make_agent, plays_lockstep, reset_agent
 from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, ProtocolEpisode, env_facts, family, split_list, suite
 
 #: Episodes per work unit of a parallel evaluation.
 CHUNK = 100
+#: Episodes a batched agent (``act_batch``) plays side by side on a KGW env (a lockstep group). A batch-1
+#: Q-net step was 1.2 ms of which 80% conv calls' overhead; 50 rows cost little more than one.
+LOCKSTEP = 50
 #: Outcomes: ``{env_id: {split: [episode row, ...]}}``; a row is
 #: ``{"seed", "instruction", "success", "length", "return"}``.
 Outcomes = dict[str, dict[str, list[dict[str, Any]]]]
@@ -157,15 +171,80 @@ def one_compute_thread() -> Iterator[Callable[[], None]]:
 
 
 def _play_split(bot: Any, env: gym.Env, env_id: str, split: str, protocol: Protocol, start: int = 0,
-                stop: int | None = None, bar: Any = None) -> list[dict[str, Any]]:
-    """Episodes ``start:stop`` of one split, each with its agent seed."""
+                stop: int | None = None, bar: Any = None, side_envs: list[gym.Env] | None = None) -> list[dict[str, Any]]:
+    """Episodes ``start:stop`` of one split, each with its agent seed; in lockstep groups for a batched agent on KGW.
+
+    ``side_envs`` holds the lockstep group's envs (made on first use, kept for the next split; the caller closes them).
+    """
     steps = env_facts(env_id).max_steps
+    episodes = protocol.episodes(env_id, split)
+    stop = len(episodes) if stop is None else min(stop, len(episodes))
     rows = []
-    for ep, agent_seed in zip(protocol.episodes(env_id, split)[start:stop], protocol.agent_seeds(env_id, split)[start:stop]):
+    if plays_lockstep(bot) and family(env_id) == "kgw":
+        # Doom stays per episode: a group would hold LOCKSTEP engine instances, and its step is the engine's cost.
+        side_envs = [] if side_envs is None else side_envs
+        while len(side_envs) < LOCKSTEP:
+            side_envs.append(gym.make(env_id))
+        for group in range(start // LOCKSTEP, -(-stop // LOCKSTEP)):
+            first, last = max(start, group * LOCKSTEP), min(stop, (group + 1) * LOCKSTEP)
+            rows.extend(play_lockstep(bot, side_envs, episodes[first:last], first % LOCKSTEP, steps))
+            if bar is not None:
+                bar.update(last - first)
+        return rows
+    for ep, agent_seed in zip(episodes[start:stop], protocol.agent_seeds(env_id, split)[start:stop]):
         rows.append(run_episode(bot, env, ep, steps, agent_seed))
         if bar is not None:
             bar.update(1)
     return rows
+
+
+def stack_observations(observations: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Observations as one batch, as a Gymnasium vector env gives them: arrays stacked, ``mission`` a list of strings."""
+    return {k: ([o[k] for o in observations] if k == "mission" else np.stack([np.asarray(o[k]) for o in observations]))
+            for k in observations[0]}
+
+
+def play_lockstep(agent: Any, envs: Sequence[gym.Env], episodes: Sequence[ProtocolEpisode], row: int,
+                  max_steps: int) -> list[dict[str, Any]]:
+    """Play ``episodes`` side by side with ``agent.act_batch``, episode ``j`` in row ``row + j`` of a ``len(envs)``-row batch.
+
+    Every call has ``len(envs)`` rows: rows without an episode, and those of episodes that
+    have ended, repeat an observation already played and their actions are ignored, so
+    each episode's rows sit at one position of one batch shape from its first step to its
+    last. ``starts`` marks the first step. The agent's ``reset()`` is called once, unseeded
+    (its rows must not depend on one another). Returns the episodes' rows, as
+    :func:`run_episode` does.
+    """
+    width = len(envs)
+    if row < 0 or row + len(episodes) > width:
+        raise ValueError(f"{len(episodes)} episodes from row {row} do not fit a lockstep batch of {width}")
+    reset_agent(agent, None)
+    rows = list(range(row, row + len(episodes)))
+    obs: list[Any] = [None] * width
+    for r, ep in zip(rows, episodes):
+        obs[r], _ = envs[r].reset(seed=ep.seed, options={"mission": ep.instruction})
+    for r in range(width):
+        if obs[r] is None:
+            obs[r] = obs[rows[0]]
+    length, total, success = [0] * width, [0.0] * width, [False] * width
+    playing = set(rows)
+    starts = np.ones(width, dtype=bool)
+    while playing:
+        actions = agent.act_batch(stack_observations(obs), starts=starts)
+        if len(actions) != width:
+            raise ValueError(f"act_batch returned {len(actions)} actions for a batch of {width} observations")
+        starts = np.zeros(width, dtype=bool)
+        for r in sorted(playing):
+            obs[r], reward, terminated, truncated, info = envs[r].step(as_action(actions[r]))
+            length[r] += 1
+            total[r] += float(reward)
+            if terminated or truncated:
+                success[r] = bool(info["success"])
+                playing.discard(r)
+            elif length[r] > max_steps:
+                raise RuntimeError(f"episode {episodes[r - row]} ran past the env's step limit {max_steps} without ending")
+    return [{"seed": ep.seed, "instruction": ep.instruction, "success": success[r], "length": length[r], "return": total[r]}
+            for r, ep in zip(rows, episodes)]
 
 
 def play_chunk(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed: int | None, env_id: str, split: str,
@@ -178,11 +257,13 @@ def play_chunk(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed
     import langgoal_envs  # noqa: F401  (registers the envs in a spawned worker)
 
     env = gym.make(env_id)
+    side_envs: list[gym.Env] = []
     try:
         bot = make_agent(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
-        rows = _play_split(bot, env, env_id, split, protocol, start, stop)
+        rows = _play_split(bot, env, env_id, split, protocol, start, stop, side_envs=side_envs)
     finally:
-        env.close()
+        for e in [env, *side_envs]:
+            e.close()
     return env_id, split, start, rows, binds(bot)
 
 
@@ -311,14 +392,16 @@ def run_protocol(
                 for env_id in env_ids:
                     bar.set_postfix_str(env_id.split("/")[-1])  # shown at once: one env change per env
                     e = gym.make(env_id)
+                    side_envs: list[gym.Env] = []
                     try:
                         bot = make_agent(agent, e, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
                         limit()
                         privileged |= binds(bot)
                         for s in split_names:
-                            pieces[(env_id, s, 0)] = _play_split(bot, e, env_id, s, protocol, bar=bar)
+                            pieces[(env_id, s, 0)] = _play_split(bot, e, env_id, s, protocol, bar=bar, side_envs=side_envs)
                     finally:
-                        e.close()
+                        for env_made in [e, *side_envs]:
+                            env_made.close()
         else:
             calls = [(agent, agent_kwargs, training_seed, *u, protocol) for u in units]
             results = backend.map_chunks(calls) if backend is not None else _local_chunks(calls, workers)
