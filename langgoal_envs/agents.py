@@ -20,8 +20,8 @@ An agent is any object with ``act(observation) -> action``. Optional:
   batch per step (a batched net is many times faster so): each row's action
   must depend only on that row's episode, and ``reset()`` is called once per
   group, without a seed. An agent whose randomness needs each episode's agent
-  seed sets ``lockstep = False`` and is played one episode at a time
-  (:func:`plays_lockstep`).
+  seed sets ``lockstep = False`` and is played one episode at a time, as is
+  an agent with ``bind`` (:func:`plays_lockstep`).
 
 An agent spec is a registered name or ``"package.module:factory"``. A factory
 is a callable returning an agent (a class works). It is called with the
@@ -173,8 +173,10 @@ def make_agent(
 
 
 def plays_lockstep(agent: Any) -> bool:
-    """Whether the protocol plays ``agent`` in lockstep groups: it has a callable ``act_batch`` and no ``lockstep = False``."""
-    return callable(getattr(agent, "act_batch", None)) and getattr(agent, "lockstep", True) is not False
+    """Whether the protocol plays ``agent`` in lockstep groups: a callable ``act_batch``, no ``lockstep = False``,
+    and no ``bind`` (a privileged agent reads the one env it was given, so it plays that env's episodes)."""
+    return (callable(getattr(agent, "act_batch", None)) and getattr(agent, "lockstep", True) is not False
+            and not binds(agent))
 
 
 def check_agent(agent: Any) -> None:

@@ -221,3 +221,21 @@ def test_lockstep_outcomes_do_not_depend_on_chunks_or_workers():
 def test_a_batched_agent_with_the_wrong_number_of_actions_is_named():
     with pytest.raises(ValueError, match="act_batch returned 3 actions for a batch of 50 observations"):
         evaluate(Batched, "LangGoal/KGW-Single-v0", "train", agent_kwargs={"width": 3}, protocol=SMALL, progress=False)
+
+
+class BoundBatched(Batched):
+    """A batched agent that takes the env: it reads the env it was given, so it plays that env's episodes."""
+
+    def bind(self, env):
+        self.env = env
+
+    def act(self, obs):
+        assert self.env.unwrapped._mission == obs["mission"], "playing an episode on an env it was not given"
+        return super().act(obs)
+
+
+def test_a_binding_agent_with_act_batch_plays_one_episode_at_a_time():
+    Batched.calls = []
+    rows = evaluate(BoundBatched, "LangGoal/KGW-Single-v0", "train", protocol=SMALL, progress=False)
+    assert len(rows["LangGoal/KGW-Single-v0"]["train"]) == 12
+    assert not [c for c in Batched.calls if c[0] == "batch"]

@@ -218,6 +218,8 @@ def play_lockstep(agent: Any, envs: Sequence[gym.Env], episodes: Sequence[Protoc
     width = len(envs)
     if row < 0 or row + len(episodes) > width:
         raise ValueError(f"{len(episodes)} episodes from row {row} do not fit a lockstep batch of {width}")
+    if not episodes:
+        return []
     reset_agent(agent, None)
     rows = list(range(row, row + len(episodes)))
     obs: list[Any] = [None] * width
@@ -231,8 +233,9 @@ def play_lockstep(agent: Any, envs: Sequence[gym.Env], episodes: Sequence[Protoc
     starts = np.ones(width, dtype=bool)
     while playing:
         actions = agent.act_batch(stack_observations(obs), starts=starts)
-        if len(actions) != width:
-            raise ValueError(f"act_batch returned {len(actions)} actions for a batch of {width} observations")
+        if not hasattr(actions, "__len__") or len(actions) != width:
+            got = f"{len(actions)} actions" if hasattr(actions, "__len__") else f"a {type(actions).__name__}"
+            raise ValueError(f"act_batch returned {got} for a batch of {width} observations; it must return one action per row")
         starts = np.zeros(width, dtype=bool)
         for r in sorted(playing):
             obs[r], reward, terminated, truncated, info = envs[r].step(as_action(actions[r]))
