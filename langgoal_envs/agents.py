@@ -173,10 +173,9 @@ def make_agent(
 
 
 def plays_lockstep(agent: Any) -> bool:
-    """Whether the protocol plays ``agent`` in lockstep groups: a callable ``act_batch``, no ``lockstep = False``,
+    """Whether the protocol plays ``agent`` in lockstep groups: a callable ``act_batch``, no false ``lockstep``,
     and no ``bind`` (a privileged agent reads the one env it was given, so it plays that env's episodes)."""
-    return (callable(getattr(agent, "act_batch", None)) and getattr(agent, "lockstep", True) is not False
-            and not binds(agent))
+    return callable(getattr(agent, "act_batch", None)) and bool(getattr(agent, "lockstep", True)) and not binds(agent)
 
 
 def check_agent(agent: Any) -> None:
