@@ -260,14 +260,13 @@ def test_a3c_entry_point_is_registered_and_names_what_is_shipped():
     from langgoal_baselines.agent import shipped_checkpoint
 
     assert "a3c" in {ep.name for ep in entry_points(group="langgoal.agents")}
-    try:
-        shipped = shipped_checkpoint(SINGLE, "a3c")
-    except FileNotFoundError as e:  # until an A3C checkpoint ships, the entry point says which ones do
-        with pytest.raises(FileNotFoundError, match="no shipped a3c/gru checkpoint for 'LangGoal/KGW-Single-v0'"):
-            a3c_entry(SINGLE)
-        assert "shipped:" in str(e)
-    else:
-        assert a3c_entry(SINGLE).metadata["algo"] == "a3c" and shipped.exists()
+    shipped = shipped_checkpoint(SINGLE, "a3c", seed=1)  # the two-seed KGW-Single entry's second agent
+    agent = a3c_entry(SINGLE, training_seed=1)
+    assert (agent.metadata["algo"], agent.metadata["seed"], agent.net.head.__class__.__name__) == ("a3c", 1, "ActorCritic")
+    assert shipped.exists()
+    # an env without an A3C checkpoint: the error names the files that are shipped
+    with pytest.raises(FileNotFoundError, match=r"no shipped a3c/gru checkpoint for 'LangGoal/KGW-Compose-v0'.*shipped: \["):
+        a3c_entry("LangGoal/KGW-Compose-v0")
 
 
 @pytest.mark.parametrize("optimizer", ["adam", "sgd"])

@@ -331,6 +331,29 @@ def test_a_stopped_engine_is_a_clear_error_within_its_deadline():
         env.close()
 
 
+def test_the_engine_deadline_does_not_count_the_time_the_process_was_suspended(tmp_path):
+    """A run suspended (SIGSTOP, Ctrl-Z) mid-call and continued goes on; a late engine is still killed after."""
+    from langgoal_envs.doom.game import PID_FILE, _Watchdog
+
+    engine = subprocess.Popen(["sleep", "60"])  # stands in for the engine process the watchdog guards
+    (tmp_path / PID_FILE).write_text(str(engine.pid))
+    watchdog = _Watchdog(str(tmp_path), timeout_s=2.0)
+    try:
+        watchdog.busy = (watchdog.clock() + watchdog.timeout_s, "stepping")
+        # suspend this whole process for 7 s (past the 2 s deadline); a helper outside it continues it
+        subprocess.Popen(["sh", "-c", f"sleep 7; kill -CONT {os.getpid()}"], start_new_session=True)
+        os.kill(os.getpid(), signal.SIGSTOP)
+        time.sleep(1.0)  # the watchdog has looked since (every 0.2 s)
+        assert engine.poll() is None and watchdog.expired is None, "the suspended time was counted against the engine"
+        assert watchdog.away_s >= 5.0
+        time.sleep(2.5)  # now the call really is late on the awake clock
+        assert engine.wait(timeout=5) == -signal.SIGKILL and watchdog.expired == "stepping"
+    finally:
+        watchdog.stop()
+        engine.kill()
+        engine.wait()
+
+
 def test_agent_pose_of_a_killed_engine_is_an_error_not_stale_values():
     env = gym.make("LangGoal/Doom-Easy-v0")
     env.reset(seed=0)

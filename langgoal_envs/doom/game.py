@@ -189,13 +189,22 @@ class _Watchdog:
 
     Shared by the engine and its watchdog thread, which holds no reference to
     the engine itself (so the engine can still be garbage-collected). A call
-    sets ``busy`` to (deadline, what it does) and clears it when done; the
-    thread looks every ``timeout_s / 10`` seconds (at most 1 s).
+    sets ``busy`` to (deadline on :meth:`clock`, what it does) and clears it when
+    done; the thread looks every ``timeout_s / 10`` seconds (at most 1 s).
+
+    Deadlines run on an awake clock: a look that comes :data:`SUSPENDED_S` or more
+    late means this process was suspended (``SIGSTOP``, Ctrl-Z, a host's pause),
+    and the engine, a child in its process group, with it; that time is not counted.
+    A training run stopped for an hour and continued was killed here before.
     """
+
+    #: A look this much later than its interval means the process was away, not the engine late.
+    SUSPENDED_S = 5.0
 
     def __init__(self, tmpdir: str, timeout_s: float) -> None:
         self.tmpdir, self.timeout_s = tmpdir, timeout_s
         self.busy: tuple[float, str] | None = None
+        self.away_s = 0.0  # suspended time not counted by clock(); written by the watchdog thread only
         self.expired: str | None = None  # what the engine was doing when it was killed for being late
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="langgoal-doom-watchdog", daemon=True)
@@ -221,11 +230,21 @@ class _Watchdog:
             return False
         return state not in ("Z", "X")
 
+    def clock(self) -> float:
+        """Seconds on the awake clock: ``time.monotonic()`` less the time this process was suspended."""
+        return time.monotonic() - self.away_s
+
     def _run(self) -> None:
         interval = min(1.0, self.timeout_s / 10)
+        last = time.monotonic()
         while not self._stop.wait(interval):
+            now = time.monotonic()
+            late = now - last - interval
+            last = now
+            if late >= self.SUSPENDED_S:
+                self.away_s += late
             busy = self.busy
-            if busy is not None and time.monotonic() > busy[0]:
+            if busy is not None and self.clock() > busy[0]:
                 pid = self.pid()
                 if pid is not None:
                     self.expired = busy[1]
@@ -238,7 +257,7 @@ class _Watchdog:
 
 
 def _close(game: "vzd.DoomGame", tmpdir: str, watchdog: _Watchdog) -> None:
-    watchdog.busy = (time.monotonic() + watchdog.timeout_s, "closing")
+    watchdog.busy = (watchdog.clock() + watchdog.timeout_s, "closing")
     try:
         game.close()
     finally:
@@ -323,7 +342,7 @@ class DoomEngine:
     @contextlib.contextmanager
     def _deadline(self, doing: str):
         """Run a call into the engine under the watchdog's deadline."""
-        self._watchdog.busy = (time.monotonic() + self.timeout_s, doing)
+        self._watchdog.busy = (self._watchdog.clock() + self.timeout_s, doing)
         try:
             yield
         finally:
