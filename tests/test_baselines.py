@@ -317,7 +317,7 @@ def test_gru_reads_unseen_instructions_and_synonyms():
 
 
 def test_act_encodes_the_mission_once_per_episode_with_unchanged_actions():
-    from langgoal_baselines.agent import actrce_dqn, batch_of_one
+    from langgoal_baselines.agent import actrce_dqn, batch_of_one, q_values
 
     agent = actrce_dqn(COMPOSE)
     calls = []
@@ -329,12 +329,22 @@ def test_act_encodes_the_mission_once_per_episode_with_unchanged_actions():
         obs, _ = env.reset(seed=episode)
         done = False
         while not done:
-            expected = int(agent.act_batch(batch_of_one(obs))[0])  # encodes afresh
+            with torch.no_grad():
+                expected = int(q_values(agent.net, agent.table, batch_of_one(obs)).argmax(1)[0])  # encodes afresh
             assert agent.act(obs) == expected
             obs, _, terminated, truncated, _ = env.step(expected)
             steps, done = steps + 1, terminated or truncated
-        # one fresh encoding per act_batch call, one cached encoding per episode for act
+        # one fresh encoding per q_values call, one cached encoding per episode for act
         assert len(calls) == steps + episode + 1
+    # act_batch keeps its encoding while the batch's missions stay the same (a lockstep group's)
+    before = len(calls)
+    batch = batch_of_one(obs)
+    first = agent.act_batch(batch)
+    assert np.array_equal(agent.act_batch(batch), first) and len(calls) == before + 1
+    agent.act_batch({**batch, "mission": ["Reach red goal"]})
+    assert len(calls) == before + 2
+
+
 def test_pretrained_encoder_loads_offline_and_caches():
     assert os.environ.get("HF_HUB_OFFLINE") == "1"
     table = InstructionTable(kgw_language("single"))
