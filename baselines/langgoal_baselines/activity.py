@@ -30,6 +30,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from langgoal_envs.evaluation.runner import stack_observations
+
 from langgoal_baselines.agent import obs_tensors, played_obs
 from langgoal_baselines.networks import action_scores
 
@@ -45,7 +47,7 @@ def first_frames(env_id: str, frames: int) -> dict[str, Any]:
         obs = [env.reset(seed=s)[0] for s in range(frames)]
     finally:
         env.close()
-    return {k: ([o[k] for o in obs] if k == "mission" else np.stack([o[k] for o in obs])) for k in obs[0]}
+    return stack_observations(obs)
 
 
 def activity(agent: Any, env_id: str, frames: int = 20) -> dict[str, Any]:

@@ -118,7 +118,12 @@ def run_episode(agent: Any, env: gym.Env, episode: ProtocolEpisode, max_steps: i
             break
         if length > max_steps:
             raise RuntimeError(f"episode {episode} ran past the env's step limit {max_steps} without ending")
-    return {"seed": episode.seed, "instruction": episode.instruction, "success": bool(info["success"]), "length": length, "return": total}
+    return outcome_row(episode, bool(info["success"]), length, total)
+
+
+def outcome_row(episode: ProtocolEpisode, success: bool, length: int, total: float) -> dict[str, Any]:
+    """One played episode as submissions store it."""
+    return {"seed": episode.seed, "instruction": episode.instruction, "success": success, "length": length, "return": total}
 
 
 #: Thread-count settings of the numeric libraries an agent may use (OpenMP, MKL, OpenBLAS).
@@ -246,8 +251,7 @@ def play_lockstep(agent: Any, envs: Sequence[gym.Env], episodes: Sequence[Protoc
                 playing.discard(r)
             elif length[r] > max_steps:
                 raise RuntimeError(f"episode {episodes[r - row]} ran past the env's step limit {max_steps} without ending")
-    return [{"seed": ep.seed, "instruction": ep.instruction, "success": success[r], "length": length[r], "return": total[r]}
-            for r, ep in zip(rows, episodes)]
+    return [outcome_row(ep, success[r], length[r], total[r]) for r, ep in zip(rows, episodes)]
 
 
 def play_chunk(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed: int | None, env_id: str, split: str,
