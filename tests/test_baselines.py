@@ -560,6 +560,13 @@ def test_runs_end_in_valid_submissions_and_onehot_reports_unsupported_splits(act
     (other / "config.json").write_text(json.dumps({**config, "seed": 1, "train_every": 4}))
     with pytest.raises(ValueError, match="differ in their settings: --buffer-size 20000.* vs .*--train-every 4"):
         submit_runs([run, other], tmp_path / "mixed.json", protocol=small)
+    # seeds stopped at different frames: training_frames is the shortest's and the description gives each seed's
+    (other / "config.json").write_text(json.dumps({**config, "seed": 1}))
+    (other / "summary.json").write_text(json.dumps({**summary, "frames": summary["frames"] + 1000}))
+    meta = load(submit_runs([run, other], tmp_path / "two.json", protocol=small)["path"])["metadata"]
+    assert meta["training_frames"] == summary["frames"] and meta["training_seeds"] == [0, 1]
+    assert f"actrce/gru, {summary['frames']:,} / {summary['frames'] + 1000:,} frames (training seeds 0 / 1)," in meta["description"]
+    (other / "config.json").write_text(json.dumps({**config, "seed": 1, "train_every": 4}))
     # and the update schedule is part of the entry's name, so the two never share one
     assert load(submit_runs([other], tmp_path / "every4.json", protocol=small)["path"])["metadata"]["agent"] == \
         "ACTRCE-DQN (gru, KGW-Single-v0, update every 4)"

@@ -114,7 +114,11 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
         raise ValueError(f"runs differ in pre-training: {pre}; one submission holds one agent")
     seeds = [int(c["seed"]) for c in configs]
     summaries = [json.loads((r / "summary.json").read_text()) for r in runs]
-    frames = min(s["frames"] for s in summaries)
+    frames = min(s["frames"] for s in summaries)  # the shortest seed's: an entry never claims frames a seed lacks
+    counts = [int(s["frames"]) for s in summaries]
+    # seeds stopped at different frames say so, so the longer seeds' outcomes are not read as the shortest's
+    trained = (f"{frames:,} frames" if len(set(counts)) == 1 else
+               f"{' / '.join(f'{n:,}' for n in counts)} frames (training seeds {' / '.join(map(str, seeds))})")
     env_id, algo, encoder = first["env_id"], first["algo"], first["encoder"]
     budget = None if algo in NO_ADVICE else float(first["advice_fraction"])
     # One submission per env and agent: the env (and an advice budget under 1, and pre-training)
@@ -131,7 +135,7 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     pre_frames = min(p["frames"] for p in pre) if pre[0] else 0  # like the runs' frames: the shortest seed's
     meta = {
         "agent": name,
-        "description": f"langgoal_baselines {algo}/{encoder}, {frames:,} frames, langgoal-train defaults"
+        "description": f"langgoal_baselines {algo}/{encoder}, {trained}, langgoal-train defaults"
                        + (f" but {settings_flags(changed)}" if changed else "")
                        + (f", {first['workers']} workers" if algo == "a3c" else "")
                        + (f", frames shrunk to {first['frame']} in the agent" if first.get("frame") else "")
