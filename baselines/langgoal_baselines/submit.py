@@ -114,8 +114,8 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
         raise ValueError(f"runs differ in pre-training: {pre}; one submission holds one agent")
     seeds = [int(c["seed"]) for c in configs]
     summaries = [json.loads((r / "summary.json").read_text()) for r in runs]
-    frames = min(s["frames"] for s in summaries)  # the shortest seed's: an entry never claims frames a seed lacks
     counts = [int(s["frames"]) for s in summaries]
+    frames = min(counts)  # the shortest seed's: an entry never claims frames a seed lacks
     # seeds stopped at different frames say so, so the longer seeds' outcomes are not read as the shortest's
     trained = (f"{frames:,} frames" if len(set(counts)) == 1 else
                f"{' / '.join(f'{n:,}' for n in counts)} frames (training seeds {' / '.join(map(str, seeds))})")
