@@ -15,8 +15,8 @@ import pytest
 import torch
 
 import langgoal_envs  # noqa: F401
-from langgoal_baselines import cli, dqn
-from langgoal_baselines.agent import load_agent
+from langgoal_baselines import a3c, cli, dqn
+from langgoal_baselines.agent import DOOM_FRAME, load_agent
 from langgoal_baselines.buffer import unpacked
 from langgoal_baselines.checkpoints import load_checkpoint
 from langgoal_envs.evaluation.protocol import Protocol
@@ -35,6 +35,20 @@ def test_doom_preset_is_appendix_e_s(env_id, buffer_size, train_every):
     assert (cfg.learning_rate, cfg.gamma, cfg.eps_start, cfg.eps_end, cfg.eps_frames) == (1e-4, 0.99, 1.0, 0.01, 10_000)
     assert (cfg.learning_starts, cfg.num_envs, cfg.batch_size, cfg.sequence_length) == (1_000, 16, 1, 32)
     assert cfg.target_sync_frames == 500 * train_every  # 500 updates
+
+
+@pytest.mark.parametrize("algo", ["actrce", "a3c"])
+def test_doom_agents_shrink_frames_to_the_measured_size_unless_told(algo):
+    def cfg(*flags):
+        args = cli.parser(algo).parse_args(["--algo", algo, *flags])
+        if algo == "a3c":
+            return a3c.Config(env_id=args.env, frame=args.frame)
+        return cli.dqn_config(args)
+
+    assert DOOM_FRAME == "84x150" and cfg("--env", EASY).frame == DOOM_FRAME and cfg("--env", HARD).frame == DOOM_FRAME
+    assert cfg("--env", EASY, "--frame", "").frame == ""  # the full frame, asked for
+    assert cfg("--env", EASY, "--frame", "60x108").frame == "60x108"
+    assert cfg("--env", "LangGoal/KGW-Single-v0").frame == ""  # a grid is not shrunk
 
 
 def test_kgw_keeps_the_config_defaults():

@@ -77,7 +77,7 @@ from torch.nn import functional as F
 
 import langgoal_envs  # noqa: F401  (registers the envs)
 
-from langgoal_baselines.agent import (QAgent, batch_of_one, build_network, env_facts, float_weights, obs_tensors, played_obs,
+from langgoal_baselines.agent import (QAgent, batch_of_one, build_network, default_frame, env_facts, float_weights, obs_tensors, played_obs,
                                       save_agent)
 from langgoal_baselines.networks import PolicyValue
 from langgoal_baselines.run import Run
@@ -103,7 +103,7 @@ class Config:
     entropy_coef: float = 0.01
     value_coef: float = 0.5  # on the summed squared error; their code's effective weight is 0.25
     grad_clip: float = 40.0  # gradient-norm clip
-    frame: str = ""  # Doom: "HxW" the agent shrinks frames to in its forward pass (e.g. "84x150"); "" = the full frame
+    frame: str | None = None  # "HxW" a Doom agent shrinks frames to in its forward pass; "" = the full frame; None = DOOM_FRAME on Doom
     eval_every: int = 100_000  # frames between MT evaluations
     eval_episodes: int = 240
     log_every: int = 10_000
@@ -129,6 +129,8 @@ class Config:
         for name in ("entropy_coef", "value_coef"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name}={getattr(self, name)!r}; it must be >= 0")
+        if self.frame is None:  # not given: the env family's default (resolved here, so config.json records it)
+            self.frame = default_frame(self.env_id)
         parse_frame(self.frame)
 
 

@@ -16,7 +16,8 @@ machine's float32 peak, a 2048x2048 matmul on the same threads timed in the
 same run. DQN runs take
 the env's preset (:func:`langgoal_baselines.dqn.config_for`: on ViZDoom one
 update every 4 frames on easy, 16 on hard, each on a run of 32 consecutive
-frames); ``--train-every`` and ``--frame`` override it.
+frames, frames shrunk to ``agent.DOOM_FRAME``); ``--train-every`` and
+``--frame`` override it (``--frame ''`` for the full frame).
 
 ``--algo a3c``: the env alone is one single env per worker process (random
 actions, all workers at once), the loop without learning is
@@ -221,8 +222,9 @@ def main_a3c(args: argparse.Namespace) -> int:
     """The ``--algo a3c`` bench (see the module docstring)."""
     base = dict(env_id=args.env, total_frames=args.frames, workers=args.workers, frame=args.frame, eval_every=10**12,
                 eval_episodes=min(16, a3c.Config.eval_episodes), checkpoint_every=10**12, log_every=max(1, args.frames // 10))
+    frame = a3c.Config(**base).frame  # resolved: the env's default where --frame is not given
     print(f"{args.env}, A3C, {args.frames} frames, {args.workers} workers (one thread each), rollout {a3c.Config.rollout}"
-          + (f", frames shrunk to {args.frame}" if args.frame else ""))
+          + (f", frames shrunk to {frame}" if frame else ""))
     print(f"env alone, one per worker (random actions): {envs_alone(args.env, args.frames, args.workers):>10,.0f} frames/s")
     print("                                    steady frames/s  (whole run, start-up included)")
     for name, learn in (("loop without learning:", False), ("full A3C training loop:", True)):
@@ -245,17 +247,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--teacher-k", type=int, default=Config.teacher_k, help="advice per teacher and episode (0 = every description)")
     p.add_argument("--algo", default="actrce", choices=("actrce", "a3c"), help="which training loop")
     p.add_argument("--workers", type=int, default=a3c.Config().workers, help="A3C worker processes (default: the CPU count)")
-    p.add_argument("--frame", default="", help="Doom: HxW frames shrunk to in the agent (default: full)")
+    p.add_argument("--frame", default=None, help="Doom: HxW frames shrunk to in the agent, '' for the full frame "
+                                                 "(default: the training default, agent.DOOM_FRAME on Doom)")
     args = p.parse_args(argv)
     if args.algo == "a3c":
         return main_a3c(args)
-    given = {"teacher_k": args.teacher_k, "frame": args.frame,
+    given = {"teacher_k": args.teacher_k, **({} if args.frame is None else {"frame": args.frame}),
              **({} if args.train_every is None else {"train_every": args.train_every})}
     cfg = config_for(args.env, threads=args.threads, **given)
     recurrent = preset_name(cfg.env_id).startswith("doom")  # the Doom net is recurrent
     shape = f"{cfg.batch_size} x {cfg.sequence_length} consecutive frames" if recurrent else f"{cfg.batch_size}"
     print(f"{args.env}, {args.frames} frames, torch threads {args.threads}, train every {cfg.train_every} frames, batch {shape}, "
-          + (f"frames shrunk to {args.frame}, " if args.frame else "") + f"teacher k {args.teacher_k}")
+          + (f"frames shrunk to {cfg.frame}, " if cfg.frame else "") + f"teacher k {args.teacher_k}")
     print(f"batched env alone (random actions): {env_only(args.env, args.frames, cfg.num_envs):>10,.0f} frames/s")
     print("                                    steady frames/s  (whole run, start-up included)")
     for name, learn in (("loop without learning:", False), ("full ACTRCE-DQN training loop:", True)):

@@ -5,7 +5,7 @@ Examples::
     langgoal-train --env LangGoal/KGW-Single-v0 --algo actrce --encoder gru --frames 2000000 --seed 0
     langgoal-train --env LangGoal/KGW-Single-v0 --algo a3c --workers 2 --frames 2000000 --seed 0
     langgoal-train --env LangGoal/KGW-Single-v0 --algo a3c --ray auto --workers 64 --frames 20000000 --seed 0
-    langgoal-train --env LangGoal/Doom-Easy-v0 --algo actrce --frame 84x150 --frames 3000000 --seed 0
+    langgoal-train --env LangGoal/Doom-Easy-v0 --algo actrce --frames 3000000 --seed 0     # frames shrunk to agent.DOOM_FRAME
     langgoal-train --run-dir runs/kgw-single-actrce-gru-s0 --resume --frames 3000000
 
 Writes to ``--run-dir`` (default ``runs/{env}-{algo}-{encoder}-s{seed}``):
@@ -29,6 +29,7 @@ import sys
 from pathlib import Path
 
 from langgoal_baselines import a3c, dqn
+from langgoal_baselines.agent import DOOM_FRAME
 from langgoal_baselines.checkpoints import CheckpointError
 from langgoal_baselines.dqn import ALGOS, Config, train
 from langgoal_baselines.encoders import ENCODERS
@@ -45,7 +46,8 @@ NOTES = {"teacher_k": "advice per episode from each teacher of achieved goals, 0
          "workers": "Hogwild worker processes, one compute thread each; default: the CPU count. ",
          "optimizer": "sgd (Chaplot et al.'s code) or adam (shared state; killed the Doom net at 1e-3, README). ",
          "value_coef": "weight of the summed squared value error (their code: 0.25). ",
-         "frame": "Doom: HxW the agent shrinks frames to in its forward pass, e.g. 84x150; empty = full frame. ",
+         "frame": f"Doom: HxW the agent shrinks frames to in its forward pass, e.g. 84x150; '' = the full frame; "
+                  f"default {DOOM_FRAME} on Doom (measured, README), none on KGW",
          "batch_size": "transitions, or sequences on the recurrent Doom net. ",
          "sequence_length": "consecutive frames per sequence of the recurrent Doom net's minibatch. "}
 
@@ -82,12 +84,13 @@ def parser(algo: str = Config.algo) -> argparse.ArgumentParser:
     for name in (A3C_TUNED if module is a3c else TUNED):
         value = getattr(d, name)
         choices = a3c.OPTIMIZERS if name == "optimizer" else None
-        if module is dqn:  # None = not given: the env's preset or the Config default applies (dqn.config_for)
-            p.add_argument("--" + name.replace("_", "-"), type=type(value), default=None,
-                           help=f"{NOTES.get(name, '')}(default {value}{preset_note(name)})")
+        flag = "--" + name.replace("_", "-")
+        if name == "frame":  # None = not given: the env family's size (agent.default_frame), which NOTES names
+            p.add_argument(flag, type=str, default=None, help=NOTES[name])
+        elif module is dqn:  # None = not given: the env's preset or the Config default applies (dqn.config_for)
+            p.add_argument(flag, type=type(value), default=None, help=f"{NOTES.get(name, '')}(default {value}{preset_note(name)})")
         else:
-            p.add_argument("--" + name.replace("_", "-"), type=type(value), default=value, choices=choices,
-                           help=f"{NOTES.get(name, '')}(default {value})")
+            p.add_argument(flag, type=type(value), default=value, choices=choices, help=f"{NOTES.get(name, '')}(default {value})")
     return p
 
 

@@ -55,7 +55,7 @@ from langgoal_envs.relabel import AdviceBudget, Episode, relabel
 from langgoal_envs.teachers import teacher_group
 
 from langgoal_baselines.a3c import parse_frame
-from langgoal_baselines.agent import QAgent, build_network, env_kind, float_weights, obs_tensors, played_obs, save_agent
+from langgoal_baselines.agent import DOOM_FRAME, QAgent, build_network, env_family, env_kind, float_weights, obs_tensors, played_obs, save_agent
 from langgoal_baselines.buffer import ReplayBuffer
 from langgoal_baselines.run import Run
 
@@ -96,7 +96,7 @@ class Config:
     checkpoint_every: int = 100_000
     threads: int = 2  # torch threads: 2 measured faster than 1 (875 vs 659 frames/s, bench.py); the reproduction runs used 1
     init_from: str = ""  # optional agent/checkpoint file whose weights start the run (pre-training)
-    frame: str = ""  # Doom: "HxW" the agent shrinks frames to in its forward pass (e.g. "84x150"); "" = the full frame
+    frame: str = ""  # "HxW" a Doom agent shrinks frames to in its forward pass; "" = the full frame (Doom presets: DOOM_FRAME)
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
@@ -121,9 +121,9 @@ class Config:
 #: frames (appendix E samples "the start of a random episode and select[s] 32 consecutive frames"; its 16 threads
 #: each stepped on such a batch), so an update costs 32 frames of work: 8 per frame played at every-4, 2 at
 #: every-16. Gamma is not given for ViZDoom: 0.99 is Arnold's default (the DQN code the paper built on) and
-#: Chaplot et al.'s.
+#: Chaplot et al.'s. Frames are shrunk to :data:`~langgoal_baselines.agent.DOOM_FRAME` in the agent (measured).
 DOOM_DQN: dict[str, Any] = dict(learning_rate=1e-4, gamma=0.99, eps_start=1.0, eps_end=0.01, eps_frames=10_000,
-                                learning_starts=1_000, num_envs=16, batch_size=1, sequence_length=32)
+                                learning_starts=1_000, num_envs=16, batch_size=1, sequence_length=32, frame=DOOM_FRAME)
 #: Settings that differ from :class:`Config`'s defaults, per env family (:func:`preset_name`). The buffer is
 #: 10k transitions on easy and 20k on hard, with one update every 4 / 16 frames (appendix E).
 PRESETS: dict[str, dict[str, Any]] = {
@@ -142,16 +142,9 @@ def preset_name(env_id: str) -> str:
     Doom-Easy and Doom-Compose (easy rooms, as the paper's composition task) take ``doom-easy``; Doom-Hard,
     Doom-Hard7 and Doom-Medium (a mode the paper does not have) take ``doom-hard``.
     """
-    try:
-        spec = gym.spec(env_id)
-    except gym.error.Error as e:
-        raise ValueError(f"env_id={env_id!r} is not a registered env ({e})") from None
-    entry = spec.entry_point if isinstance(spec.entry_point, str) else ""
-    if entry.startswith("langgoal_envs.doom"):
-        return "doom-easy" if spec.kwargs.get("mode", "easy") == "easy" else "doom-hard"
-    if entry.startswith("langgoal_envs.kgw"):
+    if env_family(env_id) == "kgw":
         return "kgw"
-    raise ValueError(f"env_id={env_id!r} is neither a KrazyGrid nor a ViZDoom LangGoal env (entry point {spec.entry_point!r})")
+    return "doom-easy" if gym.spec(env_id).kwargs.get("mode", "easy") == "easy" else "doom-hard"
 
 
 def config_for(env_id: str, **values: Any) -> Config:
