@@ -77,8 +77,8 @@ from torch.nn import functional as F
 
 import langgoal_envs  # noqa: F401  (registers the envs)
 
-from langgoal_baselines.agent import (QAgent, batch_of_one, build_network, default_frame, env_facts, float_weights, obs_tensors, played_obs,
-                                      save_agent)
+from langgoal_baselines.agent import (QAgent, batch_of_one, build_network, default_frame, env_facts, float_weights,
+                                      obs_tensors, played_obs, save_agent)
 from langgoal_baselines.networks import PolicyValue
 from langgoal_baselines.run import Run
 
@@ -103,7 +103,7 @@ class Config:
     entropy_coef: float = 0.01
     value_coef: float = 0.5  # on the summed squared error; their code's effective weight is 0.25
     grad_clip: float = 40.0  # gradient-norm clip
-    frame: str | None = None  # "HxW" a Doom agent shrinks frames to in its forward pass; "" = the full frame; None = DOOM_FRAME on Doom
+    frame: str | None = None  # "HxW" a Doom agent shrinks frames to; "" = the full frame; None = agent.default_frame
     eval_every: int = 100_000  # frames between MT evaluations
     eval_episodes: int = 240
     log_every: int = 10_000

@@ -51,7 +51,8 @@ def env_family(env_id: str) -> str:
     for family in ("doom", "kgw"):
         if entry.startswith(f"langgoal_envs.{family}"):
             return family
-    raise ValueError(f"env_id={env_id!r} is neither a KrazyGrid nor a ViZDoom LangGoal env (entry point {spec.entry_point!r})")
+    raise ValueError(f"env_id={env_id!r} is neither a KrazyGrid nor a ViZDoom LangGoal env "
+                     f"(entry point {spec.entry_point!r})")
 
 
 def default_frame(env_id: str) -> str:

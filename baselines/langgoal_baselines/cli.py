@@ -5,7 +5,7 @@ Examples::
     langgoal-train --env LangGoal/KGW-Single-v0 --algo actrce --encoder gru --frames 2000000 --seed 0
     langgoal-train --env LangGoal/KGW-Single-v0 --algo a3c --workers 2 --frames 2000000 --seed 0
     langgoal-train --env LangGoal/KGW-Single-v0 --algo a3c --ray auto --workers 64 --frames 20000000 --seed 0
-    langgoal-train --env LangGoal/Doom-Easy-v0 --algo actrce --frames 3000000 --seed 0     # frames shrunk to agent.DOOM_FRAME
+    langgoal-train --env LangGoal/Doom-Easy-v0 --algo actrce --frames 3000000 --seed 0   # shrunk to agent.DOOM_FRAME
     langgoal-train --run-dir runs/kgw-single-actrce-gru-s0 --resume --frames 3000000
 
 Writes to ``--run-dir`` (default ``runs/{env}-{algo}-{encoder}-s{seed}``):
@@ -88,9 +88,11 @@ def parser(algo: str = Config.algo) -> argparse.ArgumentParser:
         if name == "frame":  # None = not given: the env family's size (agent.default_frame), which NOTES names
             p.add_argument(flag, type=str, default=None, help=NOTES[name])
         elif module is dqn:  # None = not given: the env's preset or the Config default applies (dqn.config_for)
-            p.add_argument(flag, type=type(value), default=None, help=f"{NOTES.get(name, '')}(default {value}{preset_note(name)})")
+            p.add_argument(flag, type=type(value), default=None,
+                           help=f"{NOTES.get(name, '')}(default {value}{preset_note(name)})")
         else:
-            p.add_argument(flag, type=type(value), default=value, choices=choices, help=f"{NOTES.get(name, '')}(default {value})")
+            p.add_argument(flag, type=type(value), default=value, choices=choices,
+                           help=f"{NOTES.get(name, '')}(default {value})")
     return p
 
 

@@ -55,7 +55,8 @@ from langgoal_envs.relabel import AdviceBudget, Episode, relabel
 from langgoal_envs.teachers import teacher_group
 
 from langgoal_baselines.a3c import parse_frame
-from langgoal_baselines.agent import DOOM_FRAME, QAgent, build_network, env_family, env_kind, float_weights, obs_tensors, played_obs, save_agent
+from langgoal_baselines.agent import (DOOM_FRAME, QAgent, build_network, env_family, env_kind, float_weights,
+                                      obs_tensors, played_obs, save_agent)
 from langgoal_baselines.buffer import ReplayBuffer
 from langgoal_baselines.run import Run
 
@@ -96,7 +97,7 @@ class Config:
     checkpoint_every: int = 100_000
     threads: int = 2  # torch threads: 2 measured faster than 1 (875 vs 659 frames/s, bench.py); the reproduction runs used 1
     init_from: str = ""  # optional agent/checkpoint file whose weights start the run (pre-training)
-    frame: str = ""  # "HxW" a Doom agent shrinks frames to in its forward pass; "" = the full frame (Doom presets: DOOM_FRAME)
+    frame: str = ""  # "HxW" a Doom agent shrinks frames to; "" = the full frame (the Doom presets: agent.DOOM_FRAME)
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
