@@ -229,6 +229,11 @@ def test_the_default_sgd_run_keeps_no_optimizer_state_and_resumes(tmp_path):
     assert resumed["frames"] >= 900 and resumed["updates"] > first["updates"]
     final = torch.load(run / "checkpoint.pt", weights_only=True)["model"]
     assert any(not torch.equal(final[k], v) for k, v in saved["model"].items())
+    (run / "checkpoint.pt").unlink()  # lost with its machine: the light copy goes on
+    light = a3c.train(a3c.Config(total_frames=1200, **small), run, resume=True, progress=False)
+    assert light["frames"] >= 1200 and light["updates"] > resumed["updates"]
+    segments = load_checkpoint(run / "checkpoint.pt", required=("counters",))["counters"]["segments"]
+    assert [s["light"] for s in segments] == [False, True]
 
 
 @pytest.mark.skipif(importlib.util.find_spec("vizdoom") is None, reason="vizdoom not installed")

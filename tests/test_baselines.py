@@ -626,3 +626,64 @@ def test_monitor_tells_the_agent_where_each_episode_starts():
     for c in range(2, len(calls)):  # the observation after an autoreset step begins an episode
         assert np.array_equal(calls[c][0], done[c - 2]), c
     assert sum(int(s.sum()) for s, _ in calls) >= 8
+
+
+def test_a_light_checkpoint_resumes_a_run_whose_full_checkpoint_is_lost(tmp_path):
+    """light.pt: float16 weights and counters, no buffer/target/optimizer; --resume from it refills before learning."""
+    from langgoal_baselines.checkpoints import load_checkpoint
+
+    cfg = Config(env_id=SINGLE, algo="actrce", **{**TINY, "total_frames": 1_500, "checkpoint_every": 1_500, "log_every": 100})
+    train(cfg, tmp_path, progress=False)
+    full, light = tmp_path / "checkpoint.pt", tmp_path / "light.pt"
+    state = load_checkpoint(light, required=("config", "counters", "model"))
+    assert state["light"] is True and not {"buffer", "optimizer", "target"} & set(state)
+    assert all(v.dtype == torch.float16 for v in state["model"].values() if v.is_floating_point())
+    assert light.stat().st_size * 5 < full.stat().st_size
+    saved = torch.load(full, map_location="cpu", weights_only=False)
+    weights = saved["model"]
+    assert all(torch.equal(state["model"][k].float(), weights[k].half().float()) for k in weights)
+    full.unlink()  # the machine with the buffer is gone
+
+    summary = train(Config(env_id=SINGLE, algo="actrce", **{**TINY, "total_frames": 3_000}), tmp_path, resume=True, progress=False)
+    at, updates = saved["counters"]["frame"], saved["counters"]["updates"]
+    after = torch.load(full, map_location="cpu", weights_only=False)
+    assert after["counters"]["segments"] == [{"frame": at, "light": True}]
+    rows = [r for r in _read(tmp_path / "progress.csv") if int(r["frame"]) > at]
+    refilling = [r for r in rows if int(r["frame"]) < at + cfg.learning_starts]
+    assert refilling and all(int(r["updates"]) == updates for r in refilling), "learned before the buffer refilled"
+    assert summary["frames"] >= 3_000 and summary["updates"] > updates
+    before = [r for r in _read(tmp_path / "progress.csv") if int(r["frame"]) <= at]
+    assert int(rows[0]["buffer"]) < int(before[-1]["buffer"])  # it started empty
+
+
+def test_train_refuses_to_overwrite_a_run_or_write_into_a_file(tmp_path):
+    """Without --resume a folder that holds a run is refused before anything is written; so is a file as --run-dir."""
+    few = {**TINY, "total_frames": 32, "learning_starts": 10**9, "eval_episodes": 2}
+    train(Config(env_id=SINGLE, algo="dqn", **few), tmp_path / "run", progress=False)
+    before = (tmp_path / "run" / "progress.csv").read_bytes()
+    with pytest.raises(FileExistsError, match="already holds a run.*--resume"):
+        train(Config(env_id=SINGLE, algo="dqn", **few), tmp_path / "run", progress=False)
+    assert (tmp_path / "run" / "progress.csv").read_bytes() == before
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(FileExistsError, match="is a file"):
+        train(Config(env_id=SINGLE, algo="dqn", **few), tmp_path / "file", progress=False)
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--frames", "-1"], "total_frames=-1"),
+    (["--frame", "8x"], "8x"),
+])
+def test_langgoal_train_names_a_bad_value_without_a_traceback(tmp_path, argv, says):
+    cmd = [sys.executable, "-m", "langgoal_baselines.cli", "--env", SINGLE, "--run-dir", str(tmp_path / "r"), *argv]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and says in done.stderr and "Traceback" not in done.stderr
+    assert not (tmp_path / "r").exists()
+
+
+def test_resume_names_a_damaged_config_json(tmp_path):
+    run = tmp_path / "r"
+    run.mkdir()
+    (run / "config.json").write_text("{not json")
+    cmd = [sys.executable, "-m", "langgoal_baselines.cli", "--run-dir", str(run), "--resume"]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert done.returncode != 0 and str(run / "config.json") in done.stderr and "Traceback" not in done.stderr

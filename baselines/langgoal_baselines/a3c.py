@@ -405,12 +405,12 @@ class Monitor:
         self.net, self.table = build_network(cfg.env_id, cfg.encoder, instructions, **net_options(cfg))
         run.meta.update(kind=env_facts(cfg.env_id)["kind"], net=net_options(cfg))
         if state:
-            self.net.load_state_dict(state["model"])
+            self.net.load_state_dict(float_weights(state["model"]))
         elif init:
             self.net.load_state_dict(float_weights(init["model"]))
         self.net.share_memory()
         self.opt_state = shared_optimizer_state(cfg, self.net)
-        if state and self.opt_state:
+        if state and self.opt_state and not state.get("light"):  # a light checkpoint's optimizer starts afresh
             for name, entry in state["optimizer"].items():
                 for k, v in entry.items():
                     self.opt_state[name][k].copy_(v)

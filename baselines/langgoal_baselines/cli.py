@@ -11,7 +11,9 @@ Examples::
 Writes to ``--run-dir`` (default ``runs/{env}-{algo}-{encoder}-s{seed}``):
 ``progress.csv`` and ``eval.csv`` (and TensorBoard events under ``tb/``),
 ``checkpoint.pt`` (every ``--checkpoint-every`` frames; ``--resume`` goes on
-from it, with the algorithm the run was started with), ``agent.pt`` (the
+from it, with the algorithm the run was started with, or from its light copy
+``light.pt`` where it is gone; a folder that already holds a run is refused
+without ``--resume``), ``agent.pt`` (the
 final agent), ``curve.png`` (the learning curve), ``summary.json`` and, when
 the evaluation protocol is installed, a leaderboard submission file.
 The flags after ``--algo`` are that algorithm's (``langgoal-train --algo a3c -h``).
@@ -114,7 +116,15 @@ def algo_of(argv: list[str]) -> str:
         return known.algo
     saved = Path(known.run_dir or "") / "config.json"
     if known.resume and known.run_dir and saved.is_file():
-        return json.loads(saved.read_text()).get("algo", Config.algo)
+        try:
+            config = json.loads(saved.read_text())
+        except (ValueError, UnicodeDecodeError) as e:
+            raise SystemExit(f"langgoal-train: error: {saved} is not a run's config.json (not JSON: {e}); "
+                             "restore it from the run, or pass --algo") from None
+        if not isinstance(config, dict):
+            raise SystemExit(f"langgoal-train: error: {saved} holds a JSON {type(config).__name__}, not a run's config; "
+                             "restore it from the run, or pass --algo")
+        return config.get("algo", Config.algo)
     return Config.algo
 
 
@@ -123,19 +133,23 @@ def main(argv: list[str] | None = None) -> int:
     args = parser(algo_of(argv)).parse_args(argv)
     common = dict(env_id=args.env, algo=args.algo, encoder=args.encoder, total_frames=args.frames, seed=args.seed,
                   init_from=args.init_from)
-    if args.algo == "a3c":
-        cfg, run = a3c.Config(**common, **{k: getattr(args, k) for k in A3C_TUNED}), a3c.train
-        if args.ray is not None:
-            from langgoal_baselines import a3c_ray
+    try:  # a bad value (--frames -1, --frame 8x): the Config's message, without a traceback
+        if args.algo == "a3c":
+            cfg, run = a3c.Config(**common, **{k: getattr(args, k) for k in A3C_TUNED}), a3c.train
+            if args.ray is not None:
+                from langgoal_baselines import a3c_ray
 
-            run = functools.partial(a3c_ray.train, address=args.ray or None)
-    else:
-        cfg, run = dqn_config(args), train
+                run = functools.partial(a3c_ray.train, address=args.ray or None)
+        else:
+            cfg, run = dqn_config(args), train
+    except ValueError as e:
+        print(f"langgoal-train: error: {e}", file=sys.stderr)
+        return 2
     run_dir = Path(args.run_dir or f"runs/{cfg.env_id.split('/')[-1]}-{cfg.algo}-{cfg.encoder}-s{cfg.seed}")
     print(f"langgoal-train: {'resuming the run in' if args.resume else 'run folder'} {run_dir}", file=sys.stderr, flush=True)
     try:
         summary = run(cfg, run_dir, resume=args.resume, progress=not args.no_progress)
-    except (CheckpointError, FileNotFoundError) as e:  # a bad --resume / --init-from file: say so, no traceback
+    except (CheckpointError, FileNotFoundError, FileExistsError) as e:  # a bad --resume / --init-from / --run-dir
         print(f"langgoal-train: error: {e}", file=sys.stderr)
         return 2
     except ImportError as e:  # --ray without the ray extra: the message names its install command

@@ -31,7 +31,10 @@ A "frame" is one env step of one sub-env in which the agent acted (the
 ignored autoreset steps of the batched env are not counted).
 
 Checkpoints hold everything the run needs to go on (networks, optimizer,
-replay buffer, RNG states, counters); ``resume`` restarts from the last one.
+replay buffer, RNG states, counters); ``resume`` restarts from the last one,
+or from the run's light checkpoint where the full one is gone
+(:mod:`langgoal_baselines.run`: the buffer then refills for
+``learning_starts`` frames before learning resumes).
 Episodes in progress at the checkpoint are not in it: after a resume the
 sub-envs start fresh episodes (reset seed derived from the run seed and the
 frame), so at most the unfinished episodes' frames are played again.
@@ -329,10 +332,14 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     advice_rng = np.random.default_rng([cfg.seed, 1])  # teachers' sampling
     c.setdefault("advice", 0)
     if state:
-        net.load_state_dict(state["model"])
-        target.load_state_dict(state["target"])
-        optimizer.load_state_dict(state["optimizer"])
-        buffer.load_state_dict(state["buffer"])
+        net.load_state_dict(float_weights(state["model"]))
+        if state.get("light"):  # run.LIGHT: no target, optimizer or buffer; refill before learning again
+            target.load_state_dict(net.state_dict())
+            c["learn_from"] = c["frame"] + cfg.learning_starts
+        else:
+            target.load_state_dict(state["target"])
+            optimizer.load_state_dict(state["optimizer"])
+            buffer.load_state_dict(state["buffer"])
         rng.bit_generator.state = state["rng"]
         advice_rng.bit_generator.state = state["advice_rng"]
         torch.set_rng_state(state["torch_rng"])
@@ -352,7 +359,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
             "rng": rng.bit_generator.state,
             "advice_rng": advice_rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
-        }, table.strings)
+        }, table.strings, light=("rng", "advice_rng", "torch_rng"))
 
     def run_eval() -> None:
         run.evaluate(QAgent(net, table))
@@ -421,7 +428,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
         c["frame"] += new_frames
 
         # ---- learn
-        if c["frame"] >= cfg.learning_starts and len(buffer) >= min_fill:
+        if c["frame"] >= c.get("learn_from", cfg.learning_starts) and len(buffer) >= min_fill:
             train_credit += new_frames
             while train_credit >= cfg.train_every:
                 train_credit -= cfg.train_every

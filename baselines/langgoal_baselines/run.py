@@ -2,8 +2,24 @@
 
 A run folder holds ``config.json``, ``progress.csv`` and ``eval.csv``,
 TensorBoard events under ``tb/``, ``checkpoint.pt`` (written atomically),
-``agent.pt`` (the final agent) and ``summary.json``; the training command adds
-``curve.png`` and the leaderboard submission (:mod:`langgoal_baselines.submit`).
+``light.pt`` (its light copy, see below), ``agent.pt`` (the final agent) and
+``summary.json``; the training command adds ``curve.png`` and the leaderboard
+submission (:mod:`langgoal_baselines.submit`).
+
+Light checkpoints. ``checkpoint.pt`` holds the replay buffer (a Doom DQN
+run's is ~200 MB), too big to keep anywhere but the machine that trains; a
+machine can be lost between sittings. So every checkpoint also writes
+``light.pt``: the online net's weights in float16, the counters, the config,
+the instruction table and the small RNG states the algorithm names, no
+buffer, no target net, no optimizer state (2.3 MB for a 60x108 Doom net).
+It is small enough to commit beside a run's curves. ``resume`` in a folder
+with ``light.pt`` but no ``checkpoint.pt`` goes on from it: the weights are
+read back to float32 (shipped agents are float16 too), the target net is a
+copy of the online net, the optimizer starts afresh and the replay buffer
+starts empty, so a DQN run waits ``learning_starts`` frames to refill it
+before it learns again (the cost is measured in ``baselines/README.md``).
+``counters["segments"]`` records, per resumed segment, the frame it started
+at and whether it came from a light checkpoint.
 
 :meth:`Run.open` does the start: on ``resume`` it reads the folder's
 checkpoint before it writes anything (a wrong ``--run-dir`` leaves nothing
@@ -20,6 +36,7 @@ from __future__ import annotations
 
 import csv
 import json
+import sys
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -29,6 +46,20 @@ from langgoal_baselines.checkpoints import load_checkpoint, save_checkpoint
 from langgoal_baselines.evaluate import EvalResult, evaluate_split
 
 EVAL_COLUMNS = ["frame", "wall", "split", "episodes", "success", "mean_length"]
+CHECKPOINT, LIGHT = "checkpoint.pt", "light.pt"
+
+
+def light_copy(state: dict[str, Any], keep: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The light checkpoint of a full one: the ``model`` weights in float16, the run's bookkeeping and ``keep``.
+
+    Args:
+        state: a full checkpoint as :meth:`Run.checkpoint` writes it (``model``, ``config``, ``metadata``,
+            ``instructions``, ``counters`` and the algorithm's state).
+        keep: further keys of ``state`` that are small and worth carrying (RNG states).
+    """
+    model = {k: (v.half() if v.is_floating_point() else v) for k, v in state["model"].items()}
+    light = {k: state[k] for k in ("config", "metadata", "instructions", "counters", *keep) if k in state}
+    return {**light, "model": model, "light": True}
 
 
 class CSVLog:
@@ -104,6 +135,9 @@ class Run:
         if state:
             self.counters.update(state["counters"])
         self.resume_frame = self.counters["frame"] if state else None
+        if state:
+            segments = self.counters.setdefault("segments", [])
+            segments.append({"frame": self.resume_frame, "light": bool(state.get("light"))})
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
         self.progress_log = CSVLog(run_dir / "progress.csv", progress_columns, self.resume_frame)
@@ -126,16 +160,26 @@ class Run:
         ``progress``: show a bar during each MT evaluation too (the training bar is :meth:`progress_bar`).
         """
         run_dir = Path(run_dir)
-        ckpt = run_dir / "checkpoint.pt"
+        if run_dir.exists() and not run_dir.is_dir():
+            raise FileExistsError(f"--run-dir {str(run_dir)!r} is a file, not a folder; name a folder")
+        ckpt, light = run_dir / CHECKPOINT, run_dir / LIGHT
         state = None
         if resume:
-            if not ckpt.exists():
-                raise FileNotFoundError(f"--resume: no checkpoint at {ckpt}" + ("" if run_dir.is_dir() else f" (no folder {run_dir})"))
-            state = load_checkpoint(ckpt, required=("config", "counters", "model"))
+            if not ckpt.exists() and not light.exists():
+                raise FileNotFoundError(f"--resume: no checkpoint at {ckpt}"
+                                        + (f" (nor a light copy {LIGHT})" if run_dir.is_dir() else f" (no folder {run_dir})"))
+            state = load_checkpoint(ckpt if ckpt.exists() else light, required=("config", "counters", "model"))
+            if state.get("light"):
+                print(f"langgoal-train: no {CHECKPOINT} in {run_dir}: resuming from {LIGHT} at frame "
+                      f"{state['counters']['frame']:,} (float16 weights, fresh optimizer, empty replay buffer)",
+                      file=sys.stderr, flush=True)
             saved = config_type(**state["config"])
             # only the frame budget may change on resume; everything else comes from the checkpoint
             saved.total_frames = cfg.total_frames
             cfg = saved
+        elif any((run_dir / name).exists() for name in (CHECKPOINT, LIGHT, "progress.csv")):
+            raise FileExistsError(f"--run-dir {str(run_dir)!r} already holds a run (its {CHECKPOINT}, {LIGHT} or "
+                                  "progress.csv); go on with --resume, or name a new --run-dir (nothing was overwritten)")
         init = load_init(cfg, head) if cfg.init_from and not state else None
         return cls(cfg, run_dir, state, init, progress_columns, progress)
 
@@ -179,16 +223,19 @@ class Run:
                     dynamic_ncols=True, desc=desc)
 
     # ----------------------------------------------------------- checkpoints
-    def checkpoint(self, algorithm_state: dict[str, Any], instructions: list[str]) -> None:
-        """Write ``checkpoint.pt``: the algorithm's state plus config, metadata, instruction table and counters."""
+    def checkpoint(self, algorithm_state: dict[str, Any], instructions: list[str], light: tuple[str, ...] = ()) -> None:
+        """Write ``checkpoint.pt`` (the algorithm's state plus config, metadata, instruction table and counters)
+        and its :func:`light_copy` ``light.pt``, which carries the keys ``light`` of ``algorithm_state`` too."""
         self.counters["wall"] = self.wall
-        save_checkpoint({
+        state = {
             **algorithm_state,
             "config": asdict(self.cfg),
             "metadata": {**self.meta, "frames": self.counters["frame"]},
             "instructions": list(instructions),
             "counters": dict(self.counters),
-        }, self.dir / "checkpoint.pt")
+        }
+        save_checkpoint(state, self.dir / CHECKPOINT)
+        save_checkpoint(light_copy(state, light), self.dir / LIGHT)
 
     def finish(self, save_agent: Any, extra: dict[str, Any] | None = None) -> dict[str, Any]:
         """Close the logs, write ``agent.pt`` (through ``save_agent(path, metadata)``) and ``summary.json``; returns the summary."""
