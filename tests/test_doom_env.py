@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from contextlib import contextmanager
 
@@ -456,3 +457,77 @@ def test_batched_env_matches_single_envs():
     vec.close()
     for e in singles:
         e.close()
+
+
+# A scenario with a stopped engine, run in a child process: a hang there is a timeout here, not a stuck suite.
+_STOPPED_ENGINE = """
+import os, signal, sys
+from langgoal_envs.doom.env import DoomRoomEnv
+from langgoal_envs.doom.game import PID_FILE, DoomEngineError
+
+def engine_pid(tmpdir):
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            if tmpdir.encode() in open(f"/proc/{pid}/cmdline", "rb").read():
+                return int(pid)
+        except OSError:
+            pass
+
+env = DoomRoomEnv(engine_timeout=2.0)
+env.reset(seed=0)
+tmpdir = env.engine.tmpdir
+pid = engine_pid(tmpdir)
+print(tmpdir, flush=True)
+if sys.argv[1] == "pid-file-removed":
+    os.remove(os.path.join(tmpdir, PID_FILE))  # what a /tmp cleaner does
+os.kill(pid, signal.SIGSTOP)
+if sys.argv[1] == "pid-file-removed":
+    try:
+        env.step(2)
+    except DoomEngineError as error:
+        print(error)
+if sys.argv[1] != "exit":
+    env.close()
+    print("closed:", not os.path.exists(tmpdir), flush=True)
+# "exit": the interpreter exits with the env open; its finalizer closes the engine
+"""
+
+
+@pytest.mark.parametrize("scenario, says", [
+    ("close", "closed: True"),
+    ("exit", ""),
+    ("pid-file-removed", "did not answer within timeout_s=2 s while stepping"),
+], ids=["close", "exit", "pid-file-removed"])
+def test_a_stopped_engine_hangs_neither_close_nor_exit_nor_a_step(scenario, says):
+    """close() and interpreter exit kill a SIGSTOPped engine; a step fails at its deadline without the pid file."""
+    done = subprocess.run([sys.executable, "-c", _STOPPED_ENGINE, scenario], capture_output=True, text=True, timeout=90)
+    assert done.returncode == 0, done.stderr[-2000:]
+    tmpdir = done.stdout.split()[0]
+    assert says in done.stdout and (scenario == "exit" or "closed: True" in done.stdout)
+    assert not os.path.exists(tmpdir)  # the engine's files went with it, at exit too
+
+
+def test_the_stale_sweep_spares_the_shared_memory_of_live_engines():
+    """A crafted owner file of a dead pid naming (the end of) a live engine's instance id removes nothing of it."""
+    from langgoal_envs.doom.game import OWNER_FILE, TMP_PREFIX, sweep_stale
+
+    gone = subprocess.Popen(["true"])
+    gone.wait()  # a pid no process holds now
+    env = DoomRoomEnv(mode="easy")
+    env.reset(seed=0)
+    try:
+        instance = env.engine.game.get_instance_id()
+        entries = [os.path.join("/dev/shm", prefix + instance) for prefix in ("ViZDoomSM", "ViZDoomMQCtr", "ViZDoomMQDoom")]
+        assert all(os.path.exists(e) for e in entries)
+        crafted = []
+        for claim in (instance[-3:], instance):
+            directory = tempfile.mkdtemp(prefix=TMP_PREFIX)
+            with open(os.path.join(directory, OWNER_FILE), "w") as f:
+                f.write(f"{gone.pid} {claim}\n")
+            crafted.append(directory)
+        removed = sweep_stale()
+        assert set(crafted) <= set(removed) and not any(os.path.exists(d) for d in crafted)  # the stale claims go
+        assert all(os.path.exists(e) for e in entries)  # the live engine's shared memory stays
+        env.step(2)  # and it still plays
+    finally:
+        env.close()

@@ -9,7 +9,8 @@ The engine is a separate process talking to Python through shared memory.
   (``setpriv --pdeathsig``), and what a killed process left behind (temp
   dir, shared memory) is swept by the next engine started (:func:`sweep_stale`);
 * :meth:`DoomEngine.close` is idempotent and frees the engine process, its
-  shared memory and the temporary directory; it also runs when the object is
+  shared memory and the temporary directory, at once even when the engine is
+  stopped (``SIGSTOP``) or hung; it also runs when the object is
   garbage-collected or the interpreter exits;
 * an engine that died or stopped answering raises :class:`DoomEngineError`
   with a clear message instead of hanging or segfaulting later: every call
@@ -19,7 +20,9 @@ The engine is a separate process talking to Python through shared memory.
   a call outlives it; the blocked ViZDoom call then returns with an error,
   raised as :class:`DoomEngineError` naming the deadline. Reads that do not
   reach the engine (the agent's pose, velocity) first check that the engine
-  process is alive, so a dead engine never answers with stale values.
+  process is alive, so a dead engine never answers with stale values. The
+  engine's pid is learnt once, when it starts: a ``/tmp`` cleaner that
+  removes the pid file later does not blind the watchdog.
 
 Placement uses console commands (``+sv_cheats 1``): ``warp X Y`` moves the
 player and ``summon Class`` spawns an object ``16 + 2 * radius`` units in
@@ -37,6 +40,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import re
 import shutil
 import signal
 import tempfile
@@ -117,6 +121,10 @@ def _inside(directory: str):
 TMP_PREFIX = "langgoal-doom-"
 OWNER_FILE = "owner"
 SHM_DIR = "/dev/shm"
+#: ViZDoom's shared-memory names: one of these prefixes + the instance id (``ViZDoomController.h``).
+SHM_PREFIXES = ("ViZDoomSM", "ViZDoomMQCtr", "ViZDoomMQDoom")
+#: An instance id as ViZDoom makes them: 10 ASCII letters and digits (``generateInstanceId``).
+INSTANCE_ID = re.compile(r"[A-Za-z0-9]{10}")
 
 
 def _write_owner(directory: str, instance_id: str) -> None:
@@ -129,10 +137,14 @@ def sweep_stale() -> list[str]:
     """Remove what engines of dead processes left behind; the removed temp dirs.
 
     A process killed outright (SIGKILL, a crash) cannot run ``close()``: its
-    engine dies with it (see :func:`_reaped_launcher`) but its temp dir and
-    its 3 shared-memory entries stay. Every new engine removes those of
-    engines whose owner process no longer exists (only directories this
-    module created, identified by their owner file).
+    engine dies with it (see :func:`_launcher`) but its temp dir and its 3
+    shared-memory entries stay. Every new engine removes those of engines
+    whose owner process no longer exists: only directories of this user that
+    this module created (identified by their owner file), and of their shared
+    memory only the entries named exactly after the recorded instance id and
+    mapped by no live process. An owner file is only a claim (anyone can write
+    one in ``/tmp``); it never costs a live engine, ours or another
+    program's, its shared memory.
     """
     removed = []
     root = tempfile.gettempdir()
@@ -140,11 +152,14 @@ def sweep_stale() -> list[str]:
         names = os.listdir(root)
     except OSError:
         return removed
+    stale: list[tuple[str, str]] = []
     for name in names:
         directory = os.path.join(root, name)
         if not name.startswith(TMP_PREFIX):
             continue
         try:
+            if os.stat(directory).st_uid != os.getuid():
+                continue  # another user's: not ours to judge
             with open(os.path.join(directory, OWNER_FILE), encoding="ascii") as f:
                 pid_text, instance_id = f.read().split()
             pid = int(pid_text)
@@ -152,14 +167,41 @@ def sweep_stale() -> list[str]:
             continue  # starting up right now, or not ours
         if pid == os.getpid() or os.path.exists(f"/proc/{pid}"):
             continue
-        if instance_id.isalnum() and os.path.isdir(SHM_DIR):
-            for entry in os.listdir(SHM_DIR):
-                if entry.startswith("ViZDoom") and entry.endswith(instance_id):
-                    with contextlib.suppress(OSError):
-                        os.remove(os.path.join(SHM_DIR, entry))
+        stale.append((directory, instance_id))
+    entries = [os.path.join(SHM_DIR, prefix + instance_id) for _, instance_id in stale
+               if INSTANCE_ID.fullmatch(instance_id) for prefix in SHM_PREFIXES]
+    entries = [e for e in entries if os.path.exists(e)]
+    in_use = _mapped(entries) if entries else set()
+    for entry in entries:
+        if entry not in in_use:
+            with contextlib.suppress(OSError):
+                os.remove(entry)
+    for directory, _ in stale:
         shutil.rmtree(directory, ignore_errors=True)
         removed.append(directory)
     return removed
+
+
+def _mapped(paths: Sequence[str]) -> set[str]:
+    """Those of ``paths`` that some live process has mapped (what ViZDoom does with its shared memory).
+
+    Reads every readable ``/proc/PID/maps``; processes of other users are
+    unreadable, but their entries in ``/dev/shm`` (a sticky directory) are not
+    ours to remove anyway.
+    """
+    wanted, found = set(paths), set()
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            with open(f"/proc/{pid}/maps", encoding="utf-8", errors="replace") as f:
+                for line in f:
+                    path = line.rstrip("\n").partition("/")[2]
+                    if path and "/" + path in wanted:
+                        found.add("/" + path)
+        except OSError:
+            continue
+    return found
 
 
 def _launcher(directory: str, engine: str) -> str | None:
@@ -206,29 +248,48 @@ class _Watchdog:
         self.busy: tuple[float, str] | None = None
         self.away_s = 0.0  # suspended time not counted by clock(); written by the watchdog thread only
         self.expired: str | None = None  # what the engine was doing when it was killed for being late
+        self._pid: int | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="langgoal-doom-watchdog", daemon=True)
         self._thread.start()
 
     def pid(self) -> int | None:
-        """The engine's pid (from the launcher's pid file), ``None`` if unknown."""
+        """The engine's pid, ``None`` while unknown.
+
+        Read from the launcher's pid file the first time it is there, then kept:
+        a ``/tmp`` cleaner may remove the file while the engine runs.
+        """
+        if self._pid is None:
+            try:
+                with open(os.path.join(self.tmpdir, PID_FILE), encoding="ascii") as f:
+                    self._pid = int(f.read().strip())
+            except (OSError, ValueError):
+                return None
+        return self._pid
+
+    def _state(self) -> str | None:
+        """The engine process's state letter (``/proc/PID/stat``), ``None`` if it is not our live engine.
+
+        Not ours: gone, a zombie, or a process that is not this process's child
+        (its pid reused after the engine was reaped).
+        """
+        pid = self.pid()
         try:
-            with open(os.path.join(self.tmpdir, PID_FILE), encoding="ascii") as f:
-                return int(f.read().strip())
+            with open(f"/proc/{pid}/stat", encoding="ascii") as f:
+                state, ppid = f.read().rpartition(")")[2].split()[:2]
         except (OSError, ValueError):
             return None
+        return None if state in ("Z", "X") or int(ppid) != os.getpid() else state
 
     def alive(self) -> bool:
         """Whether the engine process runs (``True`` when its pid is unknown: nothing to check)."""
-        pid = self.pid()
-        if pid is None:
-            return True
-        try:
-            with open(f"/proc/{pid}/stat", encoding="ascii") as f:
-                state = f.read().rpartition(")")[2].split()[0]
-        except (OSError, IndexError):
-            return False
-        return state not in ("Z", "X")
+        return self.pid() is None or self._state() is not None
+
+    def kill(self) -> None:
+        """SIGKILL the engine process if it is still ours and alive (this also ends a stopped one)."""
+        if self.pid() is not None and self._state() is not None:
+            with contextlib.suppress(OSError):
+                os.kill(self._pid, signal.SIGKILL)
 
     def clock(self) -> float:
         """Seconds on the awake clock: ``time.monotonic()`` less the time this process was suspended."""
@@ -244,20 +305,25 @@ class _Watchdog:
             if late >= self.SUSPENDED_S:
                 self.away_s += late
             busy = self.busy
-            if busy is not None and self.clock() > busy[0]:
-                pid = self.pid()
-                if pid is not None:
-                    self.expired = busy[1]
-                    with contextlib.suppress(OSError):
-                        os.kill(pid, signal.SIGKILL)
-                    self.busy = None
+            if busy is not None and self.clock() > busy[0] and self.pid() is not None:
+                self.expired = busy[1]
+                self.kill()
+                self.busy = None
 
     def stop(self) -> None:
         self._stop.set()
 
 
 def _close(game: "vzd.DoomGame", tmpdir: str, watchdog: _Watchdog) -> None:
-    watchdog.busy = (watchdog.clock() + watchdog.timeout_s, "closing")
+    """End the engine for good: kill its process, then let ViZDoom free its shared memory.
+
+    ViZDoom's ``close()`` asks the engine to quit and then waits for its process
+    to exit while holding the GIL: a stopped or hung engine would never let it
+    return, and no Python thread (the watchdog) could run meanwhile, at
+    interpreter exit too. Killed first, the engine has exited by then. Nothing
+    is lost: it has nothing to save, and its files live in ``tmpdir``.
+    """
+    watchdog.kill()
     try:
         game.close()
     finally:
@@ -317,6 +383,7 @@ class DoomEngine:
             game.add_game_args("+sv_cheats 1")
             with _inside(self.tmpdir), self._deadline("starting"):
                 game.init()
+            self._watchdog.pid()  # learnt now, while the launcher's pid file surely exists
             _write_owner(self.tmpdir, game.get_instance_id())
         except Exception as error:
             late = self._watchdog.expired
