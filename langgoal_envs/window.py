@@ -2,6 +2,11 @@
 
 Shared by every env family's ``render_mode="human"`` and by ``langgoal play``.
 pygame is imported lazily so that headless users never load SDL.
+
+The envs draw wherever SDL can, as Gymnasium's own envs do: on a machine
+without a display that is SDL's invisible ``offscreen`` driver, so checkers
+and headless runs of ``render_mode="human"`` work. Only ``langgoal play``,
+which waits for a person's keys, refuses to start there (:func:`open_display`).
 """
 
 from __future__ import annotations
@@ -61,7 +66,7 @@ class Window:
     def show(self, frame: np.ndarray, lines: Sequence[str] = ()) -> None:
         """Draw ``frame`` (H, W, 3 uint8, enlarged when small) with ``lines`` below it and pace to ``fps``.
 
-        Raises :class:`NoDisplayError` at once when there is no display (see :func:`open_display`).
+        Draws on the display SDL chose, an invisible one included (module doc).
         """
         import pygame
 
@@ -69,8 +74,6 @@ class Window:
         h, w = frame.shape[:2]
         size = (max(w, 360), h + TEXT_LINE_HEIGHT * max(len(lines), 1) + 8)
         if self._screen is None or self._screen.get_size() != size:
-            if self._screen is None:
-                open_display()
             pygame.init()
             pygame.display.set_caption(self.title)
             self._screen = pygame.display.set_mode(size)

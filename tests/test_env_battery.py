@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import json
+import os
 import pickle
 import re
 import warnings
@@ -131,6 +132,33 @@ def test_render_human(env_id, monkeypatch):
             env.reset()
     env.close()
     env.close()  # closing twice is harmless
+
+
+_HEADLESS_CHECK = """
+import sys, gymnasium as gym, langgoal_envs, pygame
+from gymnasium.utils.env_checker import check_env
+check_env(gym.make(sys.argv[1], render_mode="human").unwrapped)  # which closes it
+env = gym.make(sys.argv[1], render_mode="human")
+env.reset(seed=0)
+print("driver", pygame.display.get_driver())
+env.close()
+"""
+
+
+@pytest.mark.parametrize("env_id", [next(iter(ids)) for ids, _, _ in langgoal_envs.FAMILIES.values()])
+def test_human_rendering_passes_check_env_without_a_display(env_id):
+    """With no display and no SDL_VIDEODRIVER (where the other tests set 'dummy'), human mode draws off screen.
+
+    As CartPole and Minigrid do: Gymnasium's checker renders every mode. Only ``langgoal play`` refuses (test_play).
+    """
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("SDL_VIDEODRIVER", "DISPLAY", "WAYLAND_DISPLAY")}
+    done = subprocess.run([sys.executable, "-c", _HEADLESS_CHECK, env_id], env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "driver offscreen" in done.stdout
 
 
 def _play_on(env: gym.Env, actions: np.ndarray) -> list:
