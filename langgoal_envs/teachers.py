@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from langgoal_envs.language.base import Language
+from langgoal_envs.language.env_api import check_int
 
 
 @dataclass(frozen=True)
@@ -53,8 +54,8 @@ class Teacher:
     speaks_of_achieved = True  # draws from Language.achieved (else Language.unachieved)
 
     def __post_init__(self) -> None:
-        if self.k is not None and (not isinstance(self.k, int) or self.k < 1):
-            raise ValueError(f"k={self.k!r}; it must be a positive int or None (all candidates)")
+        if self.k is not None:
+            check_int("k", self.k, 1, note=" (or None: all candidates)")
 
     def candidates(self, language: Language, info: Mapping[str, Any]) -> list[str]:
         """Every instruction this teacher could say about an episode ending in ``info``."""

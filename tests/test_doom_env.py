@@ -241,6 +241,9 @@ def test_frame_shape_is_configurable():
         ({"tics": np.True_}, "tics"),
         ({"frame_shape": (8, 8)}, "frame_shape"),
         ({"frame_shape": 84}, "frame_shape"),
+        ({"frame_shape": ("a", "b")}, r"frame_shape=\('a', 'b'\); height and width must be ints"),
+        ({"hud": "no"}, r"hud='no' \(str\); it must be True, False or None"),  # a truthy string switched it on
+        ({"hud": 1}, r"hud=1 \(int\)"),
         ({"variant": "triple"}, "variant"),
         ({"render_mode": "ascii"}, "render_mode"),
         ({"engine_timeout": 0}, "timeout_s"),
@@ -259,6 +262,33 @@ def test_bad_arguments_are_clear_errors(kwargs, match):
 def test_batched_env_refuses_a_bad_num_envs(num_envs):
     with pytest.raises(ValueError, match=rf"num_envs={num_envs!r}"):
         gym.make_vec("LangGoal/Doom-Easy-v0", num_envs=num_envs, vectorization_mode="vector_entry_point")
+
+
+def test_batched_env_refuses_a_spin_that_is_not_a_bool():
+    with pytest.raises(ValueError, match=r"spin=1 \(int\); it must be True, False or None"):
+        gym.make_vec("LangGoal/Doom-Easy-v0", num_envs=1, spin=1, vectorization_mode="vector_entry_point")
+
+
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_a_copy_of_the_batched_env_goes_on_like_the_original(how):
+    import copy
+    import pickle
+
+    vec = gym.make_vec("LangGoal/Doom-Easy-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    vec.reset(seed=5)
+    vec.step(np.array([2, 0]))
+    twin = pickle.loads(pickle.dumps(vec)) if how == "pickle" else copy.deepcopy(vec)
+    try:
+        assert twin.spec == vec.spec and twin.num_envs == 2
+        for actions in ([2, 2], [1, 2], [2, 2]):
+            mine, theirs = vec.step(np.array(actions)), twin.step(np.array(actions))
+            np.testing.assert_array_equal(mine[0]["image"], theirs[0]["image"])
+            for a, b in zip(mine[1:4], theirs[1:4]):
+                np.testing.assert_array_equal(a, b)
+            assert list(mine[4]["reached"]) == list(theirs[4]["reached"])
+    finally:
+        twin.close()
+        vec.close()
 
 
 def test_bad_reset_and_step_input(easy):

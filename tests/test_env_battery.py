@@ -19,7 +19,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.envs.registration import EnvSpec
+from gymnasium.envs.registration import EnvSpec, load_env_creator
 from gymnasium.utils.env_checker import check_env
 
 import langgoal_envs
@@ -329,6 +329,19 @@ def test_batched_actions_are_checked_alike_in_every_family(env_id):
         envs.step(np.array([1, 0], dtype=np.uint8))
     finally:
         envs.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("mode", [1, True, b"human"])
+def test_a_render_mode_that_is_no_string_is_refused_by_name(env_id, mode):
+    """Through gymnasium.make (which called ``.endswith`` on it), the constructor and the batched env alike."""
+    says = re.escape(f"render_mode={mode!r} ({type(mode).__name__}); choose one of ['human', 'rgb_array'] or None")
+    with pytest.raises(ValueError, match=says):
+        gym.make(env_id, render_mode=mode)
+    with pytest.raises(ValueError, match=says):
+        load_env_creator(gym.spec(env_id).entry_point)(render_mode=mode)
+    with pytest.raises(ValueError, match=re.escape(f"render_mode={mode!r}")):
+        gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", render_mode=mode)
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

@@ -104,6 +104,8 @@ def test_suites_and_errors():
         Protocol(version=2)
     with pytest.raises(ValueError, match="positive"):
         Protocol(episodes_per_split={"kgw": 0})
+    with pytest.raises(ValueError, match=r"episodes_per_split\['kgw'\]=True \(bool\); it must be a positive int"):
+        Protocol(episodes_per_split={"kgw": True})
     with pytest.raises(ValueError, match="not a LangGoal env"):
         family("CartPole-v1")
     with pytest.raises(ValueError, match="unknown split"):

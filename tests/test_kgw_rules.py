@@ -444,6 +444,7 @@ def test_bad_arguments_are_refused_by_name(make):
     for kwargs, name in (
         ({"tile_size": 0}, "tile_size=0"), ({"tile_size": -3}, "tile_size=-3"), ({"tile_size": 2.5}, "tile_size=2.5"),
         ({"tile_size": True}, "tile_size=True"), ({"max_steps": True}, "max_steps=True"),
+        ({"tile_size": 20000}, "tile_size=20000 (int); it must be an int from 1 to 256"),  # 97 GB frames before
         ({"max_steps": 7.0}, "max_steps=7.0"), ({"n_lava": True}, "n_lava=True"), ({"n_lava": np.True_}, f"n_lava={np.True_!r}"),
     ):
         with pytest.raises(ValueError, match=re.escape(name)):

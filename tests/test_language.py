@@ -81,6 +81,27 @@ def test_instruction_reward_is_one_at_the_first_satisfied_step():
         language.compute_reward("Reach red goal", infos)
 
 
+@pytest.mark.parametrize("infos, says", [
+    ([{}], r"infos\[0\]=\{\} lacks \['achieved_mask', 'ended'\]; a step info of kgw-compose holds"),
+    ([{"achieved_mask": 1, "ended": False}, {"ended": True}], r"infos\[1\]=.* lacks \['achieved_mask'\]"),
+    ([5], r"infos\[0\]=5 \(int\) is not a step info"),
+    ({"achieved_mask": 1, "ended": False}, r"infos=.* \(dict\); pass the episode's step infos"),
+    ("Reach red goal", r"\(str\); pass the episode's step infos"),
+])
+def test_instruction_reward_names_a_bad_info(infos, says):
+    with pytest.raises(ValueError, match=says):
+        kgw_language("compose").instruction_reward("Reach red goal", infos)
+
+
+def test_doom_instruction_reward_names_a_bad_info():
+    pytest.importorskip("vizdoom")
+    from langgoal_envs.doom.language import doom_language
+
+    language = doom_language("single")
+    with pytest.raises(ValueError, match=r"infos\[0\]=\{'objects': \(\)\} lacks \['reached'\]"):
+        language.instruction_reward(language.goal_space[0], [{"objects": ()}])
+
+
 def test_unknown_variant():
     with pytest.raises(ValueError, match="variant"):
         KGWLanguage("maze")

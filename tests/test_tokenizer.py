@@ -52,6 +52,14 @@ def test_bad_tokenizer_arguments():
         Tokenizer(["a"], 0)
     with pytest.raises(ValueError, match="reserved"):
         Tokenizer(["<unk>"], 2)
+    with pytest.raises(ValueError, match=r"length=True \(bool\)"):
+        Tokenizer(["a"], True)
+
+
+@pytest.mark.parametrize("bad", [5, None, b"a", ["a"]])
+def test_encode_refuses_what_is_not_text(bad):
+    with pytest.raises(ValueError, match=rf"mission .* \({type(bad).__name__}\) is not a str"):
+        Tokenizer(["a"], 2).encode(bad)
 
 
 def test_tokenized_mission_wrapper():

@@ -19,7 +19,7 @@ from langgoal_envs.doom.rooms import MODES, Room, sample_room
 from langgoal_envs.doom.screen import ORIGINAL_FRAME, area_resize, screen_mode
 from langgoal_envs.language.actions import check_action
 from langgoal_envs.language.mission_space import MissionText
-from langgoal_envs.language.env_api import LanguageGoalMixin, check_int
+from langgoal_envs.language.env_api import LanguageGoalMixin, RenderModes, check_flag, check_int
 
 MISSION_CHARSET = string.ascii_letters + " "
 ACTION_NAMES: tuple[str, ...] = ("turn_left", "turn_right", "forward")
@@ -113,8 +113,8 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
       sample missions from; ``reset(options={"mission": m})`` overrides it for
       one episode.
     - ``max_steps``: step limit (``None``: T = 30, compose 60). ``tics``: tics per action.
-    - ``frame_shape``: ``(height, width)`` of the image. ``hud``: draw the HUD
-      (default: only for ``variant="compose"``).
+    - ``frame_shape``: ``(height, width)`` of the image. ``hud``: draw the HUD, ``True`` or
+      ``False`` (default ``None``: only for ``variant="compose"``).
     - ``render_mode``: ``"rgb_array"`` (the observation's frame) or ``"human"``.
     - ``engine_timeout``: seconds one call into the engine may take before the
       engine is killed and :class:`~langgoal_envs.doom.game.DoomEngineError`
@@ -125,7 +125,7 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
     pickled env re-creates its engine and replays the current episode.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 7}
+    metadata = {"render_modes": RenderModes(["human", "rgb_array"]), "render_fps": 7}
     action_names: tuple[str, ...] = ACTION_NAMES
 
     def __init__(
@@ -159,13 +159,14 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
             raise ValueError(f"render_mode={render_mode!r}; choose one of {self.metadata['render_modes']} or None")
         if not (isinstance(frame_shape, (tuple, list)) and len(frame_shape) == 2):
             raise ValueError(f"frame_shape={frame_shape!r}; give (height, width)")
+        self._mode_w, self._mode_h = screen_mode(*frame_shape, modes=tuple(RESOLUTIONS))  # validates frame_shape
+        hud = check_flag("hud", hud, " (None: only for variant='compose')")
         self.mode, self.n_objects, self.room_side = mode, int(n_objects), int(room_side)
         self.variant, self.tics, self.max_steps = variant, int(tics), int(limit)
         self.render_mode = render_mode
         self.language = doom_language(variant)  # validates variant
         self.missions = self.language.resolve(instructions)
         self.frame_shape = (int(frame_shape[0]), int(frame_shape[1]))
-        self._mode_w, self._mode_h = screen_mode(*self.frame_shape, modes=tuple(RESOLUTIONS))
         self.engine_timeout = check_timeout(engine_timeout)
         self.hud = Hud(*self.frame_shape) if (variant == "compose" if hud is None else hud) else None
         self._needed = 2 if variant == "compose" else 1

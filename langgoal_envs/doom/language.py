@@ -241,6 +241,7 @@ class DoomLanguage(Language):
     """
 
     synonyms = DOOM_SYNONYMS
+    info_keys = ("objects", "reached")
 
     def __init__(self, variant: str) -> None:
         if variant not in ("single", "compose"):

@@ -30,7 +30,7 @@ from gymnasium.vector.utils import batch_space
 from langgoal_envs.doom.env import ACTION_NAMES, DoomRoomEnv
 from langgoal_envs.doom.lockstep import LockstepPool
 from langgoal_envs.language.actions import check_actions
-from langgoal_envs.language.env_api import LanguageGoalMixin, check_int, sub_env_seeds
+from langgoal_envs.language.env_api import LanguageGoalMixin, check_flag, check_int, sub_env_seeds
 
 
 class DoomVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
@@ -46,6 +46,10 @@ class DoomVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
     idle threads poll before they block (default: when the threads, the
     caller included, fit the machine's cores; polling threads on a
     crowded machine only steal the engines' time).
+
+    A pickled or deep-copied batched env is made of its sub-envs' copies (each
+    re-creates its engine and replays its episode) and new threads, and goes on
+    like the original.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 7, "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -55,20 +59,24 @@ class DoomVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
                  spin: bool | None = None, **kwargs: Any) -> None:
         num_envs = check_int("num_envs", num_envs, 1)
         threads = num_envs - 1 if threads is None else check_int("threads", threads, 0, num_envs - 1, " (num_envs - 1)")
-        if spin not in (None, True, False):
-            raise ValueError(f"spin={spin!r}; choose True, False or None (automatic)")
+        spin = check_flag("spin", spin, " (None: automatic)")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode={render_mode!r}; the batched env supports 'rgb_array' or None")
-        self.num_envs = int(num_envs)
-        self.render_mode = render_mode
+        self._args = {"num_envs": int(num_envs), "render_mode": render_mode, "threads": int(threads), "spin": spin}
         self.envs: list[DoomRoomEnv] = []
         self._pool: LockstepPool | None = None
         try:
-            for _ in range(self.num_envs):
+            for _ in range(int(num_envs)):
                 self.envs.append(DoomRoomEnv(render_mode=render_mode, **kwargs))
         except BaseException:
             self.close()
             raise
+        self._start()
+
+    def _start(self) -> None:
+        """Spaces, worker threads and buffers around the sub-envs of ``self.envs`` (made or unpickled)."""
+        self.num_envs, self.render_mode = self._args["num_envs"], self._args["render_mode"]
+        threads, spin = self._args["threads"], self._args["spin"]
         first = self.envs[0]
         self.language, self.missions = first.language, first.missions
         self.single_observation_space = first.observation_space
@@ -76,8 +84,8 @@ class DoomVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = gym.spaces.MultiDiscrete(np.full(self.num_envs, self.single_action_space.n))
         if spin is None:
-            spin = int(threads) + 1 <= len(os.sched_getaffinity(0))
-        self._pool = LockstepPool(int(threads), spin_s=0.002 if spin else 0.0, name="langgoal-doom")
+            spin = threads + 1 <= len(os.sched_getaffinity(0))
+        self._pool = LockstepPool(threads, spin_s=0.002 if spin else 0.0, name="langgoal-doom")
         self._images = np.zeros((self.num_envs, *first.frame_shape, 3), dtype=np.uint8)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
 
@@ -144,6 +152,17 @@ class DoomVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
             gym.logger.warn("render() needs render_mode='rgb_array'")
             return None
         return tuple(e.render() for e in self.envs)
+
+    # --------------------------------------------------------------- pickling
+    def __getstate__(self) -> dict[str, Any]:
+        # the worker threads and their locks cannot be pickled; the sub-envs can (DoomRoomEnv)
+        return {"args": self._args, "envs": self.envs, "autoreset": self._autoreset.copy(), "spec": self.spec}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self._args, self.envs, self._pool = state["args"], state["envs"], None
+        self._start()
+        self._autoreset[:] = state["autoreset"]
+        self.spec = state["spec"]
 
     def close_extras(self, **kwargs: Any) -> None:
         """Stop every engine process and the worker threads; idempotent."""

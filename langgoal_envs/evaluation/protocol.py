@@ -79,8 +79,8 @@ class Protocol:
         for fam, n in self.episodes_per_split.items():
             if fam not in FAMILIES:
                 raise ValueError(f"episodes_per_split has unknown family {fam!r}; families: {tuple(FAMILIES)}")
-            if not isinstance(n, int) or n < 1:
-                raise ValueError(f"episodes_per_split[{fam!r}]={n!r}; it must be a positive int")
+            if not isinstance(n, int) or isinstance(n, bool) or n < 1:  # True is 1 to Python: refused
+                raise ValueError(f"episodes_per_split[{fam!r}]={n!r} ({type(n).__name__}); it must be a positive int")
 
     @property
     def official(self) -> bool:

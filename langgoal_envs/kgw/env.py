@@ -12,10 +12,10 @@ from gymnasium import spaces
 
 from langgoal_envs.kgw import rules
 from langgoal_envs.kgw.language import kgw_language
-from langgoal_envs.kgw.render import draw
+from langgoal_envs.kgw.render import MAX_TILE_SIZE, draw
 from langgoal_envs.language.actions import check_action
 from langgoal_envs.language.base import brief_repr
-from langgoal_envs.language.env_api import LanguageGoalMixin, check_int
+from langgoal_envs.language.env_api import LanguageGoalMixin, RenderModes, check_int
 from langgoal_envs.language.mission_space import MissionText
 
 MISSION_CHARSET = string.ascii_letters + " "
@@ -37,7 +37,7 @@ def check_config(variant: str, n_lava: int, max_steps: int | None, tile_size: in
     if not isinstance(variant, str) or variant not in rules.MAX_STEPS:
         raise ValueError(f"variant={brief_repr(variant)}; choose one of {tuple(rules.MAX_STEPS)}")
     check_int("n_lava", n_lava, 3, rules.N_CELLS - 1 - rules.N_GOALS, " (at least one lava per colour)")
-    check_int("tile_size", tile_size, 1, None, " (pixels per cell when rendering)")
+    check_int("tile_size", tile_size, 1, MAX_TILE_SIZE, " (pixels per cell when rendering)")
     if max_steps is None:
         return rules.MAX_STEPS[variant]
     return check_int("max_steps", max_steps, 1, None, " (or None for the paper's T)")
@@ -95,10 +95,10 @@ class KrazyGridEnv(LanguageGoalMixin, gym.Env):
       env samples missions from at reset. ``reset(options={"mission": m})``
       overrides it for one episode with any instruction the language knows.
     - ``max_steps``: step limit; ``None`` keeps the paper's T.
-    - ``render_mode``: ``"rgb_array"`` or ``"human"``; ``tile_size``: pixels per cell.
+    - ``render_mode``: ``"rgb_array"`` or ``"human"``; ``tile_size``: pixels per cell (1 to 256).
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 8}
+    metadata = {"render_modes": RenderModes(["human", "rgb_array"]), "render_fps": 8}
 
     def __init__(
         self,

@@ -122,6 +122,7 @@ class KGWLanguage(Language):
     """
 
     synonyms = KGW_SYNONYMS
+    info_keys = ("achieved_mask", "ended")
 
     def __init__(self, variant: str) -> None:
         if variant not in ("single", "compose"):
@@ -154,6 +155,7 @@ class KGWLanguage(Language):
         if self.variant != "compose":
             return super().relabelled(instruction, actions, infos, terminated)
         row = self.table[self.index(instruction)]
+        self.check_infos(infos)
         for t, (action, info) in enumerate(zip(actions, infos)):
             if int(action) == FLAG and row[int(info["achieved_mask"]) | ENDED_BIT]:
                 kept = [*infos[:t], {**infos[t], "ended": True}]

@@ -11,6 +11,9 @@ from langgoal_envs.kgw.rules import GOAL, LAVA, SIZE
 RGB = {"red": (220, 50, 47), "blue": (38, 110, 220), "green": (50, 170, 70)}
 _FLOOR = np.array((225, 225, 225), dtype=np.uint8)
 _GRID_LINE = np.array((170, 170, 170), dtype=np.uint8)
+#: Largest tile side in pixels: a 2304-pixel square frame (16 MB), larger than screens; a frame
+#: grows with the square of the tile, so an unbounded one (20,000: 97 GB) only exhausts memory.
+MAX_TILE_SIZE = 256
 
 
 @cache

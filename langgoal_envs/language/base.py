@@ -163,6 +163,8 @@ class Language(ABC):
     desired: frozenset[str]
     #: Synonym table: original word/phrase -> replacements.
     synonyms: Mapping[str, tuple[str, ...]]
+    #: The keys of a step ``info`` that :meth:`satisfied` reads (every step info of the family's envs has them).
+    info_keys: tuple[str, ...] = ()
 
     def __init__(self, split_data: SplitData) -> None:
         self.split_data = split_data
@@ -271,6 +273,23 @@ class Language(ABC):
         return max(len(words(t)) for t in self.instructions("all"))
 
     # ---------------------------------------------------------------- rewards
+    def check_infos(self, infos: Sequence[Mapping[str, Any]]) -> None:
+        """A ``ValueError`` unless ``infos`` is a sequence of step infos that hold :attr:`info_keys`.
+
+        Names the first bad info by position and what it lacks, instead of a
+        ``KeyError`` from inside a rule.
+        """
+        if isinstance(infos, (Mapping, str, bytes)) or not isinstance(infos, (Sequence, np.ndarray)):
+            raise ValueError(f"infos={brief_repr(infos)} ({type(infos).__name__}); "
+                             "pass the episode's step infos (what env.step returned) as a list of dicts")
+        for t, info in enumerate(infos):
+            if not isinstance(info, Mapping):
+                raise ValueError(f"infos[{t}]={brief_repr(info)} ({type(info).__name__}) is not a step info (a dict)")
+            missing = [k for k in self.info_keys if k not in info]
+            if missing:
+                raise ValueError(f"infos[{t}]={brief_repr(info)} lacks {missing}; a step info of "
+                                 f"{self.split_data.name} holds {list(self.info_keys)} (what env.step returns)")
+
     @abstractmethod
     def satisfied(self, instruction: str, info: Mapping[str, Any]) -> bool:
         """Whether ``instruction`` holds given one step's ``info`` (what was achieved so far)."""
@@ -281,9 +300,10 @@ class Language(ABC):
         Reward is 1 at the first step where the instruction becomes satisfied and 0
         elsewhere, exactly the rule the envs use: the language analogue of
         ``GoalEnv.compute_reward``, under a name of its own (see :data:`COMPUTE_REWARD_RENAMED`).
-        ``infos`` are the step infos (not the reset info).
+        ``infos`` are the step infos (not the reset info), checked by :meth:`check_infos`.
         """
         canonical = self.canonical(instruction)
+        self.check_infos(infos)
         rewards = np.zeros(len(infos), dtype=np.float32)
         before = False
         for t, info in enumerate(infos):

@@ -68,6 +68,34 @@ class LanguageGoalMixin:
             self._window = None
 
 
+class RenderModes(list):
+    """An env's ``metadata["render_modes"]``: a list whose membership test refuses a mode that is no string.
+
+    ``gymnasium.make`` asks ``render_mode in render_modes`` and then calls
+    ``render_mode.endswith(...)``, so ``render_mode=1`` used to end in an
+    ``AttributeError`` from inside Gymnasium; the membership test is the one
+    point where the env's own error can come first. ``None`` is simply not a mode.
+    """
+
+    def __contains__(self, mode: object) -> bool:
+        if mode is not None and not isinstance(mode, str):
+            raise ValueError(f"render_mode={brief_repr(mode)} ({type(mode).__name__}); choose one of {list(self)} or None")
+        return super().__contains__(mode)
+
+
+def check_flag(name: str, value: Any, note: str = "") -> bool | None:
+    """A constructor argument that must be ``True``, ``False`` or ``None``, as given (a numpy bool as a bool).
+
+    Anything else is refused, a truthy string such as ``"no"`` or a ``1`` included.
+
+    Raises:
+        ValueError: naming the argument, its value and what is allowed (``note`` is appended).
+    """
+    if value is None or isinstance(value, (bool, np.bool_)):
+        return None if value is None else bool(value)
+    raise ValueError(f"{name}={brief_repr(value)} ({type(value).__name__}); it must be True, False or None{note}")
+
+
 def check_int(name: str, value: Any, low: int, high: int | None = None, note: str = "") -> int:
     """A constructor argument that must be an integer from ``low`` to ``high``, as an int.
 

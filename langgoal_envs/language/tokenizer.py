@@ -16,6 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 from langgoal_envs.language.base import brief_repr, words
+from langgoal_envs.language.env_api import check_int
 
 PAD, UNK = "<pad>", "<unk>"
 
@@ -31,8 +32,7 @@ class Tokenizer:
     def __init__(self, vocabulary: Sequence[str], length: int, on_unknown: str = "error") -> None:
         if on_unknown not in ("error", "unk"):
             raise ValueError(f"on_unknown={on_unknown!r}; choose 'error' or 'unk'")
-        if length < 1:
-            raise ValueError(f"length={length!r}; it must be positive")
+        check_int("length", length, 1, note=" (tokens per mission)")
         vocab = list(dict.fromkeys(w.lower() for w in vocabulary))
         if PAD in vocab or UNK in vocab:
             raise ValueError(f"the vocabulary may not contain the reserved tokens {PAD!r}, {UNK!r}")
@@ -52,7 +52,9 @@ class Tokenizer:
         return len(self.tokens)
 
     def encode(self, text: str) -> np.ndarray:
-        """``int64`` ids of ``text``, right-padded with 0 to :attr:`length`."""
+        """``int64`` ids of ``text``, right-padded with 0 to :attr:`length`; a ``ValueError`` for anything but a str."""
+        if not isinstance(text, str):
+            raise ValueError(f"mission {brief_repr(text)} ({type(text).__name__}) is not a str; the tokenizer encodes text")
         toks = words(text)
         if len(toks) > self.length:
             raise ValueError(f"mission {brief_repr(text)} has {len(toks)} words; this tokenizer holds at most {self.length}")
