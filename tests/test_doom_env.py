@@ -530,7 +530,8 @@ if sys.argv[1] != "exit":
 ], ids=["close", "exit", "pid-file-removed"])
 def test_a_stopped_engine_hangs_neither_close_nor_exit_nor_a_step(scenario, says):
     """close() and interpreter exit kill a SIGSTOPped engine; a step fails at its deadline without the pid file."""
-    done = subprocess.run([sys.executable, "-c", _STOPPED_ENGINE, scenario], capture_output=True, text=True, timeout=90)
+    done = subprocess.run([sys.executable, "-c", _STOPPED_ENGINE, scenario], capture_output=True, text=True, timeout=90,
+                          check=False)
     assert done.returncode == 0, done.stderr[-2000:]
     tmpdir = done.stdout.split()[0]
     assert says in done.stdout and (scenario == "exit" or "closed: True" in done.stdout)
@@ -547,7 +548,8 @@ def test_the_stale_sweep_spares_the_shared_memory_of_live_engines():
     env.reset(seed=0)
     try:
         instance = env.engine.game.get_instance_id()
-        entries = [os.path.join("/dev/shm", prefix + instance) for prefix in ("ViZDoomSM", "ViZDoomMQCtr", "ViZDoomMQDoom")]
+        prefixes = ("ViZDoomSM", "ViZDoomMQCtr", "ViZDoomMQDoom")  # ViZDoom's names for its 3 shared-memory entries
+        entries = [os.path.join("/dev/shm", prefix + instance) for prefix in prefixes]
         assert all(os.path.exists(e) for e in entries)
         crafted = []
         for claim in (instance[-3:], instance):

@@ -156,7 +156,7 @@ def test_human_rendering_passes_check_env_without_a_display(env_id):
 
     env = {k: v for k, v in os.environ.items() if k not in ("SDL_VIDEODRIVER", "DISPLAY", "WAYLAND_DISPLAY")}
     done = subprocess.run([sys.executable, "-c", _HEADLESS_CHECK, env_id], env=env, capture_output=True, text=True,
-                          timeout=300)
+                          timeout=300, check=False)
     assert done.returncode == 0, done.stderr[-3000:]
     assert "driver offscreen" in done.stdout
 

@@ -106,7 +106,7 @@ def test_k_limits_advice_and_sampling_uses_the_rng():
         with pytest.raises(ValueError, match="k="):
             Knowledgeable(k=bad)
     for bad in (True, np.True_):  # True is 1 to Python: refused, not taken as k = 1
-        with pytest.raises(ValueError, match=r"k=(True|np\.True_) \(bool\); it must be an int >= 1 \(or None: all candidates\)"):
+        with pytest.raises(ValueError, match=r"k=(True|np\.True_) \(bool\); it must be an int >= 1 \(or None: all"):
             Knowledgeable(k=bad)
 
 

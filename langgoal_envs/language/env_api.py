@@ -79,7 +79,8 @@ class RenderModes(list):
 
     def __contains__(self, mode: object) -> bool:
         if mode is not None and not isinstance(mode, str):
-            raise ValueError(f"render_mode={brief_repr(mode)} ({type(mode).__name__}); choose one of {list(self)} or None")
+            raise ValueError(
+                f"render_mode={brief_repr(mode)} ({type(mode).__name__}); choose one of {list(self)} or None")
         return super().__contains__(mode)
 
 

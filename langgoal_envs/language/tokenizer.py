@@ -54,7 +54,8 @@ class Tokenizer:
     def encode(self, text: str) -> np.ndarray:
         """``int64`` ids of ``text``, right-padded with 0 to :attr:`length`; a ``ValueError`` for anything but a str."""
         if not isinstance(text, str):
-            raise ValueError(f"mission {brief_repr(text)} ({type(text).__name__}) is not a str; the tokenizer encodes text")
+            raise ValueError(
+                f"mission {brief_repr(text)} ({type(text).__name__}) is not a str; the tokenizer encodes text")
         toks = words(text)
         if len(toks) > self.length:
             raise ValueError(f"mission {brief_repr(text)} has {len(toks)} words; this tokenizer holds at most {self.length}")
