@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import json
+import os
 import pickle
 import re
 import warnings
@@ -18,7 +19,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.envs.registration import EnvSpec
+from gymnasium.envs.registration import EnvSpec, load_env_creator
 from gymnasium.utils.env_checker import check_env
 
 import langgoal_envs
@@ -131,6 +132,33 @@ def test_render_human(env_id, monkeypatch):
             env.reset()
     env.close()
     env.close()  # closing twice is harmless
+
+
+_HEADLESS_CHECK = """
+import sys, gymnasium as gym, langgoal_envs, pygame
+from gymnasium.utils.env_checker import check_env
+check_env(gym.make(sys.argv[1], render_mode="human").unwrapped)  # which closes it
+env = gym.make(sys.argv[1], render_mode="human")
+env.reset(seed=0)
+print("driver", pygame.display.get_driver())
+env.close()
+"""
+
+
+@pytest.mark.parametrize("env_id", [next(iter(ids)) for ids, _, _ in langgoal_envs.FAMILIES.values()])
+def test_human_rendering_passes_check_env_without_a_display(env_id):
+    """With no display and no SDL_VIDEODRIVER (where the other tests set 'dummy'), human mode draws off screen.
+
+    As CartPole and Minigrid do: Gymnasium's checker renders every mode. Only ``langgoal play`` refuses (test_play).
+    """
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("SDL_VIDEODRIVER", "DISPLAY", "WAYLAND_DISPLAY")}
+    done = subprocess.run([sys.executable, "-c", _HEADLESS_CHECK, env_id], env=env, capture_output=True, text=True,
+                          timeout=300, check=False)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "driver offscreen" in done.stdout
 
 
 def _play_on(env: gym.Env, actions: np.ndarray) -> list:
@@ -301,6 +329,19 @@ def test_batched_actions_are_checked_alike_in_every_family(env_id):
         envs.step(np.array([1, 0], dtype=np.uint8))
     finally:
         envs.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("mode", [1, True, b"human"])
+def test_a_render_mode_that_is_no_string_is_refused_by_name(env_id, mode):
+    """Through gymnasium.make (which called ``.endswith`` on it), the constructor and the batched env alike."""
+    says = re.escape(f"render_mode={mode!r} ({type(mode).__name__}); choose one of ['human', 'rgb_array'] or None")
+    with pytest.raises(ValueError, match=says):
+        gym.make(env_id, render_mode=mode)
+    with pytest.raises(ValueError, match=says):
+        load_env_creator(gym.spec(env_id).entry_point)(render_mode=mode)
+    with pytest.raises(ValueError, match=re.escape(f"render_mode={mode!r}")):
+        gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", render_mode=mode)
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
