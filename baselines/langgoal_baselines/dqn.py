@@ -336,13 +336,15 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
         if state.get("light"):  # run.LIGHT: no target, optimizer or buffer; refill before learning again
             target.load_state_dict(net.state_dict())
             c["learn_from"] = c["frame"] + cfg.learning_starts
+            c["next_sync"] = c["frame"] + cfg.target_sync_frames
         else:
             target.load_state_dict(state["target"])
             optimizer.load_state_dict(state["optimizer"])
             buffer.load_state_dict(state["buffer"])
-        rng.bit_generator.state = state["rng"]
-        advice_rng.bit_generator.state = state["advice_rng"]
-        torch.set_rng_state(state["torch_rng"])
+        if "rng" in state:  # a light copy made from a shipped agent has none: the seeds above go on
+            rng.bit_generator.state = state["rng"]
+            advice_rng.bit_generator.state = state["advice_rng"]
+            torch.set_rng_state(state["torch_rng"])
     else:
         if init:
             net.load_state_dict(float_weights(init["model"]))
