@@ -454,6 +454,22 @@ def test_the_buffer_checkpoints_packed_and_restores_exactly():
         ReplayBuffer(50, {"image": ((9, 9, 7), np.uint8), "history": ((6,), np.int8)}).load_state_dict(bad)
 
 
+def test_a_packed_buffer_array_cannot_inflate_past_its_claim():
+    """A resume checkpoint's zlib-packed arrays are bombs waiting to go off unless inflating is bounded by the claim."""
+    import zlib
+
+    from langgoal_baselines.buffer import unpack
+
+    bomb = zlib.compress(bytes(64 << 20), 9)  # 64 MiB of zeros in ~65 KB
+    with pytest.raises(ValueError, match="holds more bytes, not the 400 of uint8"):
+        unpack({"zlib": bomb, "dtype": "|u1", "shape": [400]})
+    with pytest.raises(ValueError, match="more than zlib can pack"):
+        unpack({"zlib": zlib.compress(b"x"), "dtype": "<f4", "shape": [2**30]})
+    with pytest.raises(ValueError, match="plain numeric dtype"):
+        unpack({"zlib": zlib.compress(bytes(8)), "dtype": "|O", "shape": [1]})
+    assert unpack({"zlib": bomb, "dtype": "|u1", "shape": [64 << 20]}).sum() == 0  # a true claim still loads
+
+
 def test_entry_points_load_the_shipped_agents():
     from importlib.metadata import entry_points
 
@@ -687,3 +703,23 @@ def test_resume_names_a_damaged_config_json(tmp_path):
     cmd = [sys.executable, "-m", "langgoal_baselines.cli", "--run-dir", str(run), "--resume"]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert done.returncode != 0 and str(run / "config.json") in done.stderr and "Traceback" not in done.stderr
+
+
+def test_one_s_own_run_is_submitted_under_its_own_name_and_a_bad_one_is_refused_before_training(actrce_run, tmp_path):
+    """--name / --authors label the entry (the default is the shipped entry's name, which the board already holds)."""
+    from langgoal_envs.evaluation import Protocol
+    from langgoal_envs.evaluation.submission import load, validate
+
+    from langgoal_baselines.submit import submit_runs
+
+    small = Protocol(episodes_per_split={"kgw": 12, "doom": 10})
+    run, _ = actrce_run
+    data = load(submit_runs([run], tmp_path / "mine.json", protocol=small, name="My ACTRCE (gru)", authors=["A. Person"])["path"])
+    validate(data, small)
+    assert data["metadata"]["agent"] == "My ACTRCE (gru)" and data["metadata"]["authors"] == ["A. Person"]
+    for argv, says in ((["--name", "x" * 65], "allowed 1-64"), (["--name", " padded"], "leading, trailing"),
+                       (["--authors", ","], "allowed 1-100")):
+        cmd = [sys.executable, "-m", "langgoal_baselines.cli", "--env", SINGLE, "--run-dir", str(tmp_path / "r"), *argv]
+        done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        assert done.returncode == 2 and says in done.stderr and "Traceback" not in done.stderr, done.stderr
+        assert not (tmp_path / "r").exists()

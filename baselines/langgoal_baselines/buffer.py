@@ -167,10 +167,21 @@ def unpack(packed: dict[str, Any] | np.ndarray) -> np.ndarray:
         return packed
     if not isinstance(packed, dict) or set(packed) != {"zlib", "dtype", "shape"}:
         raise ValueError(f"a packed buffer array has keys zlib, dtype and shape; got {type(packed).__name__}")
-    raw = zlib.decompress(packed["zlib"])
-    dtype, shape = np.dtype(packed["dtype"]), tuple(int(v) for v in packed["shape"])
-    if len(raw) != dtype.itemsize * int(np.prod(shape)):
-        raise ValueError(f"a packed buffer array holds {len(raw)} bytes, not the {dtype.itemsize * int(np.prod(shape))} of {dtype} {shape}")
+    data, dtype, shape = packed["zlib"], np.dtype(packed["dtype"]), tuple(int(v) for v in packed["shape"])
+    if dtype.kind not in "biuf" or any(n < 0 for n in shape) or not isinstance(data, bytes):
+        raise ValueError(f"a packed buffer array must be zlib bytes of a plain numeric dtype and shape; "
+                         f"got {type(data).__name__}, {dtype}, {shape}")
+    expected = dtype.itemsize * int(np.prod(shape))
+    # deflate cannot pack more than ~1032:1, so a larger claim is refused before anything is inflated;
+    # inflating stops at the claimed size, so a stream that holds more never fills memory either
+    if expected > 1032 * len(data) + 64:
+        raise ValueError(f"a packed buffer array claims {expected} bytes of {dtype} {shape} from {len(data)} packed bytes, "
+                         "more than zlib can pack")
+    inflate = zlib.decompressobj()
+    raw = inflate.decompress(data, expected)
+    if len(raw) != expected or inflate.unconsumed_tail or not inflate.eof:
+        raise ValueError(f"a packed buffer array holds {'more' if inflate.unconsumed_tail else len(raw)} bytes, "
+                         f"not the {expected} of {dtype} {shape}")
     return np.frombuffer(raw, dtype=dtype).reshape(shape).copy()
 
 

@@ -83,6 +83,10 @@ def parser(algo: str = Config.algo) -> argparse.ArgumentParser:
     p.add_argument("--init-from", default="", help="start from the weights of this agent.pt/checkpoint.pt (pre-training)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-submission", action="store_true", help="skip the final protocol evaluation and submission file")
+    p.add_argument("--name", default=None, help="the submission's entry name (default: the reference agent's, which the "
+                                                "leaderboard already holds: name your own run)")
+    p.add_argument("--authors", default=None, type=lambda s: [a.strip() for a in s.split(",")],
+                   help="the submission's authors, comma-separated (default: LangGoal baselines)")
     for name in (A3C_TUNED if module is a3c else TUNED):
         value = getattr(d, name)
         choices = a3c.OPTIMIZERS if name == "optimizer" else None
@@ -131,6 +135,13 @@ def algo_of(argv: list[str]) -> str:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser(algo_of(argv)).parse_args(argv)
+    try:
+        from langgoal_baselines.submit import check_entry_label
+
+        check_entry_label(args.name, args.authors)  # before training, not after it
+    except ValueError as e:
+        print(f"langgoal-train: error: {e}", file=sys.stderr)
+        return 2
     common = dict(env_id=args.env, algo=args.algo, encoder=args.encoder, total_frames=args.frames, seed=args.seed,
                   init_from=args.init_from)
     try:  # a bad value (--frames -1, --frame 8x): the Config's message, without a traceback
@@ -161,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_submission:
         from langgoal_baselines.submit import submit_run
 
-        summary["submission"] = submit_run(run_dir, progress=not args.no_progress)
+        summary["submission"] = submit_run(run_dir, progress=not args.no_progress, name=args.name, authors=args.authors)
     print(json.dumps(summary, indent=1))
     return 0
 

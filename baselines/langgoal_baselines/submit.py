@@ -88,14 +88,44 @@ def pretraining(config: dict[str, Any]) -> dict[str, Any] | None:
     return {"algo": meta["algo"], "frames": int(meta["frames"])}
 
 
+#: Who the shipped entries are by; a run submitted under another ``name`` should name its own authors.
+OUR_AUTHORS = ("LangGoal baselines",)
+
+
+def check_entry_label(name: str | None, authors: Sequence[str] | None) -> None:
+    """Refuse, before any training or evaluation, an entry name or author list the leaderboard would refuse.
+
+    Raises:
+        ValueError: naming the bad value and the rule (1-64 characters, the page's name rules; 1-20 authors
+            of 1-100 visible characters).
+    """
+    from langgoal_envs.evaluation import names
+
+    if name is not None:
+        problem = (f"has {len(name)} characters; allowed 1-64" if not 1 <= len(name) <= 64 else names.name_problem(name))
+        if problem:
+            raise ValueError(f"--name {name!r} {problem}")
+    if authors is not None:
+        if not 1 <= len(authors) <= 20:
+            raise ValueError(f"--authors names {len(authors)} authors; allowed 1-20")
+        for a in authors:
+            problem = f"has {len(a)} characters; allowed 1-100" if not 1 <= len(a) <= 100 else names.text_problem(a)
+            if problem:
+                raise ValueError(f"--authors {a!r} {problem}")
+
+
 def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, workers: int = 1, progress: bool = False,
-                overwrite: bool = False, protocol: Any = None) -> dict[str, Any]:
+                overwrite: bool = False, protocol: Any = None, name: str | None = None,
+                authors: Sequence[str] | None = None) -> dict[str, Any]:
     """Evaluate the runs' final agents with the protocol and write a submission; returns ``{"path", "summary"}``.
 
-    ``protocol`` defaults to the official one (``langgoal_envs.evaluation.PROTOCOL``).
+    ``protocol`` defaults to the official one (``langgoal_envs.evaluation.PROTOCOL``). ``name`` and
+    ``authors`` label the entry (default: the reference agents' name for these settings and
+    :data:`OUR_AUTHORS`, which the leaderboard already holds: a run of one's own needs its own name).
     """
     from langgoal_envs.evaluation import PROTOCOL, evaluate_submission
 
+    check_entry_label(name, authors)
     protocol = protocol or PROTOCOL
     runs = [Path(r) for r in run_dirs]
     configs = [json.loads((r / "config.json").read_text()) for r in runs]
@@ -131,7 +161,7 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
         partial += f", {first['frame']} frames"  # the agent's own frame size is part of what it is
     if pre[0]:
         partial += f", after {pre[0]['algo']}"  # pre-training (the description says more)
-    name = f"{AGENT_NAMES[algo]} ({encoder}, {env_id.split('/')[-1]}{partial})"
+    name = name or f"{AGENT_NAMES[algo]} ({encoder}, {env_id.split('/')[-1]}{partial})"
     pre_frames = min(p["frames"] for p in pre) if pre[0] else 0  # like the runs' frames: the shortest seed's
     meta = {
         "agent": name,
@@ -142,7 +172,7 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
                        + (f", advice in the first {budget:.0%} of frames" if budget is not None else "")
                        + (f", started from {pre_frames:,} frames of {pre[0]['algo']} pre-training (counted in training_frames)"
                           if pre[0] else ""),
-        "authors": ["LangGoal baselines"],
+        "authors": list(authors or OUR_AUTHORS),
         "training_frames": int(frames) + pre_frames,
         "advice_budget": budget,
         "encoder": encoder,
@@ -179,6 +209,7 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     return report
 
 
-def submit_run(run_dir: str | Path, progress: bool = False) -> dict[str, Any]:
+def submit_run(run_dir: str | Path, progress: bool = False, name: str | None = None,
+               authors: Sequence[str] | None = None) -> dict[str, Any]:
     """The submission of a single run (one training seed); ``progress`` shows the protocol's episodes as they finish."""
-    return submit_runs([run_dir], overwrite=True, progress=progress)
+    return submit_runs([run_dir], overwrite=True, progress=progress, name=name, authors=authors)
