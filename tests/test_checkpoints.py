@@ -1,12 +1,19 @@
-"""Untrusted and damaged checkpoints (issue 13, items 1 and 11): no code runs on load, every bad file gets a clear error.
+"""Untrusted and damaged checkpoints (issue 13, items 1 and 11; issue 28): no code runs on load, every bad file gets a clear error.
 
 Every path by which the baselines read a ``.pt`` file is covered: ``load_agent``
 (evaluation, shipped agents, submissions), ``--init-from`` and ``--resume``.
+The attack files are real: written by ``torch.save`` (objects whose
+``__reduce__`` names numpy's or torch's own rebuilders, as a crafted pickle
+would) or by rewriting its zip.
 """
 
 from __future__ import annotations
 
 import os
+import pickle
+import subprocess
+import sys
+import zipfile
 from pathlib import Path
 
 import gymnasium as gym
@@ -164,3 +171,155 @@ def test_writes_are_atomic(run, tmp_path):
     save_checkpoint({"metadata": {}, "instructions": [], "model": {}}, path)
     assert load_checkpoint(path)["metadata"] == {} and not list(tmp_path.glob("*.tmp"))
     assert os.path.getsize(path) > 0
+
+
+# ---------------------------------------------------------------- issue 28: allow-listed rebuilders, sizes
+
+AGENT_META = {"env_id": SINGLE, "encoder": "gru", "algo": "dqn"}
+_reconstruct = np.array(0).__reduce__()[0]  # numpy's array rebuilder, as np.ndarray pickles name it
+
+
+class Reduce:
+    """Pickles as ``reduce`` says (``(callable, args[, state])``): a pickle naming only allow-listed rebuilders."""
+
+    def __init__(self, *reduce) -> None:
+        self.reduce = reduce
+
+    def __reduce__(self):
+        return self.reduce
+
+
+def saved(path: Path, **extra) -> Path:
+    """A file with the keys of an agent file and ``extra``, written by torch.save."""
+    torch.save({"metadata": dict(AGENT_META), "instructions": [], "model": {}, **extra}, path)
+    return path
+
+
+def object_pointer_array(flags: int) -> Reduce:
+    """The issue's file: a V8 dtype whose state carries an object subarray, then an array of 8 raw bytes."""
+    obj = Reduce(np.dtype, ("O", False, True))
+    v8 = Reduce(np.dtype, ("V8", False, True), (3, "|", (obj, (1,)), None, None, 8, 1, flags))
+    return Reduce(_reconstruct, (np.ndarray, (0,), b"b"), (1, (1,), v8, False, b"\x41" * 8))
+
+
+def test_a_numpy_dtype_holding_an_object_pointer_is_refused_unread(tmp_path):
+    # flags 0: the old loader returned the array and reading it dereferenced 0x4141414141414141 (SIGSEGV)
+    path = saved(tmp_path / "pointer.pt", buffer=object_pointer_array(flags=0))
+    with pytest.raises(CheckpointError, match=rf"cannot load '{path}': it holds a numpy dtype 'V8', not a plain "
+                                              r"numeric or bool one .*Do not load it"):
+        load_checkpoint(path)
+    # a numeric code whose state claims object items (flags 63: refcounted, as an object dtype's)
+    f8 = Reduce(np.dtype, ("f8", False, True), (3, "<", None, None, None, 8, 1, 63))
+    path = saved(tmp_path / "state.pt", x=Reduce(_reconstruct, (np.ndarray, (0,), b"b"), (1, (1,), f8, False, b"A" * 8)))
+    with pytest.raises(CheckpointError, match=rf"'{path}': it sets a numpy f8 dtype's state to .*not a plain dtype's"):
+        load_checkpoint(path)
+    # flags 1 (refcounted): the old loader itself died freeing the array; load_agent and the activity command here
+    path = saved(tmp_path / "crash.pt", buffer=object_pointer_array(flags=1))
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    done = subprocess.run([sys.executable, "-m", "langgoal_baselines.analysis", "activity", "--agent", str(path),
+                           "--env", SINGLE], capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 2, (done.returncode, done.stderr[-2000:])  # not -11 (SIGSEGV)
+    assert done.stderr.startswith(f"langgoal-analyze: error: cannot load '{path}': it holds a numpy dtype 'V8'")
+    assert "Traceback" not in done.stderr
+    with pytest.raises(CheckpointError, match="numpy dtype 'V8'"):
+        load_agent(path)
+
+
+@pytest.mark.parametrize("attack", ["huge _reconstruct", "short bytes", "ndarray call", "scalar bytes", "string dtype"])
+def test_numpy_arrays_are_bounded_by_their_bytes(tmp_path, attack):
+    f4 = np.dtype("f4")
+    payload, why = {
+        "huge _reconstruct": (Reduce(_reconstruct, (np.ndarray, (2**40,), b"b")), r"calls numpy\.(_)?core\.multiarray\._reconstruct"),
+        "short bytes": (Reduce(_reconstruct, (np.ndarray, (0,), b"b"), (1, (2**20,), f4, False, b"1234")),
+                        r"builds a numpy f4 array of shape \(1048576,\) \(4,194,304 bytes\) from 4 bytes"),
+        "ndarray call": (Reduce(np.ndarray, ((4,), f4, b"1234" * 4, 0, (-10**6,))), "calls numpy.ndarray"),
+        "scalar bytes": (Reduce(np.float32(0).__reduce__()[0], (f4, b"12")), "f4 scalar of 2 bytes, not 4"),
+        "string dtype": (np.array(["a"]), "numpy dtype 'U1'"),
+    }[attack]
+    path = saved(tmp_path / "x.pt", x=payload)
+    with pytest.raises(CheckpointError, match=rf"cannot load '{path}': (it|its pickle) .*{why}"):
+        load_checkpoint(path)
+
+
+def test_allow_listed_torch_callables_cannot_allocate_at_will(tmp_path):
+    """weights_only lets a pickle call a storage class or bytearray with any size: a tiny file, 16 GiB asked."""
+    path = saved(tmp_path / "storage.pt", x=Reduce(torch.FloatStorage, (2**32,)))
+    with pytest.raises(CheckpointError, match=rf"'{path}': its pickle calls torch.FloatStorage with \(4294967296,\)"):
+        load_checkpoint(path)
+    path = saved(tmp_path / "bytearray.pt", x=Reduce(bytearray, (2**34,)))
+    with pytest.raises(CheckpointError, match=rf"'{path}': it names .*\(builtins.bytearray\)"):
+        load_checkpoint(path)
+
+
+def test_plain_numpy_arrays_and_scalars_load_exactly(run, tmp_path):
+    """What numpy writes for numeric and bool data loads; so does a resume checkpoint with the older unpacked buffer."""
+    from langgoal_baselines.buffer import unpack
+
+    arrays = {"f4": np.arange(6, dtype=np.float32).reshape(2, 3), "big-endian": np.arange(3, dtype=">i2"),
+              "bool": np.array([True, False]), "fortran": np.asfortranarray(np.ones((2, 3), np.float64)),
+              "empty": np.zeros((0, 7, 7, 3), np.uint8), "0-d": np.array(5, np.int64), "complex": np.array([1j], np.complex64)}
+    scalars = {"i8": np.int64(-3), "f2": np.float16(0.5), "bool": np.bool_(True)}
+    back = load_checkpoint(saved(tmp_path / "numpy.pt", arrays=arrays, scalars=scalars))
+    for k, a in arrays.items():  # as numpy's own pickle gives them back (it stores '>i2' in native order)
+        expected = pickle.loads(pickle.dumps(a, protocol=2))
+        assert back["arrays"][k].dtype == expected.dtype and np.array_equal(back["arrays"][k], a), k
+    assert back["scalars"] == scalars and all(type(back["scalars"][k]) is type(v) for k, v in scalars.items())
+    # a DQN resume checkpoint whose replay buffer holds plain arrays (before the buffer was zlib-packed)
+    data = torch.load(run / "checkpoint.pt", weights_only=False)  # our own file
+    buffer = data["buffer"]
+    plain = {**buffer, "obs": {k: unpack(v) for k, v in buffer["obs"].items()},
+             **{k: unpack(v) for k, v in buffer.items() if isinstance(v, dict) and "zlib" in v}}
+    torch.save({**data, "buffer": plain}, tmp_path / "old.pt")
+    loaded = load_checkpoint(tmp_path / "old.pt", required=("config", "counters", "model", "buffer"))["buffer"]
+    assert loaded["obs"].keys() == plain["obs"].keys() and any(isinstance(v, np.ndarray) for v in loaded.values())
+    for k in plain["obs"]:
+        assert np.array_equal(loaded["obs"][k], plain["obs"][k])
+    for k, v in plain.items():
+        if isinstance(v, np.ndarray):
+            assert loaded[k].dtype == v.dtype and np.array_equal(loaded[k], v), k
+
+
+def deflated(source: Path, path: Path) -> Path:
+    """``source``'s zip rewritten with every member DEFLATE-compressed (torch.load reads such a zip)."""
+    with zipfile.ZipFile(source) as zin, zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=9) as zout:
+        for info in zin.infolist():
+            zout.writestr(info.filename, zin.read(info))
+    return path
+
+
+def test_a_deflate_bomb_is_refused_before_it_is_inflated(tmp_path):
+    source = saved(tmp_path / "zeros.pt", model={"w": torch.zeros(2**22)})  # 16 MiB of float32 zeros
+    bomb = deflated(source, tmp_path / "bomb.pt")
+    size = bomb.stat().st_size
+    assert size < 100_000 and torch.load(bomb, weights_only=True)["model"]["w"].numel() == 2**22  # a real bomb: x > 160
+    with pytest.raises(CheckpointError, match=rf"cannot load '{bomb}': its zip members unpack to [\d,]+ bytes, more than "
+                                              rf"the file's own {size:,} \('zeros/data/0': .*compressed member is refused"):
+        load_checkpoint(bomb)
+    with pytest.raises(CheckpointError, match="its zip members unpack"):
+        load_agent(bomb)
+
+
+def test_files_above_the_size_cap_are_refused(run):
+    size = (run / "agent.pt").stat().st_size
+    with pytest.raises(CheckpointError, match=rf"it is {size:,} bytes, more than the 1,000,000 an agent or checkpoint"):
+        load_checkpoint(run / "agent.pt", max_bytes=1_000_000)
+    assert load_checkpoint(run / "agent.pt", max_bytes=size)["metadata"]["env_id"] == SINGLE
+
+
+@pytest.mark.parametrize("metadata", [{}, {"env_id": 5, "encoder": "gru"}, [], {"env_id": "CartPole-v1", "encoder": "gru"}])
+def test_agent_files_whose_metadata_cannot_build_an_agent_are_named(tmp_path, metadata):
+    path = tmp_path / "meta.pt"
+    torch.save({"metadata": metadata, "instructions": [], "model": {}}, path)
+    why = "is not a LangGoal env" if isinstance(metadata, dict) and metadata.get("env_id") == "CartPole-v1" else \
+        r"lacks what an agent is built from: the strings env_id and encoder"
+    with pytest.raises(CheckpointError, match=rf"cannot load '{path}': its metadata.* {why}.*written by langgoal_baselines"):
+        load_agent(path)
+
+
+def test_analyze_names_a_missing_agent_file_without_a_traceback(tmp_path, capsys):
+    from langgoal_baselines.analysis import main as analyze
+
+    missing = tmp_path / "missing.pt"
+    assert analyze(["activity", "--agent", str(missing), "--env", SINGLE]) == 2
+    assert capsys.readouterr().err == (f"langgoal-analyze: error: cannot load '{missing}': no such file. "
+                                       "Check the path (a run folder's agent.pt or checkpoint.pt).\n")

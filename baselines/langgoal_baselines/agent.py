@@ -25,8 +25,8 @@ import numpy as np
 import torch
 from torch import nn
 
-import langgoal_envs  # noqa: F401  (registers the envs)
-from langgoal_baselines.checkpoints import load_checkpoint, save_checkpoint
+import langgoal_envs  # registers the envs
+from langgoal_baselines.checkpoints import FOREIGN_HINT, checkpoint_error, load_checkpoint, save_checkpoint
 from langgoal_baselines.encoders import GoalEncoding, InstructionTable
 from langgoal_baselines.networks import action_scores, make_network
 
@@ -250,6 +250,14 @@ def load_agent(path: str | Path, name: str | None = None, epsilon: float | None 
     """
     data = load_checkpoint(path)
     meta = data["metadata"]
+    if not (isinstance(meta, dict) and isinstance(meta.get("env_id"), str) and isinstance(meta.get("encoder"), str)
+            and isinstance(meta.get("net", {}), dict)):
+        have = sorted(map(str, meta))[:10] if isinstance(meta, dict) else f"a {type(meta).__name__}"
+        raise checkpoint_error(path, f"its metadata ({have}) lacks what an agent is built from: the strings env_id "
+                                     "and encoder (and net, a dict, if any)", FOREIGN_HINT)
+    if meta["env_id"] not in langgoal_envs.env_ids():
+        raise checkpoint_error(path, f"its metadata's env_id {meta['env_id']!r} is not a LangGoal env "
+                                     f"({', '.join(langgoal_envs.env_ids())})", FOREIGN_HINT)
     net, table = build_network(meta["env_id"], meta["encoder"], data["instructions"], **meta.get("net", {}))
     net.load_state_dict(float_weights(data["model"]))
     eps = meta.get("eval_epsilon", 0.0) if epsilon is None else epsilon

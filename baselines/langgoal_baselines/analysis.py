@@ -508,16 +508,22 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     if args.env not in langgoal_envs.env_ids():
         parser.error(f"unknown env {args.env!r}; choose one of: {', '.join(langgoal_envs.env_ids())}")
+    if args.command == "activity" and args.frames < 2:
+        parser.error(f"--frames {args.frames}: it must be >= 2 (a spread needs two frames)")
+    if args.command == "embeddings" and args.permutations < 1:
+        parser.error(f"--permutations {args.permutations}: it must be >= 1")
+    from langgoal_baselines.checkpoints import CheckpointError
+
+    try:
+        agent = load_analysed_agent(args.agent, args.env, args.training_seed)
+    except CheckpointError as e:  # a missing, damaged or refused .pt: one line naming it, no traceback
+        print(f"langgoal-analyze: error: {e}", file=sys.stderr)
+        return 2
     if args.command == "activity":
         from langgoal_baselines import activity
 
-        if args.frames < 2:
-            parser.error(f"--frames {args.frames}: it must be >= 2 (a spread needs two frames)")
-        return activity.run(load_analysed_agent(args.agent, args.env, args.training_seed), args.env, args.frames, args.out)
-    if args.permutations < 1:
-        parser.error(f"--permutations {args.permutations}: it must be >= 1")
+        return activity.run(agent, args.env, args.frames, args.out)
     config = Config(args.permutations, args.seed, args.perplexity)
-    agent = load_analysed_agent(args.agent, args.env, args.training_seed)
     import gymnasium as gym
 
     language = gym.make(args.env).unwrapped.language
