@@ -251,6 +251,15 @@ def test_allow_listed_torch_callables_cannot_allocate_at_will(tmp_path):
         load_checkpoint(path)
 
 
+def test_a_tensor_has_no_more_elements_than_its_storage(tmp_path):
+    """A stride-0 view of one stored element claims 2**40: torch.load returns it, .float() would allocate 4 TiB."""
+    path = saved(tmp_path / "view.pt", model={"w": torch.zeros(1, dtype=torch.float16).expand(2**40)})
+    assert torch.load(path, weights_only=True)["model"]["w"].numel() == 2**40 and path.stat().st_size < 10_000
+    with pytest.raises(CheckpointError, match=rf"'{path}': it rebuilds a tensor of size \(1099511627776,\) "
+                                              r"\(1,099,511,627,776 elements\) over a storage of 1\b"):
+        load_checkpoint(path)
+
+
 def test_plain_numpy_arrays_and_scalars_load_exactly(run, tmp_path):
     """What numpy writes for numeric and bool data loads; so does a resume checkpoint with the older unpacked buffer."""
     from langgoal_baselines.buffer import unpack

@@ -35,9 +35,11 @@ langgoal_baselines writes, and only then loaded with ``weights_only=True``:
   its itemsize of bytes. Every array's bytes are in the pickle, so its size is
   bounded by the file's.
 
-Tensors are bounded by their storages (torch checks a tensor's sizes and
-strides against its storage, and a storage's element count against its zip
-member), hence by the file too.
+Tensors are bounded by their storages, hence by the file too: a tensor has
+no more elements than its storage (no broadcast view of stride 0, which
+``.float()`` or a copy would allocate in full: 1 stored element, 2**40
+loaded), and torch itself checks a tensor's sizes and strides against its
+storage and a storage's element count against its zip member.
 
 Damaged files (empty, truncated by a kill mid-write, random bytes) and files
 that are not an agent or checkpoint raise :class:`CheckpointError` naming the
@@ -140,10 +142,11 @@ class _Global:
 
 @dataclass(eq=False)
 class _Made:
-    """Stands in for an object the unpickler would make; ``code`` is a numpy dtype's code."""
+    """Stands in for an object the unpickler would make; ``code``: a numpy dtype's; ``numel``: a storage's elements."""
 
     kind: str
     code: str = ""
+    numel: int = 0
 
 
 def _short(value: Any) -> str:
@@ -186,8 +189,14 @@ def _call(func: Any, args: Any) -> Any:
             raise _Refused("its pickle encodes bytes that are not latin-1") from None
     if name == _BYTES and args == ():
         return b""
-    if name == _REBUILD_TENSOR and args and _is(args[0], "storage"):  # torch checks sizes against the storage
-        return _Made("tensor")
+    if name == _REBUILD_TENSOR and len(args) >= 4 and _is(args[0], "storage"):
+        size = args[2]
+        if not (isinstance(size, tuple) and all(type(n) is int and n >= 0 for n in size)):
+            raise _Refused(f"it rebuilds a tensor of size {_short(size)}, not a tuple of sizes")
+        if math.prod(size) > args[0].numel:  # a broadcast view (stride 0): .float() or a copy would allocate it all
+            raise _Refused(f"it rebuilds a tensor of size {_short(size)} ({math.prod(size):,} elements) over a "
+                           f"storage of {args[0].numel:,}")
+        return _Made("tensor")  # torch checks the sizes, strides and offset against the storage
     if name == _NP_DTYPE and len(args) == 3 and args[1:] == (False, True) and isinstance(args[0], str):
         if args[0] not in NUMPY_DTYPES:
             raise _Refused(f"it holds a numpy dtype {args[0]!r}, not a plain numeric or bool one "
@@ -312,9 +321,10 @@ def _check_pickle(ops: list[tuple[str, Any]], members: frozenset[str]) -> None:
 def _storage(pid: Any, members: frozenset[str]) -> _Made:
     """The stand-in for a storage: ``("storage", torch.<T>Storage, key, location, numel)``, ``key`` a zip member."""
     if not (isinstance(pid, tuple) and len(pid) == 5 and pid[0] == "storage" and isinstance(pid[1], _Global)
-            and pid[1].name in _STORAGE_NAMES and isinstance(pid[2], str) and f"data/{pid[2]}" in members):
+            and pid[1].name in _STORAGE_NAMES and isinstance(pid[2], str) and f"data/{pid[2]}" in members
+            and type(pid[4]) is int):
         raise _Refused(f"its pickle loads a storage {_short(pid)} that is not a tensor storage the file holds")
-    return _Made("storage")
+    return _Made("storage", numel=pid[4])  # torch checks the count against the member's size
 
 
 def _archive_members(path: Path, size: int) -> frozenset[str]:
