@@ -12,7 +12,6 @@ from pathlib import Path
 import pytest
 
 from langgoal_envs.evaluation import Protocol, board, evaluate, site, submission, suite
-from langgoal_envs.evaluation.names import confusable as names_confusable
 from langgoal_envs.evaluation.submission import SubmissionError
 from langgoal_envs.leaderboard_cli import main as board_main
 
@@ -557,11 +556,9 @@ def test_verify_finds_an_entry_stored_under_an_older_slug(tmp_path):
     assert site.load_entries(root, SMALL)[0].verified_seeds == (0,)
 
 
-def test_committed_names_are_distinct_and_keep_their_files():
+def test_committed_entries_keep_their_files():
+    """(That no two committed names clash is tests/test_names.py's.)"""
     entries = site.load_entries(REPO / "leaderboard")
-    for i, a in enumerate(entries):
-        for b in entries[i + 1:]:
-            assert not names_confusable(a.data["metadata"]["agent"], b.data["metadata"]["agent"]), (a.name, b.name)
     # every committed file is where its slug puts it, but for the two cut at 48 characters by the old slugs
     moved = {e.name for e in entries if site.slug(e.data["metadata"]["agent"]) != e.name}
     assert all(len(m) == 48 for m in moved), moved

@@ -10,8 +10,9 @@ Layout under the root (``leaderboard/`` in the repository)::
 An entry's file is named by the slug of its agent name (:func:`.names.slug`:
 readable in any script, unique). Nothing is ever overwritten: submitting a
 second entry with the same name, a name confusable with an entry's
-(:func:`.names.confusable`: the same up to case, spacing, punctuation,
-accents or look-alike letters, e.g. a Cyrillic ``оracle``), or the same
+(:func:`.names.clash`: the same up to case, spacing, punctuation,
+accents or look-alike letters, e.g. a Cyrillic ``оracle``, wherever the page
+shows both, shortened as it shows them), or the same
 outcomes under another name, is refused with the existing file named. A
 verification record only counts while its SHA-256 matches the stored file.
 """
@@ -90,9 +91,11 @@ def _store(raw: bytes, data: Mapping[str, Any], store: Path) -> Path:
             raise BoardError(f"stored entry {other} is unreadable ({err}); fix or remove it first") from None
     for other, old in stored:  # names first: a clash of names says more than one of outcomes
         old_name = old["metadata"]["agent"]
-        if old_name != name and names.confusable(name, old_name):
-            raise BoardError(f"agent name {name!r} is confusable with the entry {old_name!r} ({other}): they differ only "
-                             "in case, spacing, punctuation, accents or look-alike letters; choose a name that reads differently")
+        where = None if old_name == name else names.clash(name, data["results"], old_name, old["results"])
+        if where:
+            raise BoardError(f"agent name {name!r} is confusable with the entry {old_name!r} ({other}): {where}; names "
+                             "that differ only in case, spacing, punctuation, accents, look-alike letters or what the "
+                             "page leaves out there read as one; choose a name that reads differently")
         if old_name == name or other == target:
             raise BoardError(f"{other} already exists (agent {old_name!r}); entries are never overwritten: "
                              "give the agent another name, or remove the old entry deliberately")

@@ -6,7 +6,9 @@
   (``1.0`` -> ``"100%"``, ``0.01`` -> ``"1%"``, ``None`` -> ``"none"``).
 * :func:`short_name`: an agent name without the items of its trailing parenthesis that
   only repeat where it is shown (``"ACTRCE-DQN (gru, KGW-Single-v0)"`` in KGW-Single-v0's
-  section reads ``"ACTRCE-DQN (gru)"``).
+  section reads ``"ACTRCE-DQN (gru)"``): :func:`section_name` in an env's section,
+  :func:`suite_name` in a suite view, and :func:`shown_names` every name an entry is shown
+  under, place by place (what :func:`.names.clash` compares).
 * :func:`safe_url` (http/https links only) and :func:`commit_url` (a commit hash links
   only when the entry's URL is a repository on a known forge).
 """
@@ -15,8 +17,10 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from urllib.parse import urlparse
+
+from langgoal_envs.evaluation.protocol import family, suite
 
 #: Forges whose repository URLs are ``https://HOST/OWNER/REPO``, and the path of a commit under a repository.
 FORGES: dict[str, str] = {
@@ -25,6 +29,9 @@ FORGES: dict[str, str] = {
     "codeberg.org": "commit",
     "bitbucket.org": "commits",
 }
+#: Places of :func:`shown_names`: the submissions list, and the prefix of a suite view's (an env's section is its id).
+LIST_PLACE = "submissions"
+SUITE_PLACE = "suite:"
 _PATH_PART = re.compile(r"^[A-Za-z0-9_.-]+$")
 _COMMIT = re.compile(r"^[0-9a-f]{7,40}$")
 
@@ -80,6 +87,51 @@ def short_name(name: str, redundant: Iterable[str]) -> str:
     if len(kept) == len(items) or not head:
         return name
     return f"{head} ({', '.join(kept)})" if kept else head
+
+
+def section_words(env_id: str) -> list[str]:
+    """What a name need not say inside ``env_id``'s section: the env's id, its short id, its family's name."""
+    return [env_id, env_id.split("/")[-1], family(env_id)]
+
+
+def suite_words(fam: str) -> list[str]:
+    """What a name need not say inside the suite view of family ``fam``: every registered env of it (ids and short
+    ids, whether or not on the board, so a name reads the same as the board grows) and the family's name."""
+    envs = suite(fam)
+    return [*envs, *(e.split("/")[-1] for e in envs), fam]
+
+
+def section_name(name: str, env_id: str) -> str:
+    """``name`` as ``env_id``'s section shows it (:func:`short_name` with :func:`section_words`)."""
+    return short_name(name, section_words(env_id))
+
+
+def suite_name(name: str, fam: str) -> str:
+    """``name`` as family ``fam``'s suite view shows an agent gathered under it (:func:`short_name`, :func:`suite_words`)."""
+    return short_name(name, suite_words(fam))
+
+
+def shown_names(name: str, env_ids: Sequence[str]) -> dict[str, tuple[str, ...]]:
+    """Every place of the page that names an entry of ``name`` with results on ``env_ids``, and how it reads there.
+
+    :data:`LIST_PLACE` (the submissions list): the full name; each env id (its section): :func:`section_name`;
+    ``SUITE_PLACE + family`` for each family the entry has an env of: :func:`suite_name` (the agent it is
+    gathered into) first, then the full name (under which it stands apart when not gathered, :mod:`.suite_agents`).
+    """
+    places: dict[str, tuple[str, ...]] = {LIST_PLACE: (name,)}
+    for env_id in env_ids:
+        places[env_id] = (section_name(name, env_id),)
+        places[SUITE_PLACE + family(env_id)] = (suite_name(name, family(env_id)), name)
+    return places
+
+
+def place_title(place: str) -> str:
+    """A :func:`shown_names` place in words (``"LangGoal/KGW-Single-v0's section"``, ``"the kgw suite view"``)."""
+    if place == LIST_PLACE:
+        return "the submissions list"
+    if place.startswith(SUITE_PLACE):
+        return f"the {place.removeprefix(SUITE_PLACE)} suite view"
+    return f"{place}'s section"
 
 
 def safe_url(url: str | None) -> str | None:

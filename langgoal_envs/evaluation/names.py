@@ -17,12 +17,32 @@ Submissions are untrusted, and a name is what a reader trusts first. So:
   repeated spaces, and hold at least one letter or digit.
 * :func:`confusable` says when two names would pass for one another: the same
   letters and digits up to case, spacing and punctuation (:func:`fold`), or the
-  same :func:`skeleton`, a reduction in the manner of Unicode's UTS #39 built
-  from :mod:`unicodedata` (NFKC, accents removed) and the small
-  :data:`LOOKALIKES` table (Cyrillic, Greek and Armenian letters that look
-  like Latin ones, ``0``/``O``, ``1``/``l``/``I``, ``rn``/``m``). The table is
-  deliberately small and documented; UTS #39's full ``confusables.txt`` is not
-  in the standard library, and no well-kept package offers a skeleton.
+  same :func:`lookalike_key`. That key starts from the UTS #39 :func:`skeleton`
+  computed from Unicode's own ``confusables.txt`` (version
+  :data:`CONFUSABLES_VERSION`, shipped unchanged in ``langgoal_envs/data/unicode/``
+  with its licence and checked against :data:`CONFUSABLES_SHA256` when read), so
+  Lisu ``ꓓ``, Cherokee ``Ꭺ``, Coptic ``ⲟ``, ``Ʒ`` (for ``3``) and ``ǀ`` (for ``l``)
+  reduce like the Latin letters they copy. (The data file, not the PyPI package
+  ``confusable-homoglyphs``: that package keeps each pair both ways and so loses
+  which side is the prototype, which a skeleton needs; 1,478 prototypes of the
+  data have a single source.) NFD is the running Python's; a character newer than
+  its Unicode version is unassigned there and refused by :func:`name_problem`
+  anyway. What the key adds beyond UTS #39, and
+  why: a skeleton is case-sensitive and keeps marks, while a reader of the page
+  sees neither case nor a small stroke as a different name. So the key also folds
+  case, reads a Latin letter whose Unicode name is a variant of a base letter
+  (``LATIN SMALL LETTER O WITH STROKE`` ``ø``, ``... D WITH STROKE`` ``đ``,
+  ``LATIN LETTER SMALL CAPITAL R`` ``ʀ``; :data:`LATIN_VARIANT`) as that base letter
+  (the small capitals ``ʀ ᴀ ʟ ᴇ`` and the letters with a stroke or hook are not in
+  ``confusables.txt``), drops every mark (accents, and the overlays the data maps
+  ``ø`` ``đ`` ``ɱ`` to: ``o̸``, ``d̵``, ``rn̦``), keeps letters and digits only, and
+  reads the pairs of :data:`LOOKALIKE_PAIRS` as the letter they pass for. Case
+  folding can make a character the data maps again (``0`` -> ``O`` -> ``o``), so the
+  steps repeat until nothing changes.
+* :func:`clash` says where on the page two entries' names would pass for one
+  another, compared as the page shows them (:func:`.display.shown_names`: in an
+  env's section without that env, in a suite view without the suite's envs), so
+  ``DQN (gru)`` cannot join ``DQN (gru, KGW-Single-v0)`` in KGW-Single-v0's section.
 * :func:`slug` makes the file name of an entry: the name's letters, digits and
   marks in any script (NFKC, lower case), words joined by ``-``. Equal slugs
   imply equal :func:`fold`, so two names that are not :func:`confusable` never
@@ -33,7 +53,14 @@ Submissions are untrusted, and a name is what a reader trusts first. So:
 from __future__ import annotations
 
 import hashlib
+import re
 import unicodedata
+from collections.abc import Iterable
+from functools import cache
+from importlib import resources
+
+from langgoal_envs.evaluation import display
+from langgoal_envs.evaluation.protocol import family
 
 #: Longest slug (characters) before it is cut and a hash appended.
 MAX_SLUG = 64
@@ -46,28 +73,16 @@ INVISIBLE = frozenset(
     + "".join(chr(c) for c in range(0xFE00, 0xFE10))  # variation selectors
     + "".join(chr(c) for c in range(0xE0100, 0xE01F0))  # variation selectors supplement
 )
-#: Look-alikes (from UTS #39's confusables.txt): character -> the Latin letter or digit it passes for.
-#: Upper and lower case are listed apiece, since a skeleton maps before it folds case.
-LOOKALIKES: dict[str, str] = {
-    # Cyrillic
-    "а": "a", "А": "A", "В": "B", "в": "B", "е": "e", "Е": "E", "һ": "h", "Һ": "H", "Н": "H", "н": "H",
-    "і": "i", "І": "l", "ј": "j", "Ј": "J", "К": "K", "к": "K", "М": "M", "м": "M", "о": "o", "О": "O",
-    "р": "p", "Р": "P", "с": "c", "С": "C", "ѕ": "s", "Ѕ": "S", "Т": "T", "т": "T", "у": "y", "У": "Y",
-    "Ү": "Y", "ү": "y", "х": "x", "Х": "X", "ԁ": "d", "ԛ": "q", "Ԛ": "Q", "ԝ": "w", "Ԝ": "W", "ӏ": "l",
-    "Ӏ": "l", "г": "r", "п": "n", "З": "3", "з": "3", "б": "6", "Ь": "b", "ь": "b",
-    # Greek
-    "Α": "A", "α": "a", "Β": "B", "β": "B", "Ε": "E", "Ζ": "Z", "Η": "H", "η": "n", "Ι": "l", "ι": "i",
-    "Κ": "K", "κ": "k", "Μ": "M", "Ν": "N", "ν": "v", "Ο": "O", "ο": "o", "Ρ": "P", "ρ": "p", "Τ": "T",
-    "Υ": "Y", "υ": "u", "Χ": "X", "χ": "x", "ϲ": "c", "Ϲ": "C", "ϳ": "j", "γ": "y",
-    # Armenian
-    "օ": "o", "Օ": "O", "ս": "u", "Ս": "U", "ո": "n", "հ": "h", "ց": "g", "զ": "q", "Լ": "L",
-    # Latin letters that pass for others
-    "ı": "i", "ɑ": "a", "ɡ": "g", "ɩ": "i", "ꞵ": "B",
-    # digits and capitals that pass for one another
-    "0": "O", "1": "l", "I": "l", "|": "l",
-}
-#: Letter pairs that pass for one letter (after case folding).
-LOOKALIKE_PAIRS: tuple[tuple[str, str], ...] = (("rn", "m"), ("vv", "w"), ("cl", "d"))
+#: Unicode's confusables data shipped with the package (``langgoal_envs/data/unicode/confusables.txt``):
+#: its version and the SHA-256 of the file as Unicode publishes it.
+CONFUSABLES_VERSION = "17.0.0"
+CONFUSABLES_SHA256 = "091c7f82fc39ef208faf8f94d29c244de99254675e09de163160c810d13ef22a"
+#: Unicode names of Latin letters that read as a base letter: small capitals and letters "WITH" a stroke,
+#: hook, tail, ... (those with a separate accent decompose and lose it as a mark). Group 1 is the letter.
+LATIN_VARIANT = re.compile(r"LATIN (?:SMALL |CAPITAL )?LETTER (?:SMALL CAPITAL )?([A-Z])(?: WITH .+)?")
+#: Letter pairs that pass for one letter in the sans-serif fonts pages use (``confusables.txt``'s own
+#: ``m`` -> ``rn`` is in the skeleton already); applied to the folded key.
+LOOKALIKE_PAIRS: tuple[tuple[str, str], ...] = (("vv", "w"), ("cl", "d"))
 
 
 def _describe(ch: str) -> str:
@@ -128,19 +143,77 @@ def fold(name: str) -> str:
     return "".join(_words(name))
 
 
-def skeleton(name: str) -> str:
-    """A look-alike reduction of ``name``: NFKC, accents dropped, :data:`LOOKALIKES` mapped, case folded, letters and digits only."""
-    decomposed = unicodedata.normalize("NFD", unicodedata.normalize("NFKC", name))
-    plain = "".join(LOOKALIKES.get(ch, ch) for ch in decomposed if unicodedata.category(ch)[0] != "M")
-    out = "".join(LOOKALIKES.get(ch, ch) for ch in plain.casefold() if unicodedata.category(ch)[0] in "LN")
+@cache
+def confusables() -> dict[str, str]:
+    """Unicode's confusable mappings (UTS #39 ``confusables.txt``, shipped with the package): character -> prototype.
+
+    Raises:
+        RuntimeError: the shipped file is not the one Unicode published (its SHA-256 differs).
+    """
+    raw = (resources.files("langgoal_envs") / "data" / "unicode" / "confusables.txt").read_bytes()
+    digest = hashlib.sha256(raw).hexdigest()
+    if digest != CONFUSABLES_SHA256:
+        raise RuntimeError(f"langgoal_envs/data/unicode/confusables.txt has SHA-256 {digest}, not that of Unicode's "
+                           f"{CONFUSABLES_VERSION} file ({CONFUSABLES_SHA256}); reinstall the package")
+    table = {}
+    for line in raw.decode("utf-8").splitlines():
+        fields = line.split("#", 1)[0].split(";")
+        if len(fields) >= 3:  # "source ; target ; MA": one code point, then a sequence of them (hex)
+            table[chr(int(fields[0], 16))] = "".join(chr(int(cp, 16)) for cp in fields[1].split())
+    return table
+
+
+def skeleton(text: str) -> str:
+    """The UTS #39 skeleton of ``text``: NFD, each character replaced by its :func:`confusables` prototype, NFD again."""
+    table = confusables()
+    return unicodedata.normalize("NFD", "".join(table.get(ch, ch) for ch in unicodedata.normalize("NFD", text)))
+
+
+def _base_letter(ch: str) -> str:
+    match = LATIN_VARIANT.fullmatch(unicodedata.name(ch, ""))
+    return match.group(1).lower() if match else ch
+
+
+def lookalike_key(name: str) -> str:
+    """What ``name`` reduces to as a reader sees it: its :func:`skeleton`, case-folded, Latin variants read as
+    their base letter, marks and everything but letters and digits dropped (see the module docstring)."""
+    text = skeleton(name)
+    for _ in range(8):  # a fixed point after one or two rounds in practice
+        step = skeleton("".join(_base_letter(ch) for ch in text.casefold()))
+        if step == text:
+            break
+        text = step
+    key = "".join(ch for ch in text if unicodedata.category(ch)[0] in "LN")
     for pair, single in LOOKALIKE_PAIRS:
-        out = out.replace(pair, single)
-    return out.casefold()
+        key = key.replace(pair, single)
+    return key
 
 
 def confusable(a: str, b: str) -> bool:
-    """Whether names ``a`` and ``b`` would pass for one another on the page (see the module docstring)."""
-    return fold(a) == fold(b) or skeleton(a) == skeleton(b)
+    """Whether names ``a`` and ``b`` would pass for one another (see the module docstring)."""
+    return fold(a) == fold(b) or lookalike_key(a) == lookalike_key(b)
+
+
+def clash(a: str, a_envs: Iterable[str], b: str, b_envs: Iterable[str]) -> str | None:
+    """Where on the page the names of two entries (with results on ``a_envs`` / ``b_envs``) would pass for one another.
+
+    Returns ``None``, or the place and how the two names read there. Each place compares the names as
+    :func:`.display.shown_names` gives them. Two entries of one suite whose shortened names are equal and
+    whose envs are apart are one agent of the suite view by design (:mod:`.suite_agents`), so that pair of
+    names does not clash there; each entry's full name, under which it may stand apart, still must not.
+    """
+    a_envs, b_envs = tuple(a_envs), tuple(b_envs)
+    shown_a, shown_b = display.shown_names(a, a_envs), display.shown_names(b, b_envs)
+    for place in sorted(shown_a.keys() & shown_b.keys()):
+        fam = place.removeprefix(display.SUITE_PLACE) if place.startswith(display.SUITE_PLACE) else None
+        gathered = fam is not None and not {e for e in a_envs if family(e) == fam} & set(b_envs)
+        for i, x in enumerate(shown_a[place]):
+            for j, y in enumerate(shown_b[place]):
+                if gathered and i == j == 0 and x == y:
+                    continue  # one agent of the suite view
+                if confusable(x, y):
+                    return f"in {display.place_title(place)} they read {x!r} and {y!r}"
+    return None
 
 
 def slug(text: str) -> str:

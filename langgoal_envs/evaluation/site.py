@@ -35,7 +35,7 @@ complete, under the board's lock (:mod:`.lock`): a failed build leaves the
 previous page whole.
 
 Inside an env's section names do not repeat that env: "ACTRCE-DQN (gru,
-KGW-Single-v0)" reads "ACTRCE-DQN (gru)" there (:func:`.display.short_name`),
+KGW-Single-v0)" reads "ACTRCE-DQN (gru)" there (:func:`.display.section_name`),
 with the full name as its tooltip and in ``data-agent``. A learning curve of a
 pre-trained run is shifted by its pre-training frames (:func:`.curves.pretraining`
 reads them from the description: the format has no field for them).
@@ -73,7 +73,7 @@ from langgoal_envs.evaluation import breakdown, curves, display, metrics, plots,
 from langgoal_envs.evaluation.lock import board_lock
 from langgoal_envs.evaluation.names import slug  # noqa: F401  (entries and env sections are named by it)
 from langgoal_envs.evaluation.protocol import FAMILIES, PROTOCOL, Protocol, env_facts, family
-from langgoal_envs.evaluation.suite_agents import SuiteAgent, redundant_words, suite_agents
+from langgoal_envs.evaluation.suite_agents import SuiteAgent, suite_agents
 from langgoal_envs.language.base import SPLIT_NAMES
 
 SPLIT_TITLES = {
@@ -325,7 +325,7 @@ def _agent_cell(meta: dict[str, Any], shown: str, style: plots.Style | None = No
 
 def _shown(entry: Entry, env_id: str) -> str:
     """The entry's name inside ``env_id``'s section: without that env (or its family)."""
-    return display.short_name(entry.data["metadata"]["agent"], redundant_words([env_id], family(env_id)))
+    return display.section_name(entry.data["metadata"]["agent"], env_id)
 
 
 def _frames_cell(n: int) -> str:
@@ -428,13 +428,12 @@ def _suite_table(entries: Sequence[Entry], fam: str, env_ids: Sequence[str], spl
         rows.append((point, entry, lo, hi, scores.shape[0]))
     rows.sort(key=lambda r: (not r[1].verified, -r[0], r[1].data["metadata"]["agent"].lower()))
     by_entry = {id(r[1]): r for r in rows}
-    words = redundant_words(env_ids, fam)
 
     def row(rank: int, e: Entry) -> str:
         p, _, lo, hi, n = by_entry[id(e)]
         meta = e.data["metadata"]
         return (f'<tr data-agent="{_e(meta["agent"])}" data-entry="{_e(e.name)}"><td class="rank">{rank}</td>'
-                f'<td class="agent">{_agent_cell(meta, display.short_name(meta["agent"], words), authors=False)}</td>'
+                f'<td class="agent">{_agent_cell(meta, display.suite_name(meta["agent"], fam), authors=False)}</td>'
                 f'<td class="success" data-value="{p!r}">{_fmt(p)}</td>'
                 f'<td class="interval">{f"[{_fmt(lo)}, {_fmt(hi)}]" if n >= 2 else "&mdash; (one seed)"}</td>'
                 f'<td class="seeds">{n}</td></tr>')

@@ -3,7 +3,7 @@
 Trained entries hold one env each ("ACTRCE-DQN (gru, KGW-Single-v0)", "ACTRCE-DQN (gru,
 KGW-Compose-v0)", ...), so no single entry covers a suite. An **agent** of the suite view is
 the set of entries whose names are equal once the suite's env names (and its family name)
-are dropped from their trailing parenthesis (:func:`.display.short_name`): both entries
+are dropped from their trailing parenthesis (:func:`.display.suite_name`): both entries
 above are the agent "ACTRCE-DQN (gru)". Entries of one name that overlap on an env (two
 claims for one env) are not merged: each stays an agent of its own, under its full name.
 
@@ -20,7 +20,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from langgoal_envs.evaluation.display import short_name
+from langgoal_envs.evaluation.display import suite_name
 
 
 class _Entry(Protocol):
@@ -54,18 +54,12 @@ class SuiteAgent:
         return sum(values) / len(values)
 
 
-def redundant_words(env_ids: Sequence[str], family: str) -> list[str]:
-    """What a name need not say inside a section of these envs: each env's id, its short id, the family name."""
-    return [*env_ids, *(e.split("/")[-1] for e in env_ids), family]
-
-
 def suite_agents(entries: Sequence[_Entry], env_ids: Sequence[str], family: str) -> list[SuiteAgent]:
     """The suite's agents (see the module docstring), ranked."""
-    words = redundant_words(env_ids, family)
     groups: dict[str, list[_Entry]] = {}
     for entry in entries:
         if any(e in entry.data["results"] for e in env_ids):
-            groups.setdefault(short_name(entry.data["metadata"]["agent"], words), []).append(entry)
+            groups.setdefault(suite_name(entry.data["metadata"]["agent"], family), []).append(entry)
     agents = []
     for name, members in groups.items():
         envs = [e for m in members for e in m.data["results"] if e in env_ids]
