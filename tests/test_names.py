@@ -1,5 +1,5 @@
 """Agent names: UTS #39 skeletons from Unicode's shipped data, look-alikes refused through the real `submit`
-against the shipped board's names (as the page shows them, shortened)."""
+against the shipped board's names (as the page shows them, shortened), and the suite view's gathering."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from langgoal_envs.evaluation import board, display, names, submission
+from langgoal_envs.evaluation import Protocol, board, display, evaluate, names, site, submission
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "leaderboard" / "submissions"
@@ -158,3 +158,26 @@ def test_names_that_read_differently_are_accepted_beside_the_shipped_ones(tmp_pa
     for seed, (name, source) in enumerate(fresh, start=11):
         stored = board.submit(_write(tmp_path, _from_shipped(name, source, seed)), root)
         assert json.loads(stored.read_text(encoding="utf-8"))["metadata"]["agent"] == name
+
+
+# ------------------------------------------------------------------ the suite view keeps verified rows verified
+SMALL = Protocol(episodes_per_split={"kgw": 6, "doom": 6})
+
+
+def test_a_strangers_unverified_entry_stands_apart_from_a_verified_agent(tmp_path):
+    root = tmp_path / "lb"
+    paths = {}
+    for name, env in (("GA-A3C (gru, KGW-Single-v0)", SINGLE), ("GA-A3C (gru, KGW-Compose-v0)", COMPOSE)):
+        data = submission.build(dict(META, agent=name), {0: evaluate("random", [env], progress=False, protocol=SMALL)},
+                                protocol=SMALL)
+        paths[name] = board.submit(_write(tmp_path, data), root, SMALL)  # not confusable: an agent of two envs
+    assert board.verify(paths["GA-A3C (gru, KGW-Single-v0)"], "random", root, protocol=SMALL, progress=False)[0] == []
+
+    page = site.build(root, SMALL).read_text(encoding="utf-8")
+    table = page.split('id="suite-kgw-summary"', 1)[1].split("</table>", 1)[0]
+    verified, unverified = table.split('<tbody class="group-unverified">', 1)
+    row = verified.split('data-agent="GA-A3C (gru)"', 1)[1].split("</tr>", 1)[0]
+    assert 'class="verified"' in row and ">1 of 2<" in row and f'data-env="{COMPOSE}" data-split="train"' in row
+    assert f'title="no entry of this agent on {COMPOSE}">missing' in row  # the stranger's numbers are not in it
+    assert 'data-agent="GA-A3C (gru, KGW-Compose-v0)"' in unverified  # apart, under its full name
+    assert "GA-A3C" not in unverified.replace("GA-A3C (gru, KGW-Compose-v0)", "")

@@ -558,8 +558,9 @@ def _columns_section() -> str:
         items.append(f"<dt>{_e(head)}</dt><dd>{_e(definition)}</dd>")
     return ('<section id="columns"><h2>Columns</h2><dl class="columns">' + "".join(items)
             + "<dt>Suite view</dt><dd>Entries trained per env are one agent when their names agree once the suite's "
-            "env names are dropped (e.g. ACTRCE-DQN (gru, KGW-Single-v0) and ACTRCE-DQN (gru, KGW-Compose-v0)); an "
-            "agent ranks by verification, then by the number of envs it covers, then by mean MT success over them."
+            "env names are dropped (e.g. ACTRCE-DQN (gru, KGW-Single-v0) and ACTRCE-DQN (gru, KGW-Compose-v0)), and "
+            "none of them claims an env another does; a verified agent's row holds only verified entries (an "
+            "unverified entry of its name stands apart under its full name). An agent ranks by verification, then by the number of envs it covers, then by mean MT success over them."
             "</dd></dl></section>")
 
 

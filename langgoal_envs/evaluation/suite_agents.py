@@ -4,8 +4,14 @@ Trained entries hold one env each ("ACTRCE-DQN (gru, KGW-Single-v0)", "ACTRCE-DQ
 KGW-Compose-v0)", ...), so no single entry covers a suite. An **agent** of the suite view is
 the set of entries whose names are equal once the suite's env names (and its family name)
 are dropped from their trailing parenthesis (:func:`.display.suite_name`): both entries
-above are the agent "ACTRCE-DQN (gru)". Entries of one name that overlap on an env (two
-claims for one env) are not merged: each stays an agent of its own, under its full name.
+above are the agent "ACTRCE-DQN (gru)". Entries stand apart, each an agent of its own under
+its full name, where gathering them would mislead:
+
+* an unverified entry beside verified ones of that name: anyone can submit "GA-A3C (gru,
+  KGW-Compose-v0)", and gathered it would put its unchecked numbers in the verified agent's
+  row and pull the row down to "Not verified". A verified agent's row holds verified entries
+  only; unverified entries of one name are gathered only while none of the name is verified;
+* entries of one name that overlap on an env (two claims for one env).
 
 An agent **covers** the envs it has an entry on. Its suite score is the mean, over the
 envs it covers, of its success IQM on each (per split); a missing env is shown as missing
@@ -62,10 +68,13 @@ def suite_agents(entries: Sequence[_Entry], env_ids: Sequence[str], family: str)
             groups.setdefault(suite_name(entry.data["metadata"]["agent"], family), []).append(entry)
     agents = []
     for name, members in groups.items():
-        envs = [e for m in members for e in m.data["results"] if e in env_ids]
+        verified = [m for m in members if m.verified]  # a verified agent's row holds only what was verified
+        gathered, apart = (verified, [m for m in members if not m.verified]) if verified else (members, [])
+        envs = [e for m in gathered for e in m.data["results"] if e in env_ids]
         if len(envs) == len(set(envs)):
-            agents.append(SuiteAgent(name, {e: m for e in env_ids for m in members if e in m.data["results"]}))
+            agents.append(SuiteAgent(name, {e: m for e in env_ids for m in gathered if e in m.data["results"]}))
         else:  # two entries claim one env: keep them apart
-            agents.extend(SuiteAgent(m.data["metadata"]["agent"], {e: m for e in env_ids if e in m.data["results"]})
-                          for m in members)
+            apart = gathered + apart
+        agents.extend(SuiteAgent(m.data["metadata"]["agent"], {e: m for e in env_ids if e in m.data["results"]})
+                      for m in apart)
     return sorted(agents, key=lambda a: (not a.verified, -len(a.entries), -a.mean("train"), a.name.lower()))
