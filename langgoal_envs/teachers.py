@@ -14,14 +14,20 @@ Kinds (appendix D):
 * :class:`Optimistic` - achieved desired goals, reward 1;
 * :class:`Knowledgeable` - anything achieved, desired or not, reward 1;
 * :class:`Discouraging` - a desired goal not achieved, reward 0;
-* :class:`Pessimistic` - only undesired achievements, reward 1.
+* :class:`Pessimistic` - only undesired achievements, reward 1;
+* :class:`SeenDiscouraging` (not the paper's) - as discouraging, but only
+  about objects the agent had on screen during the episode (families whose
+  infos record it: Doom's ``info["seen"]``).
 
 Each teacher gives at most ``k`` pieces of advice (sampled without replacement
 from its candidates, uniformly unless the family's
 :meth:`Language.advice_weights` says otherwise: Doom draws the object first,
 appendix B.5; ``k=None`` gives them all). The groups used by the paper
 are :data:`ACTRCE` (knowledgeable + discouraging), :data:`ACTRCE_MINUS`
-(optimistic + discouraging) and :data:`PESSIMISTIC` (pre-training).
+(optimistic + discouraging) and :data:`PESSIMISTIC` (pre-training);
+:data:`ACTRCE_SEEN` (knowledgeable + seen-only discouraging) tests whether
+negative advice about objects never in view holds back search on Doom-Hard
+(issue 27).
 """
 
 from __future__ import annotations
@@ -117,15 +123,32 @@ class Discouraging(Teacher):
         return language.unachieved(info)
 
 
+@dataclass(frozen=True)
+class SeenDiscouraging(Discouraging):
+    """Names a desired goal that was not achieved and describes only objects the agent saw (reward 0).
+
+    "Saw": on screen in some observation of the episode, as the env records it
+    (Doom: ``info["seen"]``, the field of view against the true positions,
+    :mod:`langgoal_envs.doom.view`); ``Language.unachieved(info, seen_only=True)``.
+    """
+
+    name = "discouraging-seen"
+
+    def candidates(self, language: Language, info: Mapping[str, Any]) -> list[str]:
+        return language.unachieved(info, seen_only=True)
+
+
 TeacherGroup = Sequence[Teacher]
 ACTRCE: tuple[Teacher, ...] = (Knowledgeable(), Discouraging())
 ACTRCE_MINUS: tuple[Teacher, ...] = (Optimistic(), Discouraging())
 PESSIMISTIC: tuple[Teacher, ...] = (Pessimistic(),)
-GROUPS: dict[str, tuple[Teacher, ...]] = {"actrce": ACTRCE, "actrce-minus": ACTRCE_MINUS, "pessimistic": PESSIMISTIC}
+ACTRCE_SEEN: tuple[Teacher, ...] = (Knowledgeable(), SeenDiscouraging())
+GROUPS: dict[str, tuple[Teacher, ...]] = {"actrce": ACTRCE, "actrce-minus": ACTRCE_MINUS, "pessimistic": PESSIMISTIC,
+                                          "actrce-seen": ACTRCE_SEEN}
 
 
 def teacher_group(name: str) -> tuple[Teacher, ...]:
-    """A named teacher group: ``actrce``, ``actrce-minus`` or ``pessimistic``."""
+    """A named teacher group: ``actrce``, ``actrce-minus``, ``pessimistic`` or ``actrce-seen``."""
     try:
         return GROUPS[name]
     except KeyError:

@@ -86,7 +86,7 @@ def test_registration_and_api(easy):
     assert easy.observation_space["image"].shape == (168, 300, 3)
     assert core.max_steps == 30 and gym.make("LangGoal/Doom-Compose-v0").unwrapped.max_steps == 60
     obs, info = easy.reset(seed=0)
-    assert set(info) >= {"success", "objects", "reached", "step", "mission"} and info["reached"] == ()
+    assert set(info) >= {"success", "objects", "reached", "seen", "step", "mission"} and info["reached"] == ()
     assert obs["mission"] in core.missions and len(info["objects"]) == 5
 
 
@@ -286,6 +286,7 @@ def test_a_copy_of_the_batched_env_goes_on_like_the_original(how):
             for a, b in zip(mine[1:4], theirs[1:4]):
                 np.testing.assert_array_equal(a, b)
             assert list(mine[4]["reached"]) == list(theirs[4]["reached"])
+            assert list(mine[4]["seen"]) == list(theirs[4]["seen"])  # rebuilt by replaying the episode
     finally:
         twin.close()
         vec.close()

@@ -17,6 +17,7 @@ from langgoal_envs.doom.language import PHRASES, doom_language
 from langgoal_envs.doom.objects import OBJECTS, REACH_DISTANCE
 from langgoal_envs.doom.rooms import MODES, Room, sample_room
 from langgoal_envs.doom.screen import ORIGINAL_FRAME, area_resize, screen_mode
+from langgoal_envs.doom.view import in_view
 from langgoal_envs.language.actions import check_action
 from langgoal_envs.language.mission_space import MissionText
 from langgoal_envs.language.env_api import LanguageGoalMixin, RenderModes, check_flag, check_int
@@ -94,8 +95,13 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
     ## Info
     ``success`` (mission satisfied), ``objects`` (class names in the room, in
     a fixed order), ``reached`` (indices into ``objects`` of the objects
-    reached so far, in order), ``step``, ``mission``. Teachers read
-    ``objects`` and ``reached`` (:class:`~langgoal_envs.doom.language.DoomLanguage`).
+    reached so far, in order), ``seen`` (indices into ``objects`` of the
+    objects that have been on screen in some observation of the episode so
+    far, the first one included, in the order first seen: the field of view
+    against the true positions, :mod:`langgoal_envs.doom.view`), ``step``,
+    ``mission``. Teachers read ``objects`` and ``reached``
+    (:class:`~langgoal_envs.doom.language.DoomLanguage`); the seen-only
+    discouraging teacher also ``seen``.
 
     ## Arguments
     - ``mode``: ``"easy"`` (agent fixed, facing a row of objects), ``"medium"``
@@ -207,12 +213,23 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
                            for p in self.language.parts(mission)]
         # (x, y, reach distance) per object; the expert plans with them too.
         self._boxes = [(float(x), float(y), REACH_DISTANCE) for x, y in room.positions]
+        # (x, y, sprite half-width) per object: what the field of view is tested against (doom.view).
+        self._sprites = [(float(x), float(y), OBJECTS[c].half_width)
+                         for c, (x, y) in zip(room.objects, room.positions)]
         self._reached: list[int] = []
+        self._seen: list[int] = []
         self._t = 0
         self._ended = False
         self._success = False
-        frame, _ = self.engine.start([(c, x, y) for c, (x, y) in zip(room.objects, room.positions)], room.agent)
+        frame, pose = self.engine.start([(c, x, y) for c, (x, y) in zip(room.objects, room.positions)], room.agent)
+        self._look(pose)
         return self._observation(frame)
+
+    def _look(self, pose) -> None:
+        """Add the objects on screen at ``pose`` (x, y, angle) to those seen this episode."""
+        for i in in_view(pose, self._sprites):
+            if i not in self._seen:
+                self._seen.append(i)
 
     # ------------------------------------------------------------------- step
     def step(self, action):
@@ -223,6 +240,7 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
         frame, pose = self.engine.act(self._buttons[a], self.tics)
         self._t += 1
         x, y = float(pose[0]), float(pose[1])
+        self._look(pose)
         # The original's rule: where the agent stands at the end of the step, within 40 units (Euclidean).
         hits = []
         for i, (ox, oy, reach) in enumerate(self._boxes):
@@ -259,7 +277,7 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
 
     def _info(self, success: bool) -> dict[str, Any]:
         return {"success": bool(success), "objects": self._names, "reached": tuple(self._reached),
-                "step": self._t, "mission": self._mission}
+                "seen": tuple(self._seen), "step": self._t, "mission": self._mission}
 
     # ------------------------------------------------------------- utilities
     @property

@@ -47,6 +47,13 @@ ordered pair of distinct objects) uniformly among those some candidate
 describes, then uniformly an instruction about it. The desired set ``G_d`` is the train split (the missions an
 agent is asked to perform); teachers speak only ``train`` instructions, so no
 held-out instruction leaks into relabelled data.
+
+``unachieved(info, seen_only=True)`` (the seen-only discouraging teacher,
+not the paper's) keeps only the negative candidates that describe no object
+outside ``info["seen"]`` (the objects on screen at some step of the
+episode): the advice then never names an object the agent never had in
+view. The two-stage draw needs no change: no such candidate describes an
+object never seen, so that object is never drawn.
 """
 
 from __future__ import annotations
@@ -301,14 +308,25 @@ class DoomLanguage(Language):
             ]
         return [t for t in self._train_singles if any(PHRASES[t].describes(r, objects) for r in reached)]
 
-    def unachieved(self, info: Mapping[str, Any]) -> list[str]:
-        """Negative advice candidates (appendix B.5): describe unreached objects, never a reached one."""
+    def unachieved(self, info: Mapping[str, Any], seen_only: bool = False) -> list[str]:
+        """Negative advice candidates (appendix B.5): describe unreached objects, never a reached one.
+
+        ``seen_only``: and never an object outside ``info["seen"]`` (module doc).
+        """
         reached = set(info["reached"])
         objects = self.present(info)
         free = [j for j in range(len(objects)) if j not in reached]
+        banned = set(reached)  # objects no candidate may describe
+        if seen_only:
+            if "seen" not in info:
+                raise ValueError(f"seen_only needs info['seen'] (the objects that were on screen, what the Doom envs' "
+                                 f"step infos hold); this info has {sorted(info)}")
+            seen = set(info["seen"])
+            banned |= {j for j in free if j not in seen}
+            free = [j for j in free if j in seen]
 
         def clean(phrase: Phrase) -> bool:
-            return not any(phrase.describes(r, objects) for r in reached)
+            return not any(phrase.describes(r, objects) for r in banned)
 
         if len(reached) >= 2 and self.variant == "compose":
             return [

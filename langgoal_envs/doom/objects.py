@@ -17,6 +17,11 @@ command) with the attributes it visibly shows:
   through. In Doom they are pickups that vanish when touched; the rooms
   spawn identical-looking copies that stay (``engine_name``, see
   :mod:`langgoal_envs.doom.wad`).
+* ``half_width`` (map units): half the width of the drawn sprite, the
+  lateral extent :mod:`langgoal_envs.doom.view` tests against the field of
+  view (measured from the engine's labels buffer: a sprite's box 200 units
+  straight ahead at 400x225, half its pixel width times 200 / 150, 150
+  pixels being the focal length of a 400-pixel-wide 16:9 view).
 
 An object is *reached* when the agent's position at the end of a step is
 within :data:`REACH_DISTANCE` map units (Euclidean) of its centre: the
@@ -53,6 +58,7 @@ class DoomObject:
     area: int
     radius: int
     solid: bool
+    half_width: float
 
     @property
     def engine_name(self) -> str:
@@ -60,31 +66,31 @@ class DoomObject:
         return self.name if self.solid else PROP_PREFIX + self.name
 
 
-def _obj(name: str, kind: str, colour: str, size: str | None, area: int) -> DoomObject:
+def _obj(name: str, kind: str, colour: str, size: str | None, area: int, half_width: float) -> DoomObject:
     solid = kind in ("torch", "pillar")
-    return DoomObject(name, kind, colour, size, area, 16 if solid else 20, solid)
+    return DoomObject(name, kind, colour, size, area, 16 if solid else 20, solid, half_width)
 
 
 #: All classes, in a fixed order (their index is the object id used in infos).
 OBJECTS: tuple[DoomObject, ...] = (
-    _obj("RedTorch", "torch", "red", "tall", 2487),
-    _obj("GreenTorch", "torch", "green", "tall", 1963),
-    _obj("BlueTorch", "torch", "blue", "tall", 2409),
-    _obj("ShortRedTorch", "torch", "red", "short", 828),
-    _obj("ShortGreenTorch", "torch", "green", "short", 813),
-    _obj("ShortBlueTorch", "torch", "blue", "short", 805),
-    _obj("TallRedColumn", "pillar", "red", "tall", 2667),
-    _obj("TallGreenColumn", "pillar", "green", "tall", 2632),
-    _obj("ShortRedColumn", "pillar", "red", "short", 2052),
-    _obj("ShortGreenColumn", "pillar", "green", "short", 1911),
-    _obj("RedCard", "keycard", "red", None, 315),
-    _obj("BlueCard", "keycard", "blue", None, 333),
-    _obj("YellowCard", "keycard", "yellow", None, 315),
-    _obj("RedSkull", "skullkey", "red", None, 236),
-    _obj("BlueSkull", "skullkey", "blue", None, 236),
-    _obj("YellowSkull", "skullkey", "yellow", None, 236),
-    _obj("GreenArmor", "armor", "green", None, 616),
-    _obj("BlueArmor", "armor", "red", None, 851),  # Freedoom draws it red
+    _obj("RedTorch", "torch", "red", "tall", 2487, 10.7),
+    _obj("GreenTorch", "torch", "green", "tall", 1963, 10.7),
+    _obj("BlueTorch", "torch", "blue", "tall", 2409, 12.0),
+    _obj("ShortRedTorch", "torch", "red", "short", 828, 10.7),
+    _obj("ShortGreenTorch", "torch", "green", "short", 813, 9.3),
+    _obj("ShortBlueTorch", "torch", "blue", "short", 805, 12.0),
+    _obj("TallRedColumn", "pillar", "red", "tall", 2667, 19.3),
+    _obj("TallGreenColumn", "pillar", "green", "tall", 2632, 17.3),
+    _obj("ShortRedColumn", "pillar", "red", "short", 2052, 19.3),
+    _obj("ShortGreenColumn", "pillar", "green", "short", 1911, 17.3),
+    _obj("RedCard", "keycard", "red", None, 315, 6.7),
+    _obj("BlueCard", "keycard", "blue", None, 333, 7.3),
+    _obj("YellowCard", "keycard", "yellow", None, 315, 6.7),
+    _obj("RedSkull", "skullkey", "red", None, 236, 6.7),
+    _obj("BlueSkull", "skullkey", "blue", None, 236, 6.7),
+    _obj("YellowSkull", "skullkey", "yellow", None, 236, 6.7),
+    _obj("GreenArmor", "armor", "green", None, 616, 18.7),
+    _obj("BlueArmor", "armor", "red", None, 851, 18.7),  # Freedoom draws it red
 )
 OBJECT_NAMES: tuple[str, ...] = tuple(o.name for o in OBJECTS)
 OBJECT_INDEX: dict[str, int] = {o.name: i for i, o in enumerate(OBJECTS)}

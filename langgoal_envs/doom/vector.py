@@ -38,7 +38,7 @@ class DoomVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
 
     Observations: ``image (N, H, W, 3) uint8`` and ``mission``, a tuple of N
     strings. ``info`` holds arrays ``success`` and ``step`` and object arrays
-    ``objects``/``reached``/``mission`` (one tuple or string per sub-env), each
+    ``objects``/``reached``/``seen``/``mission`` (one tuple or string per sub-env), each
     with its ``_key`` mask, so teachers can read any sub-env's info.
     ``threads`` sets the worker threads (default: one per sub-env but the
     first, which runs in the calling thread; sub-envs are split among the
@@ -137,7 +137,7 @@ class DoomVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
             "success": np.array([i["success"] for i in infos], dtype=bool),
             "step": np.array([i["step"] for i in infos], dtype=np.int64),
         }
-        for key in ("objects", "reached", "mission"):
+        for key in ("objects", "reached", "seen", "mission"):
             arr = np.empty(self.num_envs, dtype=object)
             arr[:] = [i[key] for i in infos]
             out[key] = arr

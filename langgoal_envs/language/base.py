@@ -334,8 +334,15 @@ class Language(ABC):
         """Instructions of the advice pool that ``info`` satisfies (knowledgeable teacher's candidates)."""
         return [g for g in self.advice_pool if self.satisfied(g, info)]
 
-    def unachieved(self, info: Mapping[str, Any]) -> list[str]:
-        """Desired instructions of the advice pool that ``info`` does not satisfy (discouraging teacher)."""
+    def unachieved(self, info: Mapping[str, Any], seen_only: bool = False) -> list[str]:
+        """Desired instructions of the advice pool that ``info`` does not satisfy (discouraging teacher).
+
+        ``seen_only``: only those about objects the agent saw, for a family whose infos record what it
+        saw (Doom's ``info["seen"]``); elsewhere a ``ValueError``.
+        """
+        if seen_only:
+            raise ValueError(f"{self.split_data.name}: its step infos do not record what the agent saw, so no "
+                             "advice can be limited to seen objects (the Doom envs' infos do: info['seen'])")
         return [g for g in self.advice_pool if g in self.desired and not self.satisfied(g, info)]
 
     def advice_weights(self, candidates: Sequence[str], info: Mapping[str, Any], achieved: bool) -> np.ndarray | None:
