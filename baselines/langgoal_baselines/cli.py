@@ -39,7 +39,7 @@ from langgoal_baselines.encoders import ENCODERS
 #: DQN Config fields exposed as ``--flag`` options with their defaults.
 TUNED = ("learning_rate", "buffer_size", "batch_size", "gamma", "train_every", "target_sync_frames", "learning_starts",
          "eps_frames", "teacher_k", "discouraging_k", "eval_every", "eval_episodes", "log_every", "checkpoint_every", "threads",
-         "num_envs", "sequence_length", "frame")
+         "num_envs", "sequence_length", "frame", "stored_copies")
 #: A3C Config fields exposed as ``--flag`` options.
 A3C_TUNED = ("workers", "learning_rate", "optimizer", "gamma", "gae_tau", "rollout", "entropy_coef", "value_coef", "grad_clip",
              "frame", "eval_every", "eval_episodes", "log_every", "checkpoint_every")
@@ -51,7 +51,9 @@ NOTES = {"teacher_k": "advice per episode from each teacher of achieved goals, 0
          "frame": f"Doom: HxW the agent shrinks frames to in its forward pass, e.g. 84x150; '' = the full frame; "
                   f"default {DOOM_FRAME} on Doom (measured, README), none on KGW",
          "batch_size": "transitions, or sequences on the recurrent Doom net. ",
-         "sequence_length": "consecutive frames per sequence of the recurrent Doom net's minibatch. "}
+         "sequence_length": "consecutive frames per sequence of the recurrent Doom net's minibatch. ",
+         "stored_copies": "replay copies of each episode: all (the played one and the advice) or advice (Algorithm 1: "
+                          "the advice copies only). "}
 
 
 def preset_note(name: str) -> str:
@@ -85,12 +87,12 @@ def parser(algo: str = Config.algo) -> argparse.ArgumentParser:
     p.add_argument("--no-submission", action="store_true", help="skip the final protocol evaluation and submission file")
     for name in (A3C_TUNED if module is a3c else TUNED):
         value = getattr(d, name)
-        choices = a3c.OPTIMIZERS if name == "optimizer" else None
+        choices = {"optimizer": a3c.OPTIMIZERS, "stored_copies": dqn.STORED_COPIES}.get(name)
         flag = "--" + name.replace("_", "-")
         if name == "frame":  # None = not given: the env family's size (agent.default_frame), which NOTES names
             p.add_argument(flag, type=str, default=None, help=NOTES[name])
         elif module is dqn:  # None = not given: the env's preset or the Config default applies (dqn.config_for)
-            p.add_argument(flag, type=type(value), default=None,
+            p.add_argument(flag, type=type(value), default=None, choices=choices,
                            help=f"{NOTES.get(name, '')}(default {value}{preset_note(name)})")
         else:
             p.add_argument(flag, type=type(value), default=value, choices=choices,

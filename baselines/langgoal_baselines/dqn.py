@@ -23,9 +23,11 @@ once more per piece of advice from the teacher group, with the mission
 replaced by the advice and every step's reward recomputed by the env's reward
 rule (``langgoal_envs.relabel.relabel``). Keeping the original-mission copy
 as well (Algorithm 1 lists only the advice copies) is our choice: it makes
-DQN exactly ACTRCE without teachers. Groups: ``actrce`` (knowledgeable +
+DQN exactly ACTRCE without teachers; ``stored_copies="advice"`` stores the
+advice copies alone, as Algorithm 1 does. Groups: ``actrce`` (knowledgeable +
 discouraging), ``actrce-minus`` (optimistic + discouraging), ``pessimistic``
-(pre-training, appendix F).
+(pre-training, appendix F), ``actrce-seen`` (knowledgeable + discouraging
+about objects seen during the episode only; the Doom envs).
 
 A "frame" is one env step of one sub-env in which the agent acted (the
 ignored autoreset steps of the batched env are not counted).
@@ -63,7 +65,11 @@ from langgoal_baselines.agent import (DOOM_FRAME, QAgent, build_network, env_fam
 from langgoal_baselines.buffer import ReplayBuffer
 from langgoal_baselines.run import Run
 
-ALGOS: dict[str, str | None] = {"actrce": "actrce", "actrce-minus": "actrce-minus", "pessimistic": "pessimistic", "dqn": None}
+ALGOS: dict[str, str | None] = {"actrce": "actrce", "actrce-minus": "actrce-minus", "pessimistic": "pessimistic",
+                                "actrce-seen": "actrce-seen", "dqn": None}
+#: What goes into the replay buffer per finished episode: ``all`` (its played copy and the advice copies),
+#: ``advice`` (the advice copies only: Algorithm 1 as written).
+STORED_COPIES = ("all", "advice")
 
 
 @dataclass
@@ -71,7 +77,7 @@ class Config:
     """Hyperparameters of one run (defaults: KrazyGrid, chosen within appendix E's ranges where it gives them)."""
 
     env_id: str = "LangGoal/KGW-Single-v0"
-    algo: str = "actrce"  # actrce | actrce-minus | pessimistic | dqn
+    algo: str = "actrce"  # actrce | actrce-minus | pessimistic | actrce-seen | dqn
     encoder: str = "gru"  # gru | onehot | pretrained
     total_frames: int = 2_000_000
     seed: int = 0
@@ -101,6 +107,7 @@ class Config:
     threads: int = 2  # torch threads: 2 measured faster than 1 (875 vs 659 frames/s, bench.py); the reproduction runs used 1
     init_from: str = ""  # optional agent/checkpoint file whose weights start the run (pre-training)
     frame: str = ""  # "HxW" a Doom agent shrinks frames to; "" = the full frame (the Doom presets: agent.DOOM_FRAME)
+    stored_copies: str = "all"  # STORED_COPIES; older config.json files lack it: "all", what they did
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
@@ -118,6 +125,12 @@ class Config:
         if not 0.0 <= self.advice_fraction <= 1.0:
             raise ValueError(f"advice_fraction={self.advice_fraction!r}; it must be in [0, 1]")
         parse_frame(self.frame)
+        if self.stored_copies not in STORED_COPIES:
+            raise ValueError(f"stored_copies={self.stored_copies!r}; choose one of {STORED_COPIES}")
+        if self.stored_copies == "advice" and (ALGOS[self.algo] is None or self.advice_fraction < 1.0):
+            raise ValueError(f"stored_copies='advice' with algo={self.algo!r} and advice_fraction="
+                             f"{self.advice_fraction!r} would store nothing where no advice is given; it needs a "
+                             "teacher group and advice_fraction 1")
 
 
 #: Appendix E's ViZDoom DQN settings, shared by both modes: Adam 1e-4, epsilon 1.0 -> 0.01 over 10k frames,
@@ -416,7 +429,9 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
                 arrays, episode = recorder.episode(i)
                 acts = np.asarray(episode.actions)
                 flags = np.asarray(episode.terminated)
-                buffer.add_episode(arrays, acts, np.asarray(episode.rewards, dtype=np.float32), flags, table.id(episode.mission))
+                if cfg.stored_copies == "all":
+                    played = np.asarray(episode.rewards, dtype=np.float32)
+                    buffer.add_episode(arrays, acts, played, flags, table.id(episode.mission))
                 for goal in relabel(episode, language, group, advice_rng, budget, c["frame"]) if group else ():
                     n = len(goal)  # fewer steps where the advice's episode would have ended earlier (a flag)
                     kept = {k: v[: n + 1] for k, v in arrays.items()}

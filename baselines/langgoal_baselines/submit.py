@@ -24,7 +24,7 @@ from langgoal_baselines.encoders import UnseenInstructionError
 from langgoal_baselines.plots import curve_points
 
 AGENT_NAMES = {"actrce": "ACTRCE-DQN", "actrce-minus": "ACTRCE-minus DQN", "pessimistic": "Pessimistic-DQN", "dqn": "DQN",
-               "a3c": "GA-A3C"}
+               "a3c": "GA-A3C", "actrce-seen": "ACTRCE-seen DQN"}
 #: Algorithms that take no advice (their submissions have no advice budget).
 NO_ADVICE = ("dqn", "a3c")
 #: Config fields that are not the agent's settings: what the run is, its length, its logging, evaluation and
@@ -33,7 +33,8 @@ NO_ADVICE = ("dqn", "a3c")
 NOT_SETTINGS = ("env_id", "algo", "encoder", "total_frames", "seed", "eval_every", "eval_episodes", "log_every",
                 "checkpoint_every", "threads", "init_from", "learn", "workers", "advice_fraction", "frame")
 #: Changed settings that also go into the entry's name, so that these variants of an agent never share one.
-IN_NAME = {"train_every": "update every {}", "optimizer": "{}"}
+#: (``stored_copies`` differs from its default only as ``advice``; the words are short, as names have 64 characters.)
+IN_NAME = {"train_every": "update every {}", "optimizer": "{}", "stored_copies": "no played copy"}
 
 
 class RunAgents:
