@@ -54,6 +54,8 @@ def test_training_loop_writes_logs_checkpoint_and_agent(actrce_run):
     assert float(rows[-1]["epsilon"]) < 1.0
     ev = _read(run / "eval.csv")
     assert int(ev[0]["frame"]) == 0 and int(ev[-1]["frame"]) == summary["frames"]
+    # the share of episodes the env ended (a goal or lava entered) bounds the success share from above
+    assert all(float(r["success"]) <= float(r["terminated"]) <= 1.0 for r in ev) and float(ev[0]["terminated"]) > 0
     assert any(p.name.startswith("events.") for p in (run / "tb").iterdir())
     agent = load_agent(run / "agent.pt")
     env = gym.make(SINGLE)

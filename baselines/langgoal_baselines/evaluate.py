@@ -18,12 +18,18 @@ EVAL_SEED = 1_000_003  # far from training seeds, so evaluation layouts are not 
 
 @dataclass(frozen=True)
 class EvalResult:
-    """Success rate over ``episodes`` episodes and their mean length."""
+    """Success rate over ``episodes`` episodes, their mean length, and the share that ``terminated``.
+
+    ``terminated``: episodes that ended by the env's own rule rather than its step limit (ViZDoom: an object,
+    right or wrong, was reached; KGW: a goal or lava was entered, or a flag succeeded), so a net that has
+    stopped finding objects shows apart from one that finds the wrong ones.
+    """
 
     split: str
     episodes: int
     success: float
     mean_length: float
+    terminated: float = float("nan")
 
 
 def evaluate_split(agent, env_id: str, split: str = "train", episodes: int = 240, seed: int = EVAL_SEED, num_envs: int = 16,
@@ -49,6 +55,7 @@ def evaluate_split(agent, env_id: str, split: str = "train", episodes: int = 240
         done_count = np.zeros(num_envs, dtype=np.int64)
         successes: list[list[bool]] = [[] for _ in range(num_envs)]
         lengths: list[list[int]] = [[] for _ in range(num_envs)]
+        ends: list[list[bool]] = [[] for _ in range(num_envs)]
         autoreset = np.zeros(num_envs, dtype=bool)
         starts = np.ones(num_envs, dtype=bool)
         while (done_count < per_env).any():
@@ -59,6 +66,7 @@ def evaluate_split(agent, env_id: str, split: str = "train", episodes: int = 240
                 if done_count[i] < per_env:
                     successes[i].append(bool(info["success"][i]))
                     lengths[i].append(int(info["step"][i]))
+                    ends[i].append(bool(term[i]))
                     done_count[i] += 1
                     if bar is not None:
                         bar.update(1)
@@ -71,4 +79,5 @@ def evaluate_split(agent, env_id: str, split: str = "train", episodes: int = 240
     # round-robin over envs, then exactly `episodes`, so no env is over-represented
     flat_s = [successes[i][r] for r in range(per_env) for i in range(num_envs)][:episodes]
     flat_l = [lengths[i][r] for r in range(per_env) for i in range(num_envs)][:episodes]
-    return EvalResult(split, len(flat_s), float(np.mean(flat_s)), float(np.mean(flat_l)))
+    flat_t = [ends[i][r] for r in range(per_env) for i in range(num_envs)][:episodes]
+    return EvalResult(split, len(flat_s), float(np.mean(flat_s)), float(np.mean(flat_l)), float(np.mean(flat_t)))

@@ -45,7 +45,7 @@ from typing import Any
 from langgoal_baselines.checkpoints import load_checkpoint, save_checkpoint
 from langgoal_baselines.evaluate import EvalResult, evaluate_split
 
-EVAL_COLUMNS = ["frame", "wall", "split", "episodes", "success", "mean_length"]
+EVAL_COLUMNS = ["frame", "wall", "split", "episodes", "success", "mean_length", "terminated"]
 CHECKPOINT, LIGHT = "checkpoint.pt", "light.pt"
 
 
@@ -213,6 +213,7 @@ class Run:
         self.eval_log.write({"frame": c["frame"], "wall": round(self.wall, 1), **asdict(result)})
         self.writer.add_scalar("eval/mt_success", result.success, c["frame"])
         self.writer.add_scalar("eval/mt_length", result.mean_length, c["frame"])
+        self.writer.add_scalar("eval/mt_terminated", result.terminated, c["frame"])
         return result
 
     def progress_bar(self, desc: str):
