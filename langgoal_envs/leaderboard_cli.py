@@ -9,13 +9,17 @@
 
 ``--root DIR`` (default ``leaderboard``) picks the board's folder. ``verify`` and
 ``reproduce`` take ``--workers N`` (local processes) or ``--ray [ADDRESS]`` (Ray
-tasks, see ``langgoal evaluate``).
+tasks, see ``langgoal evaluate``). ``verify`` signs its record, and ``build`` checks
+records, with the key in ``LANGGOAL_BOARD_KEY`` or the file ``LANGGOAL_BOARD_KEY_FILE``
+names (:mod:`langgoal_envs.evaluation.records`); without one, records are written
+unsigned and count only on a page whose own run verified them (``reproduce``).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from langgoal_envs.evaluation.cli import add_backend_flags, backend, parse_agent_args
 from langgoal_envs.extras import missing_extra
@@ -52,6 +56,20 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _signed(record: Path, root: str) -> str:
+    """How the record just written is signed, in words (what a page built without the key makes of it)."""
+    from langgoal_envs.evaluation import records
+
+    key = records.load_key(root)
+    state = records.status(records.read(record), key)
+    if state == "signed":
+        return f"signed with key {key.id}"
+    if state == "no key":
+        return "kept as a key holder signed it; this run had no key to add to it"
+    return (f"unsigned: set {records.KEY_ENV} or {records.KEY_FILE_ENV} to sign it; an unsigned record counts only on a "
+            "page built by the run that verified it")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``langgoal leaderboard ...``; returns the exit status."""
     args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
@@ -67,12 +85,13 @@ def main(argv: list[str] | None = None) -> int:
                                             agent_kwargs=parse_agent_args(args.agent_arg), workers=backend(args),
                                             progress=not args.no_progress)
             if problems:
-                print(f"NOT verified: {len(problems)} episode(s) differ; first: {problems[0]}", file=sys.stderr)
+                print(f"NOT verified: {len(problems)} problem(s) (episodes that differ, or claims the agent's training "
+                      f"record contradicts); first: {problems[0]}", file=sys.stderr)
                 return 1
             if record is None:
                 print(f"outcomes match, but {args.file} is not a stored entry of {args.root}; submit it, then verify the stored file")
             else:
-                print(f"verified: every episode matches; record {record}")
+                print(f"verified: every episode matches; record {record} ({_signed(record, args.root)})")
         elif args.command == "build":
             print(f"wrote {site.build(args.root)}")
         elif args.command == "reproduce":

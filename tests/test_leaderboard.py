@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import copy
-import datetime as dt
+import hashlib
 import json
 import shutil
 import unicodedata
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from langgoal_envs.evaluation import Protocol, board, evaluate, site, submission, suite
+from langgoal_envs.evaluation import Protocol, board, evaluate, records, site, submission, suite
 from langgoal_envs.evaluation.names import confusable as names_confusable
 from langgoal_envs.evaluation.submission import SubmissionError
 from langgoal_envs.leaderboard_cli import main as board_main
@@ -20,6 +20,17 @@ REPO = Path(__file__).resolve().parents[1]
 SMALL = Protocol(episodes_per_split={"kgw": 12, "doom": 6})
 META = {"agent": "random", "authors": ["Tester"], "training_frames": 0, "advice_budget": None, "encoder": "none"}
 ENV = "LangGoal/KGW-Single-v0"
+#: The board's signing key in these tests (a verifier's key would come from a CI secret).
+TEST_KEY = "test-only key: signs the records these tests write"
+
+
+@pytest.fixture(autouse=True, scope="module")
+def signing_key():
+    """Every test here verifies and builds with one key, as a maintainer's CI does (no key: tests/test_records.py)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv(records.KEY_ENV, TEST_KEY)
+        mp.delenv(records.KEY_FILE_ENV, raising=False)
+        yield records.Key.from_text(TEST_KEY, "test")
 
 
 @pytest.fixture(scope="module")
@@ -161,28 +172,28 @@ def _small(name, agent="random", seeds=(0,)):
 def test_submit_never_overwrites(tmp_path):
     root = tmp_path / "lb"
     first = tmp_path / "a.json"
-    submission.write(first, _small("random"), protocol=SMALL)
+    submission.write(first, _small("uniform"), protocol=SMALL)
     stored = board.submit(first, root, SMALL)
-    assert stored == root / "submissions" / "random.json" and stored.read_bytes() == first.read_bytes()
+    assert stored == root / "submissions" / "uniform.json" and stored.read_bytes() == first.read_bytes()
     with pytest.raises(board.BoardError, match="already exists"):
         board.submit(first, root, SMALL)
     renamed = tmp_path / "b.json"
-    submission.write(renamed, _small("Random (again)"), protocol=SMALL)
+    submission.write(renamed, _small("Uniform (again)"), protocol=SMALL)
     with pytest.raises(board.BoardError, match="duplicate entry"):
         board.submit(renamed, root, SMALL)
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(dict(_small("broken"), format="nope")))
     with pytest.raises(SubmissionError, match="format"):
         board.submit(bad, root, SMALL)
-    assert sorted(p.name for p in (root / "submissions").iterdir()) == ["random.json"]
+    assert sorted(p.name for p in (root / "submissions").iterdir()) == ["uniform.json"]
     with pytest.raises(FileExistsError):
-        submission.write(first, _small("random"), protocol=SMALL)
+        submission.write(first, _small("uniform"), protocol=SMALL)
 
 
-def test_verify_marks_only_matching_outcomes(tmp_path):
+def test_verify_marks_only_matching_outcomes(tmp_path, signing_key):
     root = tmp_path / "lb"
     good = tmp_path / "good.json"
-    submission.write(good, _small("oracle", "oracle", seeds=(0, 1)), protocol=SMALL)
+    submission.write(good, _small("planner", "oracle", seeds=(0, 1)), protocol=SMALL)
     stored = board.submit(good, root, SMALL)
     problems, record = board.verify(good, "oracle", root, protocol=SMALL, training_seeds=[0], progress=False)
     assert problems == [] and json.loads(record.read_text())["training_seeds"] == [0]
@@ -200,24 +211,25 @@ def test_verify_marks_only_matching_outcomes(tmp_path):
     assert record is None and len(problems) == 1 and "episode 2" in problems[0]
     assert not (root / "verified" / "liar.json").exists()
 
-    # A stale record (the entry changed since) no longer counts.
-    rec = root / "verified" / "oracle.json"
-    rec.write_text(json.dumps(dict(json.loads(rec.read_text()), sha256="0" * 64)))
+    # A stale record (the entry changed since) no longer counts, even signed.
+    rec = root / "verified" / "planner.json"
+    rec.write_text(json.dumps(records.sign(dict(json.loads(rec.read_text()), sha256="0" * 64), signing_key)))
     assert site.load_entries(root, SMALL)[0].verified_seeds == ()
     with pytest.raises(ValueError, match="training seeds \\[7\\]"):
         board.verify(good, "oracle", root, protocol=SMALL, training_seeds=[7], progress=False)
 
 
-def test_cli_submit_verify_build(tmp_path, capsys, official):
+def test_cli_submit_verify_build(tmp_path, capsys, official, signing_key):
     root = tmp_path / "lb"
-    f = tmp_path / "random.json"
-    submission.write(f, official)
+    f = tmp_path / "uniform.json"
+    submission.write(f, dict(official, metadata=dict(official["metadata"], agent="uniform")))
     assert board_main(["submit", str(f), "--root", str(root)]) == 0
     assert board_main(["submit", str(f), "--root", str(root)]) == 1
     assert "already exists" in capsys.readouterr().err
-    assert board_main(["verify", str(root / "submissions" / "random.json"), "--agent", "random", "--root", str(root),
+    assert board_main(["verify", str(root / "submissions" / "uniform.json"), "--agent", "random", "--root", str(root),
                        "--workers", "1", "--no-progress"]) == 0
-    assert "verified" in capsys.readouterr().out
+    assert f"verified: every episode matches; record {root / 'verified' / 'uniform.json'} (signed with key {signing_key.id})" \
+        in capsys.readouterr().out
     assert board_main(["verify", str(f), "--agent", "oracle", "--root", str(root), "--workers", "1", "--no-progress"]) == 1
     assert "NOT verified" in capsys.readouterr().err
     assert board_main(["build", "--root", str(root)]) == 0
@@ -251,15 +263,15 @@ def test_build_rejects_a_bad_stored_file(tmp_path):
         site.build(root, SMALL)
 
 
-def test_reproduce_is_idempotent(tmp_path):
+def test_reproduce_is_idempotent(tmp_path, signing_key):
     logs = []
     index = board.reproduce(tmp_path / "lb", protocol=SMALL, workers=1, progress=False, log=logs.append)
     assert index.exists() and any("random: submitted" in x for x in logs)
     entries = site.load_entries(tmp_path / "lb", SMALL)
     assert {e.name: e.verified_seeds for e in entries} == {"oracle": (0,), "random": (0,)}
     logs.clear()
-    for record in (tmp_path / "lb" / "verified").glob("*.json"):  # verified on another day
-        record.write_text(record.read_text().replace(f'"date": "{dt.datetime.now(dt.timezone.utc).date().isoformat()}"', '"date": "2020-01-02"'))
+    for record in (tmp_path / "lb" / "verified").glob("*.json"):  # verified (and signed) on another day
+        records.write(record, records.sign(dict(records.read(record), date="2020-01-02"), signing_key))
     before = {p.relative_to(tmp_path): p.read_bytes() for p in (tmp_path / "lb").rglob("*") if p.is_file()}
     assert b"2020-01-02" in before[Path("lb/verified/random.json")]
     board.reproduce(tmp_path / "lb", protocol=SMALL, workers=1, progress=False, log=logs.append)
@@ -283,18 +295,31 @@ def test_reproduce_says_its_plan_and_shows_every_run_on_one_overall_bar(tmp_path
     assert "evaluate random" in err and "verify random, training seed 0" in err and "KGW-Single-v0" in err
 
 
-def test_committed_board_is_valid_and_current(tmp_path):
-    """The committed leaderboard: valid on protocol v1, its page rebuilt from its submissions, random reproduced."""
+def test_committed_board_is_valid_and_current(tmp_path, monkeypatch):
+    """The committed leaderboard: valid on protocol v1, its page what the main job builds from its files, random reproduced.
+
+    The committed page is the main job's (``langgoal leaderboard reproduce``, run without a signing key): the
+    entries it re-runs (the references and the KGW entries with a registered agent) are "verified here", every
+    other record is unsigned and so counts for nothing.
+    """
+    monkeypatch.delenv(records.KEY_ENV)
     committed = REPO / "leaderboard"
     names = {p.stem for p in (committed / "submissions").glob("*.json")}
     assert {"random", "oracle"} <= names
     copy_root = tmp_path / "lb"
     shutil.copytree(committed / "submissions", copy_root / "submissions")
     shutil.copytree(committed / "verified", copy_root / "verified")
-    rebuilt = site.build(copy_root).read_text()
-    assert rebuilt == (committed / "index.html").read_text(), "leaderboard/index.html is stale: run `langgoal leaderboard build`"
-    entries = {e.name: e for e in site.load_entries(committed)}
-    assert entries["random"].verified_seeds == (0,) and entries["oracle"].verified_seeds == (0,)
+    plan, skipped = board.reverify_plan(committed, "kgw")
+    assert skipped == [] and len(plan) == 6
+    here = {}
+    for name in ["random", "oracle", *(item.stored.stem for item in plan)]:
+        rec = records.read(committed / "verified" / f"{name}.json")
+        assert rec["sha256"] == hashlib.sha256((committed / "submissions" / f"{name}.json").read_bytes()).hexdigest()
+        here[name] = board.Verification(tuple(rec["training_seeds"]), rec["claims"])
+    rebuilt = site.build(copy_root, verified_here=here).read_text()
+    assert rebuilt == (committed / "index.html").read_text(), "leaderboard/index.html is stale: run `langgoal leaderboard reproduce`"
+    entries = {e.name: e for e in site.load_entries(committed, key=None)}
+    assert not any(e.verified for e in entries.values())  # no key, no run here: nothing counts
     fresh = evaluate("random", list(entries["random"].data["results"]), progress=False)
     assert board.compare(entries["random"].data, {0: fresh}) == []
 
@@ -502,10 +527,8 @@ IMPOSTORS = ["\u043eracle", "\u03bfracle", "ORACLE", "Oracle!", "orac1e", "0racl
 @pytest.mark.parametrize("impostor", IMPOSTORS, ids=[ascii(n) for n in IMPOSTORS])
 def test_names_confusable_with_an_entry_are_refused(tmp_path, impostor):
     root = tmp_path / "lb"
-    for name, agent in (("oracle", "oracle"), ("random", "random")):
-        f = tmp_path / f"{name}.json"
-        submission.write(f, _small(name, agent), protocol=SMALL)
-        board.submit(f, root, SMALL)
+    for name, agent in (("oracle", "oracle"), ("random", "random")):  # reference entries: reproduce stores them
+        submission.write(root / "submissions" / f"{name}.json", _small(name, agent), protocol=SMALL)
     data = _small("someone else", "random", seeds=(1,))
     data["metadata"]["agent"] = unicodedata.normalize("NFKC", impostor)
     f = tmp_path / "impostor.json"
@@ -618,15 +641,15 @@ def test_concurrent_submits_are_decided_one_at_a_time(tmp_path, official):
     """Real processes: the same file four times at once, then the same outcomes under four names at once."""
     root = tmp_path / "lb"
     _fillers(official, root)
-    same = tmp_path / "random.json"
-    submission.write(same, official)
+    same = tmp_path / "uniform.json"
+    submission.write(same, dict(official, metadata=dict(official["metadata"], agent="uniform")))
     (tmp_path / "a").mkdir()
     results = _race(tmp_path / "a", [same] * 4, root)
     assert sorted(rc for rc, _ in results) == [0, 1, 1, 1], results
     for rc, err in results:
         assert rc == 0 or ("already exists" in err and "Errno" not in err), err
     assert sorted(p.name for p in (root / "submissions").iterdir()) == ["filler-0.json", "filler-1.json", "filler-2.json",
-                                                                         "random.json"]
+                                                                         "uniform.json"]
     renamed = []
     for name in ("Alpha", "Beta", "Gamma", "Delta"):
         f = tmp_path / f"{name}.json"
@@ -766,12 +789,15 @@ def test_env_sections_open_with_a_summary_in_reading_form(page_board):
     x = entries[site.slug("Agent X (gru, KGW-Single-v0)")].data
     row = single.split('data-entry="agent-x-gru-kgw-single-v0"', 1)[1].split("</tr>", 1)[0]
     assert '<span title="Agent X (gru, KGW-Single-v0) \u2014 by Tester">Agent X (gru)</span>' in row  # env dropped, full name kept
-    assert '<td class="frames" data-value="900001" title="900,001 training frames">900k</td>' in row
-    assert 'title="teacher advice in the first 100% of training frames">100%</td>' in row
+    # an unverified entry's claims read as claims (italics, and the tooltip says so)
+    assert ('<td class="frames claimed" data-value="900001" title="900,001 training frames (as the submission claims '
+            'it; not checked)">900k</td>') in row
+    assert 'title="teacher advice in the first 100% of training frames (as the submission claims it; not checked)">100%</td>' in row
     agg = {s: x["results"][ENV]["splits"][s]["aggregate"] for s in ("train", "test")}
     assert f'<td class="gap" data-value="{agg["train"]["success_iqm"] - agg["test"]["success_iqm"]!r}">' in row
     # pre-training of 200 frames: the curve's 0.6 at 500 frames reaches 0.5 at 700, its 0.9 at 1000 reaches 0.75 at 1200
-    assert '<td class="reach" data-level="0.5" data-value="700"' in row and '<td class="reach" data-level="0.75" data-value="1200"' in row
+    assert '<td class="reach claimed" data-level="0.5" data-value="700"' in row
+    assert '<td class="reach claimed" data-level="0.75" data-value="1200"' in row
     assert 'data-level="0.5" title="the entry submitted no learning curve">no curve</td>' in single  # random and oracle
     compose = _section(page, "kgw-compose-v0")
     assert ">2.0M</td>" in compose and ">1%</td>" in compose and "Agent X (gru)<" in compose

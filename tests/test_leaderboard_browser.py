@@ -52,7 +52,8 @@ def _serve(root: Path):
 
 
 @pytest.fixture()
-def served(tmp_path):
+def served(tmp_path, monkeypatch):
+    monkeypatch.setenv("LANGGOAL_BOARD_KEY", "test-only key: signs the records these tests write")  # records count signed
     root = tmp_path / "lb"
     meta = {"authors": ["T"], "training_frames": 5, "advice_budget": 0.1, "encoder": "gru"}
     for name, agent, seeds in (("random", "random", (0,)), (HOSTILE, "oracle", (0, 1))):

@@ -15,7 +15,7 @@ shipped per training seed: the protocol hands the factory each submission's
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -303,6 +303,26 @@ def a3c(env_id: str, training_seed: int | None = None) -> QAgent:
     """Entry point ``a3c``: the shipped GA-A3C (GRU) agent of ``env_id`` (training seed 0 by default), greedy."""
     return load_agent(shipped_checkpoint(env_id, "a3c", seed=training_seed or 0), name="a3c")
 
+
+def _training_facts(algo: str) -> Callable[..., dict[str, Any]]:
+    """The ``training_facts`` of a shipped-agent factory: what its checkpoint's metadata says of the training."""
+
+    def training_facts(env_id: str, training_seed: int | None = None) -> dict[str, Any]:
+        """Training frames, encoder and advice (None: none; True: given, its budget not recorded) of the shipped
+        ``algo`` checkpoint of ``env_id`` and ``training_seed``: the leaderboard checks a submission's claims
+        against these (``langgoal_envs.evaluation.board.check_claims``)."""
+        from langgoal_baselines.submit import NO_ADVICE
+
+        meta = load_checkpoint(shipped_checkpoint(env_id, algo, seed=training_seed or 0))["metadata"]
+        advice = None if meta["algo"] in NO_ADVICE else meta.get("advice_fraction", True)
+        return {"training_frames": int(meta["frames"]), "encoder": meta["encoder"], "advice": advice}
+
+    return training_facts
+
+
+actrce_dqn.training_facts = _training_facts("actrce")  # type: ignore[attr-defined]
+dqn.training_facts = _training_facts("dqn")  # type: ignore[attr-defined]
+a3c.training_facts = _training_facts("a3c")  # type: ignore[attr-defined]
 
 #: The agent class under its general name (it is greedy over Q-values or policy logits).
 GreedyAgent = QAgent

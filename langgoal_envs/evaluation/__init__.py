@@ -11,8 +11,9 @@ Typical use::
 
 Modules: :mod:`.protocol` (episode lists, agent seeds), :mod:`.metrics`, :mod:`.runner`,
 :mod:`.submission` (format and validator), :mod:`.names` (what shown text may hold,
-confusable names, slugs), :mod:`.board` (submit, verify, reproduce), :mod:`.lock` (one
-process at a time on a board), :mod:`.site` (the static page) with :mod:`.display` (how
+confusable names, slugs), :mod:`.board` (submit, verify, reproduce), :mod:`.records`
+(verification records and their signatures), :mod:`.files` (regular files only, atomic
+writes), :mod:`.lock` (one process at a time on a board), :mod:`.site` (the static page) with :mod:`.display` (how
 numbers and names read), :mod:`.curves` (frames to reach a success level), :mod:`.breakdown`
 (success per instruction), :mod:`.suite_agents` (agents trained per env, gathered over a
 suite) and :mod:`.plots` (its pictures), :mod:`.ray_backend` (protocol episodes as Ray tasks),

@@ -3,17 +3,31 @@
 Layout under the root (``leaderboard/`` in the repository)::
 
     submissions/<entry>.json   one submission each, stored byte for byte as submitted
-    verified/<entry>.json      verification record: the submission's SHA-256 and the
-                               training seeds whose outcomes a re-run reproduced
+    verified/<entry>.json      verification record (:mod:`.records`): the submission's SHA-256, the
+                               training seeds whose outcomes a re-run reproduced, which claims were
+                               checked, and a signature under the verifier's key
     index.html, assets/        the page (site.build)
 
 An entry's file is named by the slug of its agent name (:func:`.names.slug`:
 readable in any script, unique). Nothing is ever overwritten: submitting a
 second entry with the same name, a name confusable with an entry's
 (:func:`.names.confusable`: the same up to case, spacing, punctuation,
-accents or look-alike letters, e.g. a Cyrillic ``оracle``), or the same
-outcomes under another name, is refused with the existing file named. A
-verification record only counts while its SHA-256 matches the stored file.
+accents or look-alike letters, e.g. a Cyrillic ``оracle``), a reference
+agent's name (``random``, ``oracle``, with or without a qualifier in brackets:
+only ``reproduce`` stores those), or the same outcomes under another name, is
+refused with the existing file named. Every file is written atomically
+(:mod:`.files`): a full disk leaves no truncated entry or empty record.
+
+A verification record only counts while its SHA-256 matches the stored file
+and its signature checks under the board's key (:mod:`.records`); the page
+also counts what the run that built it verified (``reproduce``: "verified here").
+
+What runs: ``verify`` runs the spec a person gives it (one of the submission's
+declared ``agent_specs`` when it declares any). ``reproduce`` runs the reference
+agents and, for entries verified before, a *registered* agent name that the
+submission declares (or, for entries from before the field, that its record
+names): never a ``module:factory`` read from a file, so a record naming
+``sys:exit`` is skipped and said so.
 """
 
 from __future__ import annotations
@@ -21,16 +35,19 @@ from __future__ import annotations
 import datetime as dt
 import hashlib
 import json
+import math
+import re
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from langgoal_envs.evaluation import names, submission
+from langgoal_envs.evaluation import files, names, records, submission
 from langgoal_envs.evaluation.lock import board_lock
+from langgoal_envs.evaluation.names import slug
 from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, suite
 from langgoal_envs.evaluation.runner import run_protocol
 from langgoal_envs.language.base import SPLIT_NAMES
-from langgoal_envs.evaluation.names import slug
 
 #: Reference agents of ``reproduce``: spec -> metadata (``privileged`` is set from the agent: the oracle binds).
 REFERENCE_AGENTS: dict[str, dict[str, Any]] = {
@@ -51,15 +68,35 @@ REFERENCE_AGENTS: dict[str, dict[str, Any]] = {
         "encoder": "none",
     },
 }
+#: A name's qualifier in brackets at its end ("random (doom)" -> "random"), dropped before the reserved-name check.
+_QUALIFIER = re.compile(r"^(.*?)\s*\([^()]*\)\s*$")
 
 
 class BoardError(RuntimeError):
     """A refused leaderboard operation (existing entry, mismatching outcomes, ...)."""
 
 
+@dataclass(frozen=True)
+class Verification:
+    """What one verification run established: the training seeds reproduced and the state of each claim."""
+
+    seeds: tuple[int, ...]
+    claims: Mapping[str, str]
+
+
 def entry_name(data: Mapping[str, Any]) -> str:
     """The entry (file stem) a submission is stored under."""
     return slug(data["metadata"]["agent"])
+
+
+def reserved_name(name: str) -> str | None:
+    """The reference agent whose name ``name`` would pass for (with or without a bracketed qualifier), or None."""
+    match = _QUALIFIER.match(name)
+    heads = {name, match.group(1)} if match else {name}
+    for spec in REFERENCE_AGENTS:
+        if any(head and (head == spec or names.confusable(head, spec)) for head in heads):
+            return spec
+    return None
 
 
 def submit(path: str | Path, root: str | Path = "leaderboard", protocol: Protocol = PROTOCOL) -> Path:
@@ -68,26 +105,27 @@ def submit(path: str | Path, root: str | Path = "leaderboard", protocol: Protoco
     The board is locked (:func:`.lock.board_lock`) from the checks against the stored
     entries to the write, so concurrent submits are decided one after the other.
     """
-    raw = Path(path).read_bytes()
-    if len(raw) > submission.MAX_BYTES:
-        raise submission.SubmissionError("<file>", f"{len(raw):,} bytes; the limit is {submission.MAX_BYTES:,}")
+    raw = submission.read_file(path)
     data = submission.loads(raw)
     submission.validate(data, protocol)
     with board_lock(root):
         return _store(raw, data, Path(root) / "submissions")
 
 
-def _store(raw: bytes, data: Mapping[str, Any], store: Path) -> Path:
-    """Check a validated submission against the stored entries and write it (the caller holds the lock)."""
+def _store(raw: bytes, data: Mapping[str, Any], store: Path, *, reference: bool = False) -> Path:
+    """Check a validated submission against the stored entries and write it (the caller holds the lock).
+
+    Only ``reference=True`` (``reproduce``) may store a name that reads as a reference agent's.
+    """
     store.mkdir(parents=True, exist_ok=True)
     name = data["metadata"]["agent"]
     target = store / f"{entry_name(data)}.json"
     stored = []
     for other in sorted(store.glob("*.json")):
         try:
-            stored.append((other, submission.loads(other.read_bytes())))
+            stored.append((other, submission.load(other)))
         except submission.SubmissionError as err:
-            raise BoardError(f"stored entry {other} is unreadable ({err}); fix or remove it first") from None
+            raise BoardError(f"a stored entry is unreadable: {err}; fix or remove that file first") from None
     for other, old in stored:  # names first: a clash of names says more than one of outcomes
         old_name = old["metadata"]["agent"]
         if old_name != name and names.confusable(name, old_name):
@@ -96,13 +134,18 @@ def _store(raw: bytes, data: Mapping[str, Any], store: Path) -> Path:
         if old_name == name or other == target:
             raise BoardError(f"{other} already exists (agent {old_name!r}); entries are never overwritten: "
                              "give the agent another name, or remove the old entry deliberately")
+    taken = reserved_name(name)
+    if taken and not reference:  # after the entries: a clash with a stored entry names its file
+        raise BoardError(f"agent name {name!r} is reserved: it reads as the reference agent {taken!r}, whose entries "
+                         "only `langgoal leaderboard reproduce` stores; choose another name")
     digest = submission.results_digest(data)
     for other, old in stored:
         if submission.results_digest(old) == digest:
             raise BoardError(f"duplicate entry: {other} already holds exactly these outcomes")
-    with target.open("xb") as fh:  # "x": fail rather than replace, even in a race
-        fh.write(raw)
-    return target
+    try:
+        return files.atomic_write(target, raw, replace=False)  # fails rather than replace, even in a race
+    except FileExistsError:
+        raise BoardError(f"{target} already exists; entries are never overwritten") from None
 
 
 def _stored_copy(raw: bytes, data: Mapping[str, Any], root: Path) -> Path | None:
@@ -111,7 +154,7 @@ def _stored_copy(raw: bytes, data: Mapping[str, Any], root: Path) -> Path | None
     store = root / "submissions"
     first = store / f"{entry_name(data)}.json"
     for path in [first, *sorted(p for p in store.glob("*.json") if p != first)]:
-        if path.exists() and hashlib.sha256(path.read_bytes()).hexdigest() == digest:
+        if path.exists() and hashlib.sha256(submission.read_file(path)).hexdigest() == digest:
             return path
     return None
 
@@ -134,6 +177,85 @@ def compare(data: Mapping[str, Any], outcomes: Mapping[int, Mapping[str, Mapping
     return problems
 
 
+# ----------------------------------------------------------------- claims outcomes cannot show
+def _facts_source(spec: Any) -> Callable[[str, int], Mapping[str, Any]] | None:
+    """``(env_id, training_seed) -> training facts`` of a spec whose agent is ours, or None.
+
+    Ours: a reference agent, or a registered agent name whose factory has a ``training_facts``
+    attribute (the shipped baselines read their checkpoint's metadata). A ``module:factory`` spec
+    is not imported here: that would run submitted code in the board's process.
+    """
+    if not isinstance(spec, str):
+        return None
+    if spec in REFERENCE_AGENTS:
+        meta = REFERENCE_AGENTS[spec]
+        return lambda env_id, seed: {"training_frames": meta["training_frames"], "encoder": meta["encoder"],
+                                     "advice": meta["advice_budget"]}
+    from langgoal_envs import agents
+
+    if spec not in agents.registered_agents():
+        return None
+    return getattr(agents.resolve_factory(spec), "training_facts", None)
+
+
+def check_claims(data: Mapping[str, Any], spec: Any) -> tuple[list[str], dict[str, str]]:
+    """Problems with, and the state of, each claim of :data:`.records.CLAIMS` against the agent's training facts.
+
+    A claim is ``"checked"`` when the facts of every training seed agree with it, ``"claimed"`` when
+    there are no facts to check it against (an outside agent; a learning curve's success values,
+    which no checkpoint holds; an advice budget a checkpoint does not record). A claim the facts
+    contradict is a problem: frames are the fewest of the seeds' (as ``langgoal_baselines.submit``
+    writes them), and a curve cannot run past its seed's training.
+    """
+    claims = {c: "claimed" for c in records.CLAIMS}
+    source = _facts_source(spec)
+    if source is None:
+        return [], claims
+    meta = data["metadata"]
+    seeds = meta["training_seeds"]
+    facts = {(env_id, s): dict(source(env_id, s)) for env_id in data["results"] for s in seeds}
+    problems = []
+    frames = {k: f["training_frames"] for k, f in facts.items()}
+    fewest = min(frames.values())
+    if meta["training_frames"] != fewest:
+        each = ", ".join(f"seed {s}: {n:,}" for (_, s), n in sorted(frames.items(), key=lambda kv: kv[0][1]))
+        problems.append(f"metadata.training_frames: the submission claims {meta['training_frames']:,}; the agent "
+                        f"{spec!r} was trained for {fewest:,} (the fewest of its training seeds: {each})")
+    else:
+        claims["training_frames"] = "checked"
+    encoders = sorted({str(f["encoder"]) for f in facts.values()})
+    if encoders != [meta["encoder"]]:
+        problems.append(f"metadata.encoder: the submission claims {meta['encoder']!r}; the agent {spec!r} uses "
+                        f"{' / '.join(map(repr, encoders))}")
+    else:
+        claims["encoder"] = "checked"
+    advice = [f["advice"] for f in facts.values()]
+    claimed = meta["advice_budget"]
+    said = f"metadata.advice_budget: the submission claims {json.dumps(claimed)}"
+    if all(a is None for a in advice):
+        if claimed is None:
+            claims["advice_budget"] = "checked"
+        else:
+            problems.append(f"{said}; the agent {spec!r} was trained without advice (null)")
+    elif any(a is None for a in advice) or claimed is None:
+        problems.append(f"{said}; the training seeds of the agent {spec!r} say {json.dumps(advice)} (true: advice, "
+                        "its budget not recorded; null: none)")
+    elif all(isinstance(a, (int, float)) and not isinstance(a, bool) for a in advice):
+        if all(math.isclose(a, claimed, abs_tol=1e-9) for a in advice):
+            claims["advice_budget"] = "checked"
+        else:
+            problems.append(f"{said}; the agent {spec!r} was trained with {sorted(set(advice))}")
+    for env_id, curves in data.get("learning_curves", {}).items():
+        for curve in curves:
+            known = frames.get((env_id, curve["training_seed"]))
+            last = curve["points"][-1][0]
+            if known is not None and last > known:
+                problems.append(f"learning_curves[{env_id!r}] training seed {curve['training_seed']}: the curve runs "
+                                f"to {last:,} frames; the agent was trained for {known:,}")
+    return problems, claims
+
+
+# ----------------------------------------------------------------- verify
 def verify(
     path: str | Path,
     agent: "str | Callable[..., Any]",
@@ -148,70 +270,141 @@ def verify(
 ) -> tuple[list[str], Path | None]:
     """Re-run ``agent`` on a submission's episodes; ``(differences, record path or None)``.
 
-    When every episode matches and the file is a stored entry (or byte-identical
-    to one), the entry's verification record gains these training seeds. An
-    agent that takes the env (``bind``) verifies only an entry marked privileged.
-    Each seed's bar names the entry and the seed; ``overall`` (a larger job's bar) moves with them.
+    When every episode matches (and every claim the agent's training facts can check,
+    :func:`check_claims`) and the file is a stored entry (or byte-identical to one), the
+    entry's verification record gains these training seeds, signed with the board's key
+    (:func:`.records.load_key`) when one is set. An agent that takes the env (``bind``)
+    verifies only an entry marked privileged. Each seed's bar names the entry and the seed;
+    ``overall`` (a larger job's bar) moves with them.
     """
-    raw = Path(path).read_bytes()
+    problems, record, _ = _verify(path, agent, Path(root), training_seeds=training_seeds, agent_kwargs=agent_kwargs,
+                                  protocol=protocol, workers=workers, progress=progress, overall=overall)
+    return problems, record
+
+
+def _verify(path: str | Path, agent: Any, root: Path, *, training_seeds: Sequence[int] | None,
+            agent_kwargs: Mapping[str, Any] | None, protocol: Protocol, workers: Any, progress: bool,
+            overall: Any) -> tuple[list[str], Path | None, Verification | None]:
+    """:func:`verify`, also returning what this run established (for the page ``reproduce`` builds)."""
+    raw = submission.read_file(path)
     data = submission.loads(raw)
     submission.validate(data, protocol)
-    seeds = list(data["metadata"]["training_seeds"]) if training_seeds is None else [int(s) for s in training_seeds]
-    unknown = sorted(set(seeds) - set(data["metadata"]["training_seeds"]))
+    meta = data["metadata"]
+    declared = meta.get("agent_specs")
+    if declared and isinstance(agent, str) and agent not in declared:
+        raise ValueError(f"the submission declares the agent specs {declared}; verify it with one of them (got {agent!r})")
+    seeds = list(meta["training_seeds"]) if training_seeds is None else [int(s) for s in training_seeds]
+    unknown = sorted(set(seeds) - set(meta["training_seeds"]))
     if unknown:
-        raise ValueError(f"training seeds {unknown} are not in the submission's {data['metadata']['training_seeds']}")
+        raise ValueError(f"training seeds {unknown} are not in the submission's {meta['training_seeds']}")
+    key = records.load_key(root)  # a bad key setting is said before the run, not after it
+    problems, claims = check_claims(data, agent)
+    if problems:  # the agent's own facts contradict the file: no run can make it verify
+        return problems, None, None
     envs = list(data["results"])
     played = {s: run_protocol(agent, envs, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
                               workers=workers, progress=progress, overall=overall,
-                              label=f"verify {data['metadata']['agent']}, training seed {s}") for s in seeds}
+                              label=f"verify {meta['agent']}, training seed {s}") for s in seeds}
     problems = compare(data, {s: p.outcomes for s, p in played.items()})
-    if any(p.privileged for p in played.values()) and not data["metadata"]["privileged"]:
+    if any(p.privileged for p in played.values()) and not meta["privileged"]:
         problems.insert(0, "the agent takes the env through bind(env), which makes it privileged, but the submission "
                            "says privileged=false; resubmit it marked privileged")
     if problems:
-        return problems, None
-    if not (Path(root) / "submissions").is_dir():
-        return [], None  # no board there: nothing to record
+        return problems, None, None
+    done = Verification(tuple(sorted(seeds)), claims)
+    if not (root / "submissions").is_dir():
+        return [], None, done  # no board there: nothing to record
     with board_lock(root):
-        return [], _record(raw, data, Path(root), seeds, agent)
+        return [], _record(raw, data, root, done, agent, key), done
 
 
-def _record(raw: bytes, data: Mapping[str, Any], root: Path, seeds: Sequence[int], agent: Any) -> Path | None:
-    """Add ``seeds`` to the verification record of the stored copy of ``raw`` (the caller holds the lock)."""
+def _record(raw: bytes, data: Mapping[str, Any], root: Path, done: Verification, agent: Any,
+            key: records.Key | None) -> Path | None:
+    """Add ``done`` to the verification record of the stored copy of ``raw`` (the caller holds the lock).
+
+    Seeds of an older record are kept only when that record's signature checks under ``key`` (or both
+    are unsigned); a record signed by a key holder is kept as it is by a run without the key; a record
+    that already says everything is left byte for byte, so re-running the main job on an unchanged
+    board leaves the checkout clean.
+    """
     stored = _stored_copy(raw, data, root)
     if stored is None:
         return None
     digest = hashlib.sha256(raw).hexdigest()
-    record_path = Path(root) / "verified" / stored.name
-    done: set[int] = set()
+    record_path = root / "verified" / stored.name
     name = agent if isinstance(agent, str) else getattr(agent, "__qualname__", repr(agent))
+    earlier: set[int] = set()
     if record_path.exists():
-        old = json.loads(record_path.read_text(encoding="utf-8"))
-        if old.get("sha256") == digest:
-            done = set(old.get("training_seeds", []))
-            if set(seeds) <= done and old.get("agent") == name:
-                # nothing new to say: keep the record (and its date) byte for byte, so re-running the
-                # main job on an unchanged board leaves the checkout clean
-                return record_path
-    record = {
-        "submission": stored.name,
-        "sha256": digest,
-        "training_seeds": sorted(done | set(seeds)),
-        "agent": name,
-        "date": dt.datetime.now(dt.timezone.utc).date().isoformat(),
-        "package_versions": submission.package_versions(),
-    }
-    record_path.parent.mkdir(parents=True, exist_ok=True)
-    record_path.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
-    return record_path
+        old = records.read(record_path)
+        state = records.status(old, key, digest)
+        if state == "no key":
+            return record_path  # signed by a key holder: an unsigned run neither adds to it nor strips their signature
+        if state == "signed" or (key is None and state == "unsigned"):
+            earlier = set(old["training_seeds"])
+            if set(done.seeds) <= earlier and old["agent"] == name and old["claims"] == dict(done.claims):
+                return record_path  # nothing new to say
+    record = records.make(stored.name, digest, earlier | set(done.seeds), name, done.claims,
+                          dt.datetime.now(dt.timezone.utc).date().isoformat(), submission.package_versions(), key)
+    return records.write(record_path, record)
+
+
+# ----------------------------------------------------------------- reproduce
+@dataclass(frozen=True)
+class Reverification:
+    """A trained entry ``reproduce`` re-verifies: the registered spec it runs, the stored file, its episodes."""
+
+    spec: str
+    stored: Path
+    episodes: int
+
+
+def reverify_plan(root: str | Path, env: str = "kgw", protocol: Protocol = PROTOCOL) -> tuple[list[Reverification], list[str]]:
+    """The trained entries of ``env``'s suite that ``reproduce`` re-verifies, and why the others are skipped.
+
+    An entry is re-verified when it has a verification record and a *registered* agent name to run:
+    the first registered one among its declared ``agent_specs``, or, for an entry from before that
+    field, the one its record names. A ``module:factory`` read from a file is never run (a person runs
+    ``langgoal leaderboard verify --agent`` for those); reference agents have their own runs.
+    A damaged record or submission stops the plan, named, before anything runs.
+    """
+    from langgoal_envs import agents
+
+    root = Path(root)
+    registered = agents.registered_agents()
+    plan, skipped = [], []
+    folder = root / "verified"
+    for record_path in sorted(folder.glob("*.json")) if folder.is_dir() else ():
+        rec = records.read(record_path)
+        stored = root / "submissions" / record_path.name
+        if not stored.exists():
+            continue
+        data = submission.load(stored)
+        if not set(data["results"]) <= set(suite(env)):
+            continue
+        declared = data["metadata"].get("agent_specs")
+        named = list(declared) if declared else [rec["agent"]]
+        runnable = [s for s in named if s in registered and ":" not in s]
+        if not runnable:
+            whose = "the submission declares" if declared else "its record names"
+            skipped.append(f"{stored.name}: not re-verified: {whose} {', '.join(map(repr, named))}, not a registered "
+                           "agent name; reproduce runs only registered agents (verify it with `langgoal leaderboard "
+                           "verify --agent SPEC`)")
+            continue
+        if runnable[0] in REFERENCE_AGENTS:
+            continue  # the reference agents' own runs cover their entries
+        plan.append(Reverification(runnable[0], stored, _episodes(data, protocol)))
+    return plan, skipped
 
 
 def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: Protocol = PROTOCOL,
               workers: int | None = None, progress: bool = True, log: Callable[[str], None] = print) -> Path:
     """Evaluate the reference agents on ``env``, submit (or confirm) and verify them, build the page.
 
-    Entries verified earlier with a loadable agent (the shipped baselines) whose envs lie in
-    ``env`` are re-verified too, so their rows are re-scored on the protocol's episodes.
+    Entries verified earlier with a registered agent (the shipped baselines) whose envs lie in
+    ``env`` are re-verified too (:func:`reverify_plan`), so their rows are re-scored on the
+    protocol's episodes. The page counts every entry this run verified as "verified here". A
+    run that fails (a trained entry that no longer reproduces, a reference name taken by another
+    file) does not stop the others: the page is built, then :class:`BoardError` lists what failed.
     """
     from tqdm.auto import tqdm
 
@@ -219,26 +412,24 @@ def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: P
 
     root = Path(root)
     # The plan, said first: the reference agents' runs, then each trained entry's re-verification.
-    trained = []
-    for record_path in sorted((root / "verified").glob("*.json")) if (root / "verified").is_dir() else ():
-        spec = json.loads(record_path.read_text(encoding="utf-8")).get("agent")
-        stored = root / "submissions" / record_path.name
-        if spec in REFERENCE_AGENTS or not stored.exists():
-            continue
-        data = submission.load(stored)
-        if set(data["results"]) <= set(suite(env)):
-            trained.append((spec, stored, _episodes(data, protocol)))
+    trained, skipped = reverify_plan(root, env, protocol)
     per_suite = sum(protocol.n_episodes(e) for e in suite(env)) * len(SPLIT_NAMES)
-    total = per_suite * len(REFERENCE_AGENTS) + sum(n for _, _, n in trained)
+    total = per_suite * len(REFERENCE_AGENTS) + sum(t.episodes for t in trained)
     log(f"reproduce on {env}: {len(REFERENCE_AGENTS)} reference agents ({', '.join(REFERENCE_AGENTS)}), then "
         f"{len(trained)} trained entries re-verified: {total:,} episodes in all")
+    for note in skipped:
+        log(note)
+    here: dict[str, Verification] = {}
+    failures: list[str] = []
     overall = tqdm(total=total, desc=f"reproduce {env}: all", unit="ep", disable=not progress, dynamic_ncols=True, position=0)
     try:
-        _reproduce(root, env, protocol, workers, progress, log, trained, overall)
+        _reproduce(root, env, protocol, workers, progress, log, trained, overall, here, failures)
     finally:
         overall.close()
-    index = site.build(root, protocol)
+    index = site.build(root, protocol, verified_here=here)
     log(f"page: {index}")
+    if failures:
+        raise BoardError(f"{len(failures)} of the runs failed (the page {index} shows them unverified): " + "; ".join(failures))
     return index
 
 
@@ -248,45 +439,72 @@ def _episodes(data: Mapping[str, Any], protocol: Protocol) -> int:
                                                         for e in data["results"])
 
 
-def _reproduce(root: Path, env: str, protocol: Protocol, workers: int | None, progress: bool,
-               log: Callable[[str], None], trained: list, overall: Any) -> None:
-    """The runs of :func:`reproduce`, in its plan's order, advancing its ``overall`` bar."""
+def _reproduce(root: Path, env: str, protocol: Protocol, workers: int | None, progress: bool, log: Callable[[str], None],
+               trained: Sequence[Reverification], overall: Any, here: dict[str, Verification], failures: list[str]) -> None:
+    """The runs of :func:`reproduce`, in its plan's order, advancing its ``overall`` bar; fills ``here`` and ``failures``."""
+    key = records.load_key(root)
     for spec, meta in REFERENCE_AGENTS.items():
         # One entry per agent and suite: "random" is the KGW suite's, "random (doom)" the Doom suite's.
-        meta = dict(meta, agent=spec if env == "kgw" else f"{spec} ({env})")
+        meta = dict(meta, agent=spec if env == "kgw" else f"{spec} ({env})", agent_specs=[spec])
         played = run_protocol(spec, env, "all", training_seed=0, protocol=protocol, workers=workers, progress=progress,
                               label=f"evaluate {meta['agent']}", overall=overall)
         data = submission.build(dict(meta, privileged=played.privileged), {0: played.outcomes}, protocol=protocol)
         stored = root / "submissions" / f"{entry_name(data)}.json"
         if stored.exists():
-            raw = stored.read_bytes()
+            raw = submission.read_file(stored)
             old = submission.loads(raw)
+            submission.validate(old, protocol)
             if submission.results_digest(old) != submission.results_digest(data) or set(old["results"]) != set(data["results"]):
-                raise BoardError(f"{stored} exists with different outcomes; remove it deliberately to replace it")
+                failures.append(f"{stored} holds other outcomes under the reference name {meta['agent']!r}, so {spec} "
+                                "could not be stored: remove that file deliberately (reference names are reserved for "
+                                "reproduce) and run it again")
+                log(f"{spec}: FAILED: {failures[-1]}")
+                continue
             if played.privileged and not old["metadata"]["privileged"]:
-                raise BoardError(f"{stored} says privileged=false, but {spec} takes the env (bind)")
+                failures.append(f"{stored} says privileged=false, but {spec} takes the env (bind)")
+                log(f"{spec}: FAILED: {failures[-1]}")
+                continue
             # this run has just reproduced the stored outcomes: that is the verification, no second run needed
+            problems, claims = check_claims(old, spec)
+            if problems:
+                failures.append(f"{stored}: {problems[0]}")
+                log(f"{spec}: FAILED: {failures[-1]}")
+                continue
+            done = Verification((0,), claims)
             with board_lock(root):
-                record = _record(raw, old, root, [0], spec)
+                record = _record(raw, old, root, done, spec, key)
+            here[stored.stem] = done
             log(f"{spec}: {stored} already holds these outcomes: verified ({record})")
             continue
-        tmp = root / f".{stored.name}.tmp"
-        submission.write(tmp, data, protocol=protocol, overwrite=True)
+        raw = submission.dumps(data)
         try:
-            stored = submit(tmp, root, protocol)
-        finally:
-            tmp.unlink(missing_ok=True)
+            with board_lock(root):
+                stored = _store(raw, data, root / "submissions", reference=True)
+        except BoardError as err:  # e.g. another entry holds these outcomes already
+            failures.append(f"{spec} could not be stored: {err}")
+            log(f"{spec}: FAILED: {failures[-1]}")
+            continue
         log(f"{spec}: submitted {stored}")
-        overall.total += _episodes(submission.load(stored), protocol)  # a new entry is verified by a second run
+        overall.total += _episodes(data, protocol)  # a new entry is verified by a second run
         overall.refresh()
-        problems, record = verify(stored, spec, root, protocol=protocol, workers=workers, progress=progress, overall=overall)
-        if problems:
-            raise BoardError(f"{spec} did not reproduce its own outcomes: {problems[0]}")
-        log(f"{spec}: verified ({record})")
-    # Trained entries (e.g. the shipped ACTRCE-DQN checkpoints): re-run each agent recorded by an
-    # earlier verification, so the main job scores them on the protocol's episodes again.
-    for spec, stored, _ in trained:
-        problems, record = verify(stored, spec, root, protocol=protocol, workers=workers, progress=progress, overall=overall)
-        if problems:
-            raise BoardError(f"{stored.name} no longer reproduces with agent {spec!r}: {problems[0]}")
-        log(f"{spec}: {stored.name} re-verified ({record})")
+        _reverify(Reverification(spec, stored, 0), root, protocol, workers, progress, log, overall, here, failures)
+    # Trained entries (e.g. the shipped ACTRCE-DQN checkpoints): re-run each, so the main job scores
+    # them on the protocol's episodes again.
+    for item in trained:
+        _reverify(item, root, protocol, workers, progress, log, overall, here, failures)
+
+
+def _reverify(item: Reverification, root: Path, protocol: Protocol, workers: int | None, progress: bool,
+              log: Callable[[str], None], overall: Any, here: dict[str, Verification], failures: list[str]) -> None:
+    """Verify one stored entry with its spec; a success goes into ``here``, a failure into ``failures``."""
+    try:
+        problems, record, done = _verify(item.stored, item.spec, root, training_seeds=None, agent_kwargs=None,
+                                         protocol=protocol, workers=workers, progress=progress, overall=overall)
+    except (OSError, ValueError, RuntimeError) as err:  # e.g. no shipped checkpoint for a seed the entry claims
+        problems, record, done = [f"{type(err).__name__}: {err}"], None, None
+    if problems or done is None:
+        failures.append(f"{item.stored.name} does not reproduce with agent {item.spec!r}: {problems[0]}")
+        log(f"{item.spec}: FAILED: {failures[-1]}")
+        return
+    here[item.stored.stem] = done
+    log(f"{item.spec}: {item.stored.name} verified ({record})")

@@ -89,6 +89,27 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _metadata(args: argparse.Namespace) -> dict[str, Any]:
+    """The submission metadata the flags give (``privileged`` aside: that is known after the run)."""
+    from langgoal_envs.evaluation.submission import AGENT_SPEC
+
+    meta: dict[str, Any] = {
+        "agent": args.name or args.agent,
+        "description": args.description,
+        "authors": args.authors,
+        "training_frames": args.training_frames,
+        "advice_budget": args.advice_budget,
+        "encoder": args.encoder,
+    }
+    if args.url:
+        meta["url"] = args.url
+    if args.code_commit:
+        meta["code_commit"] = args.code_commit
+    if AGENT_SPEC.match(args.agent) and not args.agent_arg:
+        meta["agent_specs"] = [args.agent]  # what verify may run for it (a spec with --agent-arg needs them too: not one)
+    return meta
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``langgoal evaluate``; returns the exit status."""
     args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
@@ -102,6 +123,9 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--out writes a submission, which needs every split; use --split all (got {args.split!r})")
         kwargs = parse_agent_args(args.agent_arg)
         seeds = args.training_seed or [0]
+        if args.out:  # the metadata flags are checked now, not after the whole evaluation has run
+            meta = _metadata(args)
+            submission.validate_metadata(submission.complete_metadata(dict(meta, privileged=args.privileged), seeds))
         workers = backend(args)
         played = {s: run_protocol(args.agent, args.env, splits, training_seed=s, agent_kwargs=kwargs,
                                   workers=workers, progress=not args.no_progress) for s in seeds}
@@ -115,19 +139,7 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"{env_id:<30} {split:<10} {s:>4} {m['success_rate']:8.3f}   [{lo:.3f}, {hi:.3f}] "
                           f"{m['mean_length']:7.2f} {m['csr_area']:8.3f}")
         if args.out:
-            meta: dict[str, Any] = {
-                "agent": args.name or args.agent,
-                "description": args.description,
-                "authors": args.authors,
-                "training_frames": args.training_frames,
-                "advice_budget": args.advice_budget,
-                "encoder": args.encoder,
-                "privileged": args.privileged or any(p.privileged for p in played.values()),  # bind(env) = privileged
-            }
-            if args.url:
-                meta["url"] = args.url
-            if args.code_commit:
-                meta["code_commit"] = args.code_commit
+            meta["privileged"] = args.privileged or any(p.privileged for p in played.values())  # bind(env) = privileged
             if args.ray is not None:
                 meta["package_versions"] = backend_package_versions(workers)  # names the backend: ray
             data = submission.build(meta, runs)

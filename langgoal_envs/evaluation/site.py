@@ -48,6 +48,16 @@ text (no mathtext), and the page carries a Content-Security-Policy that
 allows no script at all (it needs none) and no inline style (the key of each
 row is an inline SVG whose colour is an attribute, not a style).
 
+Verified means one of two things, and the mark says which (:func:`_mark`):
+"here", the run that built the page reproduced the outcomes (``reproduce``
+passes what it verified), or "signed", a verification record whose signature
+checks under the board's key (:mod:`.records`); a record that is unsigned,
+signed with another key or altered counts for nothing, and its row says why.
+Only outcomes are verified: training frames, encoder and advice are shown in
+italics, as claimed, unless the verification checked them against the agent's
+own training record (:func:`.board.check_claims`); a learning curve is always a
+claim.
+
 Ranking: entries verified for every training seed first, then the rest in a
 group of their own, clearly labelled (a forged file that adds up must not
 outrank a reproduced one); within a group, MT success IQM (the split's own
@@ -62,14 +72,14 @@ import html
 import json
 import os
 import tempfile
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from langgoal_envs.evaluation import breakdown, curves, display, metrics, plots, submission
+from langgoal_envs.evaluation import breakdown, curves, display, metrics, plots, records, submission
 from langgoal_envs.evaluation.lock import board_lock
 from langgoal_envs.evaluation.names import slug  # noqa: F401  (entries and env sections are named by it)
 from langgoal_envs.evaluation.protocol import FAMILIES, PROTOCOL, Protocol, env_facts, family
@@ -95,8 +105,13 @@ COLUMNS: dict[str, tuple[str, str]] = {
                        "without that env; the full name and the authors are its tooltip), and 'privileged' for an "
                        "agent that takes the env (bind) or reads more than the observation. The line before it is "
                        "the entry's colour and line style in the env's pictures."),
-    "mark": ("Verified", "\u2713: every training seed's outcomes reproduced by langgoal leaderboard verify; "
-                         "\u2713 k/n: k of n seeds; \u2014: not verified."),
+    "mark": ("Verified", "\u2713 here: every training seed's outcomes reproduced by the run that built this page "
+                         "(langgoal leaderboard reproduce); \u2713 signed: by langgoal leaderboard verify, in a record "
+                         "signed with the board's key and checked by this build; \u2713 k/n: k of n seeds; \u2014: not "
+                         "verified (no record, or one that is unsigned, signed with another key or altered). Only "
+                         "outcomes are verified: frames, encoder and advice in italics are as the submission claims "
+                         "them, the others were checked against the agent's own training record; learning curves are "
+                         "always claims."),
     "train": ("MT", "Multitask success on the train split (training instructions, new layouts): the IQM over training "
                     "seeds of each seed's success rate, with its 95% interval below it (two or more seeds: "
                     "stratified-bootstrap interval of the IQM, rliable; one seed: Wilson interval over its episodes)."),
@@ -109,14 +124,17 @@ COLUMNS: dict[str, tuple[str, str]] = {
     "reach": ("Frames to {level}", "Sample efficiency (BabyAI): training frames until the submitted learning curve "
                                      "(MT success during training) first reaches success {level}, pre-training "
                                      "included; mean over training seeds. 'not reached' when a seed never did (the "
-                                     "ones that did are named below it); 'no curve' when the entry has none."),
+                                     "ones that did are named below it); 'no curve' when the entry has none. Always "
+                                     "in italics: a learning curve is a claim no checkpoint can confirm."),
     "frames": ("Frames", "Training frames (env frames used for training, pre-training included), rounded: "
-                         "900k = about 900,000; the exact count is the tooltip."),
-    "encoder": ("Encoder", "The goal (instruction) encoder, as submitted: gru, onehot, pretrained (a frozen "
-                           "sentence encoder), none."),
+                         "900k = about 900,000; the exact count is the tooltip. In italics: as the submission claims "
+                         "it, not checked against the agent's own training record."),
+    "encoder": ("Encoder", "The goal (instruction) encoder: gru, onehot, pretrained (a frozen sentence encoder), none. "
+                           "In italics: as the submission claims it, not checked."),
     "advice": ("Advice", "Advice budget: the share of training frames during which the teacher gave hindsight "
                          "advice (100% = throughout training, 1% = the first 1% of frames); none = no advice "
-                         "(e.g. DQN, and agents that are not trained)."),
+                         "(e.g. DQN, and agents that are not trained). In italics: as the submission claims it, not "
+                         "checked (the shipped ACTRCE-DQN checkpoints do not record their budget)."),
     "csr": ("CSR area", "Area under the cumulative success rate curve (appendix F): the mean of CSR(x) for x = 1..T, "
                         "the success rate discounted by how long successes took (IQM over training seeds)."),
     "length": ("Mean length", "Mean episode length over every episode (steps)."),
@@ -159,7 +177,9 @@ svg.key { vertical-align: middle; margin-right: .35rem; }
 td.interval, td.date, td.frames, td.split { white-space: nowrap; }
 td.reach { min-width: 5.5rem; }
 table.entries td { text-align: left; }
-.verified { color: #1a7f37; font-weight: 600; }
+.verified { color: #1a7f37; font-weight: 600; white-space: nowrap; }
+.verified .how { font-size: .74rem; font-weight: 400; }
+td.claimed { font-style: italic; color: #555; }
 .unverified { color: #999; }
 p.legend, p.note { font-size: .8rem; color: #555; margin: .2rem 0 .8rem; }
 .figures { display: grid; grid-template-columns: repeat(auto-fit, minmax(min(100%, 30rem), 1fr)); gap: .8rem 1.2rem; align-items: start; }
@@ -180,38 +200,78 @@ footer { margin-top: 3rem; color: #777; font-size: .85rem; }
 
 @dataclass
 class Entry:
-    """One submission on the board."""
+    """One submission on the board, with what verified it.
+
+    ``verified_by`` is ``"here"`` (the run that built the page reproduced it), ``"signed"`` (a record
+    whose signature checks under the board's key, :mod:`.records`), both joined by ``" and "``, or
+    ``""``; ``claims`` the state of each claim outcomes cannot show (:data:`.records.CLAIMS`);
+    ``reason`` why a record present does not count.
+    """
 
     name: str
     data: dict[str, Any]
     sha256: str
     verified_seeds: tuple[int, ...]
+    verified_by: str = ""
+    claims: Mapping[str, str] = field(default_factory=lambda: dict.fromkeys(records.CLAIMS, "claimed"))
+    reason: str = ""
 
     @property
     def verified(self) -> bool:
         """Whether ``verify`` reproduced every training seed's outcomes (only then it ranks with the verified)."""
         return set(self.data["metadata"]["training_seeds"]) <= set(self.verified_seeds)
 
+    def checked(self, claim: str) -> bool:
+        """Whether the page may show ``claim`` as checked: the entry is verified and the claim was checked."""
+        return self.verified and self.claims.get(claim) == "checked"
 
-def load_entries(root: Path, protocol: Protocol = PROTOCOL) -> list[Entry]:
-    """Every submission under ``root/submissions`` (validated) with its verified training seeds."""
+
+def load_entries(root: Path, protocol: Protocol = PROTOCOL, *, key: records.Key | None | str = "environment",
+                 verified_here: Mapping[str, Any] | None = None) -> list[Entry]:
+    """Every submission under ``root/submissions`` (validated) with its verified training seeds.
+
+    A record counts when its signature checks under ``key`` (:func:`.records.status`; by default
+    the environment's key, :func:`.records.load_key`; None: no key, so no record counts);
+    ``verified_here`` maps entries the calling run verified itself to their
+    :class:`.board.Verification` (``seeds``, ``claims``). A damaged record stops the
+    build with its name and what to do (:class:`.records.RecordError`).
+    """
+    root = Path(root)
+    if isinstance(key, str):
+        if key != "environment":
+            raise ValueError(f"key={key!r}; give a records.Key, None, or 'environment'")
+        key = records.load_key(root)
     entries = []
     for path in sorted((root / "submissions").glob("*.json")):
-        raw = path.read_bytes()
+        raw = submission.read_file(path)
         try:
             data = submission.loads(raw)
             submission.validate(data, protocol)
         except submission.SubmissionError as err:
             raise submission.SubmissionError(f"{path.name}: {err.field}", str(err).split(": ", 1)[-1]) from None
         digest = hashlib.sha256(raw).hexdigest()
-        record = root / "verified" / path.name
-        seeds: tuple[int, ...] = ()
-        if record.exists():
-            rec = json.loads(record.read_text(encoding="utf-8"))
-            if rec.get("sha256") == digest:
-                seeds = tuple(sorted(int(s) for s in rec.get("training_seeds", [])))
-        entries.append(Entry(path.stem, data, digest, seeds))
+        entries.append(_verification(Entry(path.stem, data, digest, ()), root / "verified" / path.name, key,
+                                     (verified_here or {}).get(path.stem)))
     return entries
+
+
+def _verification(entry: Entry, record_path: Path, key: records.Key | None, here: Any) -> Entry:
+    """``entry`` with the seeds, claims and label its signed record and this run's verification give it."""
+    signed: tuple[int, ...] = ()
+    claims = dict.fromkeys(records.CLAIMS, "claimed")
+    reason = ""
+    if record_path.exists():
+        rec = records.read(record_path)
+        state = records.status(rec, key, entry.sha256)
+        if state == "signed":
+            signed, claims = tuple(rec["training_seeds"]), dict(rec["claims"])
+        else:
+            reason = records.REASONS[state]
+    mine = tuple(here.seeds) if here is not None else ()
+    if here is not None:
+        claims, reason = dict(here.claims), ""  # this run's own check is the freshest
+    by = " and ".join(label for label, seeds in (("here", mine), ("signed", signed)) if seeds)
+    return Entry(entry.name, entry.data, entry.sha256, tuple(sorted(set(mine) | set(signed))), by, claims, reason)
 
 
 def _e(value: Any) -> str:
@@ -248,9 +308,10 @@ def _ranked(entries: Sequence[Entry], env_id: str, split: str) -> list[Entry]:
 
 #: The two groups of every table, in rank order, and their labels on the page.
 GROUPS = {
-    "verified": "Verified: every training seed's outcomes reproduced by langgoal leaderboard verify",
-    "unverified": "Not verified: outcomes (of some or all training seeds) not reproduced by langgoal leaderboard verify, "
-                  "so unchecked; ranked apart, below every verified entry",
+    "verified": "Verified: every training seed's outcomes reproduced, by the run that built this page (here) or in a "
+                "verification record signed with the board's key (signed)",
+    "unverified": "Not verified: outcomes (of some or all training seeds) neither reproduced by the run that built this "
+                  "page nor in a record whose signature it could check, so unchecked; ranked apart, below every verified entry",
 }
 
 
@@ -290,13 +351,33 @@ def _interval(block: dict[str, Any]) -> tuple[float, float, str]:
     return lo, hi, "95% Wilson interval over the episodes (one training seed)"
 
 
+#: What each way of being verified means, as the mark's tooltip says it.
+VERIFIED_BY = {
+    "here": "outcomes reproduced by the run that built this page (langgoal leaderboard reproduce)",
+    "signed": "a verification record signed with the board's key says langgoal leaderboard verify reproduced the outcomes",
+    "here and signed": "outcomes reproduced by the run that built this page, and by a verification in a signed record",
+}
+
+
 def _mark(entry: Entry) -> str:
+    """✓ here / ✓ signed (every seed), ✓ k/n seeds, or — with why its record does not count."""
     seeds = entry.data["metadata"]["training_seeds"]
+    by = entry.verified_by
     if entry.verified:
-        return '<span class="verified" title="outcomes reproduced by langgoal leaderboard verify">&#10003;</span>'
+        return (f'<span class="verified" data-verified="{_e(by)}" title="{_e(VERIFIED_BY[by])}">&#10003; '
+                f'<span class="how">{_e(by)}</span></span>')
     if entry.verified_seeds:
-        return f'<span class="verified">&#10003; {len(set(seeds) & set(entry.verified_seeds))}/{len(seeds)} seeds</span>'
-    return '<span class="unverified">&mdash;</span>'
+        return (f'<span class="verified" data-verified="{_e(by)}" title="{_e(VERIFIED_BY[by])}">&#10003; '
+                f'{len(set(seeds) & set(entry.verified_seeds))}/{len(seeds)} seeds</span>')
+    why = f"not verified: {entry.reason}" if entry.reason else "not verified: no verification record"
+    return f'<span class="unverified" title="{_e(why)}">&mdash;</span>'
+
+
+def _claimed(entry: Entry, claim: str, title: str) -> tuple[str, str]:
+    """The CSS class and tooltip of a cell showing ``claim``: as checked, or marked as the submitter's claim."""
+    if entry.checked(claim):
+        return "", f"{title} (checked against the agent's own training record)"
+    return " claimed", f"{title} (as the submission claims it; not checked)"
 
 
 def _key(style: plots.Style | None) -> str:
@@ -328,14 +409,24 @@ def _shown(entry: Entry, env_id: str) -> str:
     return display.short_name(entry.data["metadata"]["agent"], redundant_words([env_id], family(env_id)))
 
 
-def _frames_cell(n: int) -> str:
-    return f'<td class="frames" data-value="{n}" title="{n:,} training frames">{display.frames(n)}</td>'
+def _frames_cell(entry: Entry) -> str:
+    n = entry.data["metadata"]["training_frames"]
+    css, title = _claimed(entry, "training_frames", f"{n:,} training frames")
+    return f'<td class="frames{css}" data-value="{n}" title="{_e(title)}">{display.frames(n)}</td>'
 
 
-def _advice_cell(budget: float | None) -> str:
+def _advice_cell(entry: Entry) -> str:
+    budget = entry.data["metadata"]["advice_budget"]
     text = display.advice(budget)
-    title = "no teacher advice" if budget is None else f"teacher advice in the first {text} of training frames"
-    return f'<td class="advice" data-value="{_e(budget)}" title="{_e(title)}">{_e(text)}</td>'
+    css, title = _claimed(entry, "advice_budget", "no teacher advice" if budget is None
+                          else f"teacher advice in the first {text} of training frames")
+    return f'<td class="advice{css}" data-value="{_e(budget)}" title="{_e(title)}">{_e(text)}</td>'
+
+
+def _encoder_cell(entry: Entry) -> str:
+    encoder = entry.data["metadata"]["encoder"]
+    css, title = _claimed(entry, "encoder", f"goal encoder {encoder}")
+    return f'<td class="encoder{css}" title="{_e(title)}">{_e(encoder)}</td>'
 
 
 def _row(rank: int, entry: Entry, env_id: str, split: str) -> str:
@@ -350,8 +441,8 @@ def _row(rank: int, entry: Entry, env_id: str, split: str) -> str:
         f'<td class="interval" data-low="{lo!r}" data-high="{hi!r}" title="{_e(ci_title)}">[{_fmt(lo)}, {_fmt(hi)}]</td>'
         f'<td class="csr" data-value="{agg["csr_area_iqm"]!r}">{_fmt(agg["csr_area_iqm"])}</td>'
         f'<td class="length" data-value="{agg["mean_length"]!r}">{_fmt(agg["mean_length"], 2)}</td>'
-        f'<td class="seeds">{len(meta["training_seeds"])}</td>{_frames_cell(meta["training_frames"])}'
-        f'{_advice_cell(meta["advice_budget"])}<td class="encoder">{_e(meta["encoder"])}</td><td class="date">{_e(meta["date"])}</td></tr>'
+        f'<td class="seeds">{len(meta["training_seeds"])}</td>{_frames_cell(entry)}'
+        f'{_advice_cell(entry)}{_encoder_cell(entry)}<td class="date">{_e(meta["date"])}</td></tr>'
     )
 
 
@@ -374,15 +465,16 @@ def _reach_cell(entry: Entry, env_id: str, level: float) -> str:
     if drawn is None:
         return f'<td class="reach none" data-level="{level:g}" title="the entry submitted no learning curve">no curve</td>'
     by_seed = curves.reach_by_seed(drawn, level)
-    title = "; ".join(f"seed {s}: {'not reached' if f is None else f'{f:,}'}" for s, f in sorted(by_seed.items()))
+    css, title = _claimed(entry, "learning_curves", "; ".join(f"seed {s}: {'not reached' if f is None else f'{f:,}'}"
+                                                             for s, f in sorted(by_seed.items())))
     reached = [f for f in by_seed.values() if f is not None]
     if len(reached) == len(by_seed):
         mean = round(sum(reached) / len(reached))
-        return (f'<td class="reach" data-level="{level:g}" data-value="{mean}" title="{_e(title)}">'
+        return (f'<td class="reach{css}" data-level="{level:g}" data-value="{mean}" title="{_e(title)}">'
                 f"{display.frames(mean)}</td>")
     note = (f'<span class="seedsnote">{len(reached)} of {len(by_seed)} seeds did: '
             f'{", ".join(display.frames(f) for f in sorted(reached))}</span>' if reached else "")
-    return f'<td class="reach none" data-level="{level:g}" title="{_e(title)}">not reached{note}</td>'
+    return f'<td class="reach none{css}" data-level="{level:g}" title="{_e(title)}">not reached{note}</td>'
 
 
 def _summary_row(rank: int, entry: Entry, env_id: str, style: plots.Style) -> str:
@@ -401,7 +493,7 @@ def _summary_row(rank: int, entry: Entry, env_id: str, style: plots.Style) -> st
         + "".join(cells)
         + f'<td class="gap" data-value="{gap!r}">{gap:+.3f}</td>'
         + "".join(_reach_cell(entry, env_id, level) for level in curves.LEVELS)
-        + f'{_frames_cell(meta["training_frames"])}<td class="encoder">{_e(meta["encoder"])}</td>{_advice_cell(meta["advice_budget"])}</tr>'
+        + f'{_frames_cell(entry)}{_encoder_cell(entry)}{_advice_cell(entry)}</tr>'
     )
 
 
@@ -681,22 +773,34 @@ def _suite_section(entries: Sequence[Entry], fam: str, fam_envs: Sequence[str]) 
     )
 
 
-def build(root: str | Path = "leaderboard", protocol: Protocol = PROTOCOL) -> Path:
+def build(root: str | Path = "leaderboard", protocol: Protocol = PROTOCOL, *,
+          verified_here: Mapping[str, Any] | None = None) -> Path:
     """Write the static site under ``root``; returns the path of ``index.html``.
 
+    Records count when their signature checks under the key of ``LANGGOAL_BOARD_KEY`` /
+    ``LANGGOAL_BOARD_KEY_FILE`` (:func:`.records.load_key`); ``verified_here`` names the entries
+    the calling run verified itself (``reproduce``), shown as "verified here".
     The page is built whole in a temporary folder inside ``root`` and only then moved
     into place (file by file, each an atomic rename; the index last, stale pictures removed
     after it), so a build that fails, on a bad submission or a full disk, leaves the
     previous page as it was.
     """
     root = Path(root)
+    key = records.load_key(root)
     with board_lock(root):  # no submit stores a file halfway through the reading
-        entries = load_entries(root, protocol)
+        entries = load_entries(root, protocol, key=key, verified_here=verified_here)
         with tempfile.TemporaryDirectory(prefix=".build-", dir=root) as tmp:
             staged = Path(tmp)
-            _render(entries, staged, protocol)
+            _render(entries, staged, protocol, key)
             _swap_in(staged, root)
     return root / "index.html"
+
+
+def _signing_note(key: records.Key | None) -> str:
+    """Which key this build checked signatures with, or that it had none (so no signed record counted)."""
+    if key is None:
+        return "this build had no key, so no signed record counts"
+    return f"checked with key {key.id}"
 
 
 def _swap_in(staged: Path, root: Path) -> None:
@@ -713,7 +817,7 @@ def _swap_in(staged: Path, root: Path) -> None:
             old.unlink()  # pictures of envs no longer on the board
 
 
-def _render(entries: Sequence[Entry], out: Path, protocol: Protocol) -> None:
+def _render(entries: Sequence[Entry], out: Path, protocol: Protocol, key: records.Key | None = None) -> None:
     """Write the whole page (index, assets, schema) into the empty folder ``out``."""
     assets = out / "assets"
     assets.mkdir()
@@ -745,9 +849,11 @@ def _render(entries: Sequence[Entry], out: Path, protocol: Protocol) -> None:
         "<header><h1>LangGoal leaderboard</h1>"
         f'<p class="protocol">{_e(protocol.describe())}</p>'
         '<p class="protocol">Intervals: with two or more training seeds, the 95% stratified-bootstrap interval of the IQM; '
-        "with one, the 95% Wilson interval over its episodes. &#10003; = outcomes reproduced by <code>langgoal "
-        "leaderboard verify</code>; entries not verified for every training seed are ranked apart, below the verified "
-        "ones (the validator checks that a file adds up, not that an agent produced it). <em>privileged</em> = the "
+        "with one, the 95% Wilson interval over its episodes. &#10003; here = outcomes reproduced by the run that built "
+        "this page; &#10003; signed = reproduced by <code>langgoal leaderboard verify</code>, in a record signed with the "
+        f"board's key ({_signing_note(key)}); entries not verified for every training seed are ranked apart, below the verified "
+        "ones (the validator checks that a file adds up, not that an agent produced it). Only outcomes are verified: "
+        "frames, encoder and advice in <em>italics</em> are as submitted, unchecked. <em>privileged</em> = the "
         "agent takes the env (<code>bind</code>) or reads more than the observation (the reference oracle plans with "
         f"the env's rules). {len(entries)} submission(s).</p>"
         f"<nav>{''.join(nav)}</nav></header>{body}"

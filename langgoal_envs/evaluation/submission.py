@@ -8,7 +8,8 @@ generated from :data:`SCHEMA`)::
       "metadata": {"agent": ..., "authors": [...], "code_commit": ..., "training_frames": ...,
                    "advice_budget": ..., "encoder": ..., "training_seeds": [...],
                    "package_versions": {...}, "protocol_version": 1, "date": "YYYY-MM-DD",
-                   "privileged": false, "description": "...", "url": "https://..."},
+                   "privileged": false, "description": "...", "url": "https://...",
+                   "agent_specs": ["my_pkg.agents:make"]},
       "results": {ENV_ID: {"max_steps": T, "splits": {SPLIT: {
           "runs": [{"training_seed": s, "summary": {...}, "episodes": [
               {"seed": ..., "instruction": ..., "success": ..., "length": ..., "return": ...}, ...]}],
@@ -20,11 +21,13 @@ generated from :data:`SCHEMA`)::
                                     "zero_shot_spearman": ..., "zero_shot_p_value": ...}]}
     }
 
-``learning_curves`` and ``goal_embeddings`` (``langgoal-analyze embeddings
---attach``; null numbers: not applicable) are optional.
+``learning_curves``, ``goal_embeddings`` (``langgoal-analyze embeddings
+--attach``; null numbers: not applicable) and ``metadata.agent_specs`` (the specs
+``langgoal leaderboard verify`` may run for it) are optional.
 
-Submissions are untrusted. :func:`load` bounds the file size, refuses
-duplicate JSON keys and non-finite numbers; :func:`validate` checks every
+Submissions are untrusted. :func:`load` reads only a regular file (a FIFO is
+refused, not waited on), bounds its size, refuses duplicate JSON keys and
+non-finite numbers; :func:`write` writes whole or not at all (:mod:`.files`); :func:`validate` checks every
 field's type and bounds, that every env carries all four splits and every
 training seed, that each run's episode list is the protocol's (same seeds,
 same instructions, same order), that outcomes are possible (length 1..T),
@@ -49,7 +52,7 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import urlparse
 
-from langgoal_envs.evaluation import metrics, names
+from langgoal_envs.evaluation import files, metrics, names
 from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, env_facts, family
 from langgoal_envs.language.base import SPLIT_NAMES
 
@@ -81,7 +84,13 @@ METADATA_FIELDS: dict[str, tuple[bool, str]] = {
     "protocol_version": (True, "evaluation protocol version (an int)"),
     "date": (True, "evaluation date, YYYY-MM-DD"),
     "privileged": (True, "true if the agent reads more than observations (oracles)"),
+    "agent_specs": (False, "the agent specs (registered names or module:factory, 1-4) that reproduce these outcomes; "
+                           "verify runs only these, reproduce only the registered names among them"),
 }
+#: An agent spec: a registered name, or ``module:attribute`` of Python identifiers.
+AGENT_SPEC = re.compile(r"^(?:[a-z0-9][a-z0-9._-]{0,63}|[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*"
+                        r":[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*)$")
+MAX_AGENT_SPECS = 4
 
 
 class SubmissionError(ValueError):
@@ -93,14 +102,22 @@ class SubmissionError(ValueError):
 
 
 # ---------------------------------------------------------------------- reading
+def read_file(path: str | Path) -> bytes:
+    """The bytes of a submission file: a regular file (a FIFO or device is refused at once) of at most :data:`MAX_BYTES`."""
+    try:
+        return files.read_regular(path, MAX_BYTES)
+    except files.NotAFileError as err:
+        raise SubmissionError("<file>", str(err)) from None
+
+
 def load(path: str | Path) -> dict[str, Any]:
-    """Read a submission file (bounded, strict JSON); not yet validated."""
-    p = Path(path)
-    size = p.stat().st_size
-    if size > MAX_BYTES:
-        raise SubmissionError("<file>", f"{p} is {size:,} bytes; the limit is {MAX_BYTES:,}")
-    with p.open("rb") as fh:
-        return loads(fh.read(MAX_BYTES + 1))
+    """Read a submission file (bounded, strict JSON); not yet validated. Errors name the file."""
+    try:
+        return loads(read_file(path))
+    except SubmissionError as err:
+        if err.field == "<file>":
+            raise
+        raise SubmissionError(f"{path}: {err.field}", str(err).split(": ", 1)[-1]) from None
 
 
 def loads(raw: bytes | str) -> dict[str, Any]:
@@ -206,18 +223,21 @@ def build(
     return data
 
 
+def dumps(data: Mapping[str, Any]) -> bytes:
+    """A submission's bytes as stored (compact JSON, UTF-8); refuses one over :data:`MAX_BYTES`."""
+    raw = (json.dumps(data, separators=(",", ":"), ensure_ascii=False) + "\n").encode("utf-8")
+    if len(raw) > MAX_BYTES:
+        raise SubmissionError("<file>", f"the submission would be {len(raw):,} bytes; the limit is {MAX_BYTES:,}")
+    return raw
+
+
 def write(path: str | Path, data: Mapping[str, Any], *, protocol: Protocol = PROTOCOL, overwrite: bool = False) -> Path:
-    """Validate and write a submission (compact JSON); refuses to replace a file unless ``overwrite``."""
+    """Validate and write a submission (compact JSON), whole or not at all; refuses to replace a file unless ``overwrite``."""
     validate(data, protocol)
-    p = Path(path)
-    if p.exists() and not overwrite:
-        raise FileExistsError(f"{p} exists; choose another path or remove it first (nothing is overwritten)")
-    p.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(data, separators=(",", ":"), ensure_ascii=False) + "\n"
-    if len(text.encode()) > MAX_BYTES:
-        raise SubmissionError("<file>", f"the submission would be {len(text.encode()):,} bytes; the limit is {MAX_BYTES:,}")
-    p.write_text(text, encoding="utf-8")
-    return p
+    try:
+        return files.atomic_write(path, dumps(data), replace=overwrite)
+    except FileExistsError:
+        raise FileExistsError(f"{path} exists; choose another path or remove it first (nothing is overwritten)") from None
 
 
 def results_digest(data: Mapping[str, Any]) -> str:
@@ -326,6 +346,17 @@ def validate_metadata(meta: Any, protocol: Protocol = PROTOCOL) -> None:
         parsed = urlparse(url)
         if parsed.scheme not in ("http", "https") or not parsed.netloc or any(c in url for c in " \"'<>`\\"):
             raise SubmissionError("metadata.url", f"{_show(url)} is not an http(s) link")
+        if "@" in parsed.netloc:  # https://github.com@evil.example/ reads as GitHub and goes to evil.example
+            raise SubmissionError("metadata.url", f"{_show(url)} has a user name before its host ({_show(parsed.netloc)}); "
+                                                  "a link names only its host, e.g. https://github.com/owner/repo")
+    if "agent_specs" in meta:
+        specs = meta["agent_specs"]
+        if not isinstance(specs, list) or not 1 <= len(specs) <= MAX_AGENT_SPECS or len(set(map(repr, specs))) != len(specs):
+            raise SubmissionError("metadata.agent_specs", f"must be a list of 1-{MAX_AGENT_SPECS} distinct agent specs")
+        for i, spec in enumerate(specs):
+            if not isinstance(spec, str) or len(spec) > 200 or not AGENT_SPEC.match(spec):
+                raise SubmissionError(f"metadata.agent_specs[{i}]", f"{_show(spec)} is not an agent spec: a registered "
+                                                                    "name (e.g. actrce-dqn) or module:factory, at most 200 characters")
     if not isinstance(meta["code_commit"], str) or not _COMMIT.match(meta["code_commit"]):
         raise SubmissionError("metadata.code_commit", f"{_show(meta['code_commit'])} is not a git commit (7-40 lowercase hex) or 'unknown'")
     _int(meta["training_frames"], "metadata.training_frames", 0, 10**15)
@@ -544,6 +575,9 @@ SCHEMA: dict[str, Any] = {
                 "protocol_version": {"type": "integer", "const": PROTOCOL.version},
                 "date": {"type": "string", "format": "date"},
                 "privileged": {"type": "boolean"},
+                "agent_specs": {"type": "array", "minItems": 1, "maxItems": MAX_AGENT_SPECS, "uniqueItems": True,
+                                "items": {"type": "string", "maxLength": 200, "pattern": AGENT_SPEC.pattern},
+                                "description": METADATA_FIELDS["agent_specs"][1]},
             },
         },
         "results": {
