@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from langgoal_envs.evaluation import Protocol, board, evaluate, site, submission
+from langgoal_envs.evaluation import Protocol, board, display, evaluate, site, submission
 
 REPO = Path(__file__).resolve().parents[1]
 WIDTHS = {"desktop": 1280, "phone": 390}
@@ -58,9 +58,11 @@ def served(tmp_path, monkeypatch):
     meta = {"authors": ["T"], "training_frames": 5, "advice_budget": 0.1, "encoder": "gru"}
     for name, agent, seeds in (("random", "random", (0,)), (HOSTILE, "oracle", (0, 1))):
         runs = {s: evaluate(agent, "kgw", progress=False, protocol=SMALL, training_seed=s) for s in seeds}
-        data = submission.build(dict(meta, agent=name, url="https://example.org/x?a=1&b=2"), runs,
-                                learning_curves={"LangGoal/KGW-Compose-v0": {s: [(0, 0.0), (500, 0.4), (1000, 0.9)] for s in seeds}},
-                                protocol=SMALL)
+        claims = (dict(meta, training_frames=0, advice_budget=None, encoder="none") if agent == "random"  # what verify checks
+                  else meta)
+        curve = None if agent == "random" else {"LangGoal/KGW-Compose-v0": {s: [(0, 0.0), (500, 0.4), (1000, 0.9)] for s in seeds}}
+        data = submission.build(dict(claims, agent=name, url="https://example.org/x?a=1&b=2"), runs,
+                                learning_curves=curve, protocol=SMALL)
         submission.write(root / "submissions" / f"{site.slug(name)}.json", data, protocol=SMALL)
     # random verified, the (better-scoring) hostile oracle not: the page ranks them in separate groups
     problems, record = board.verify(root / "submissions" / "random.json", "random", root, protocol=SMALL, progress=False)
@@ -189,8 +191,12 @@ def test_page_in_chromium(served, browser, tmp_path):
                 agg = entry["results"][env_id]["splits"][split]["aggregate"]
                 cell = row.find_element(By.CSS_SELECTOR, f'td.split[data-split="{split}"]')
                 assert cell.text.split("\n")[0] == f"{agg['success_iqm']:.3f}"
-            assert row.find_element(By.CSS_SELECTOR, "td.frames").text == "5"
-            assert row.find_element(By.CSS_SELECTOR, "td.advice").text == "10%"
+            claims = entry["metadata"]
+            assert row.find_element(By.CSS_SELECTOR, "td.frames").text == display.frames(claims["training_frames"])
+            assert row.find_element(By.CSS_SELECTOR, "td.advice").text == display.advice(claims["advice_budget"])
+        # checked claims read upright, the unverified entry's as claims (italics)
+        styles = [r.find_element(By.CSS_SELECTOR, "td.frames").value_of_css_property("font-style") for r in rows]
+        assert styles == ["normal", "italic"]
     # No element came from a submission's markup.
     assert browser.find_elements(By.CSS_SELECTOR, "table img, table script, script") == []
     link = browser.find_element(By.CSS_SELECTOR, "td.agent a")

@@ -218,7 +218,7 @@ def check_claims(data: Mapping[str, Any], spec: Any) -> tuple[list[str], dict[st
     frames = {k: f["training_frames"] for k, f in facts.items()}
     fewest = min(frames.values())
     if meta["training_frames"] != fewest:
-        each = ", ".join(f"seed {s}: {n:,}" for (_, s), n in sorted(frames.items(), key=lambda kv: kv[0][1]))
+        each = ", ".join(f"seed {s}: {min(n for (_, t), n in frames.items() if t == s):,}" for s in sorted(seeds))
         problems.append(f"metadata.training_frames: the submission claims {meta['training_frames']:,}; the agent "
                         f"{spec!r} was trained for {fewest:,} (the fewest of its training seeds: {each})")
     else:
