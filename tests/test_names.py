@@ -164,7 +164,12 @@ def test_names_that_read_differently_are_accepted_beside_the_shipped_ones(tmp_pa
 SMALL = Protocol(episodes_per_split={"kgw": 6, "doom": 6})
 
 
-def test_a_strangers_unverified_entry_stands_apart_from_a_verified_agent(tmp_path):
+def test_a_strangers_unverified_entry_stands_apart_from_a_verified_agent(tmp_path, monkeypatch):
+    from langgoal_envs.evaluation import records
+
+    # the board's key, as a maintainer's CI holds it: without one a record counts for nothing (records.py)
+    monkeypatch.setenv(records.KEY_ENV, "the verifier's key, held outside the repository")
+    monkeypatch.delenv(records.KEY_FILE_ENV, raising=False)
     root = tmp_path / "lb"
     paths = {}
     for name, env in (("GA-A3C (gru, KGW-Single-v0)", SINGLE), ("GA-A3C (gru, KGW-Compose-v0)", COMPOSE)):
