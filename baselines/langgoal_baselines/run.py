@@ -131,13 +131,14 @@ class Run:
         self.progress = progress  # progress bars (training frames, evaluation episodes)
         # from the run's own config (on resume the checkpoint's, not the command line's defaults)
         self.meta: dict[str, Any] = {"env_id": cfg.env_id, "encoder": cfg.encoder, "algo": cfg.algo, "seed": cfg.seed}
-        self.counters: dict[str, Any] = {"frame": 0, "updates": 0, "episodes": 0, "wall": 0.0, "last_eval": None}
+        self.counters: dict[str, Any] = {"frame": 0, "updates": 0, "episodes": 0, "wall": 0.0, "last_eval": None,
+                                         "segments": []}
         if state:
             self.counters.update(state["counters"])
         self.resume_frame = self.counters["frame"] if state else None
         if state:
-            segments = self.counters.setdefault("segments", [])
-            segments.append({"frame": self.resume_frame, "light": bool(state.get("light"))})
+            segment = {"frame": self.resume_frame, "light": bool(state.get("light"))}
+            self.counters["segments"] = [*self.counters["segments"], segment]
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
         self.progress_log = CSVLog(run_dir / "progress.csv", progress_columns, self.resume_frame)
