@@ -26,13 +26,14 @@ from pathlib import Path
 from typing import Any
 
 from langgoal_envs.evaluation import names, submission
+from langgoal_envs.evaluation.agent_process import PrivilegeError
 from langgoal_envs.evaluation.lock import board_lock
+from langgoal_envs.evaluation.names import slug
 from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, suite
 from langgoal_envs.evaluation.runner import run_protocol
 from langgoal_envs.language.base import SPLIT_NAMES
-from langgoal_envs.evaluation.names import slug
 
-#: Reference agents of ``reproduce``: spec -> metadata (``privileged`` is set from the agent: the oracle binds).
+#: Reference agents of ``reproduce``: spec -> metadata (``privileged`` is how it runs: the registry declares the oracle so).
 REFERENCE_AGENTS: dict[str, dict[str, Any]] = {
     "random": {
         "agent": "random",
@@ -149,8 +150,9 @@ def verify(
     """Re-run ``agent`` on a submission's episodes; ``(differences, record path or None)``.
 
     When every episode matches and the file is a stored entry (or byte-identical
-    to one), the entry's verification record gains these training seeds. An
-    agent that takes the env (``bind``) verifies only an entry marked privileged.
+    to one), the entry's verification record gains these training seeds. The
+    agent runs as the entry says it ran: privileged (handed the env) only for an
+    entry marked privileged, else in a worker process on observations only.
     Each seed's bar names the entry and the seed; ``overall`` (a larger job's bar) moves with them.
     """
     raw = Path(path).read_bytes()
@@ -161,13 +163,14 @@ def verify(
     if unknown:
         raise ValueError(f"training seeds {unknown} are not in the submission's {data['metadata']['training_seeds']}")
     envs = list(data["results"])
-    played = {s: run_protocol(agent, envs, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
-                              workers=workers, progress=progress, overall=overall,
-                              label=f"verify {data['metadata']['agent']}, training seed {s}") for s in seeds}
+    privileged = data["metadata"]["privileged"]  # the agent runs as its entry says it ran
+    try:
+        played = {s: run_protocol(agent, envs, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
+                                  workers=workers, progress=progress, overall=overall, privileged=privileged,
+                                  label=f"verify {data['metadata']['agent']}, training seed {s}") for s in seeds}
+    except PrivilegeError as err:
+        return [f"the submission says privileged=false, so its agent plays unprivileged, and {err}"], None
     problems = compare(data, {s: p.outcomes for s, p in played.items()})
-    if any(p.privileged for p in played.values()) and not data["metadata"]["privileged"]:
-        problems.insert(0, "the agent takes the env through bind(env), which makes it privileged, but the submission "
-                           "says privileged=false; resubmit it marked privileged")
     if problems:
         return problems, None
     if not (Path(root) / "submissions").is_dir():
@@ -264,7 +267,7 @@ def _reproduce(root: Path, env: str, protocol: Protocol, workers: int | None, pr
             if submission.results_digest(old) != submission.results_digest(data) or set(old["results"]) != set(data["results"]):
                 raise BoardError(f"{stored} exists with different outcomes; remove it deliberately to replace it")
             if played.privileged and not old["metadata"]["privileged"]:
-                raise BoardError(f"{stored} says privileged=false, but {spec} takes the env (bind)")
+                raise BoardError(f"{stored} says privileged=false, but {spec} runs privileged (handed the env)")
             # this run has just reproduced the stored outcomes: that is the verification, no second run needed
             with board_lock(root):
                 record = _record(raw, old, root, [0], spec)
