@@ -8,7 +8,8 @@ generated from :data:`SCHEMA`)::
       "metadata": {"agent": ..., "authors": [...], "code_commit": ..., "training_frames": ...,
                    "advice_budget": ..., "encoder": ..., "training_seeds": [...],
                    "package_versions": {...}, "protocol_version": 1, "date": "YYYY-MM-DD",
-                   "privileged": false, "description": "...", "url": "https://..."},
+                   "privileged": false, "description": "...", "url": "https://...",
+                   "episode_secret": "64 hex digits"},
       "results": {ENV_ID: {"max_steps": T, "splits": {SPLIT: {
           "runs": [{"training_seed": s, "summary": {...}, "episodes": [
               {"seed": ..., "instruction": ..., "success": ..., "length": ..., "return": ...}, ...]}],
@@ -50,7 +51,7 @@ from typing import Any
 from urllib.parse import urlparse
 
 from langgoal_envs.evaluation import metrics, names
-from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, env_facts, family
+from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, check_secret, env_facts, family
 from langgoal_envs.language.base import SPLIT_NAMES
 
 FORMAT = "langgoal-submission"
@@ -81,6 +82,9 @@ METADATA_FIELDS: dict[str, tuple[bool, str]] = {
     "protocol_version": (True, "evaluation protocol version (an int)"),
     "date": (True, "evaluation date, YYYY-MM-DD"),
     "privileged": (True, "true if the agent was run privileged: in the evaluator's process, handed the env (oracles)"),
+    "episode_secret": (False, "the run's episode secret (64 lowercase hex digits), stored after the run: the episodes "
+                              "were played in an order and with agent seeds derived from it (protocol.Draw), and verify "
+                              "replays them so; absent (entries made before it): the public order and agent seeds"),
 }
 
 
@@ -356,6 +360,11 @@ def validate_metadata(meta: Any, protocol: Protocol = PROTOCOL) -> None:
         raise SubmissionError("metadata.date", f"{date!r} is not a YYYY-MM-DD date") from None
     if not isinstance(meta["privileged"], bool):
         raise SubmissionError("metadata.privileged", "must be true or false")
+    if "episode_secret" in meta:
+        try:
+            check_secret(meta["episode_secret"])
+        except ValueError as err:
+            raise SubmissionError("metadata.episode_secret", str(err)) from None
 
 
 def validate(data: Any, protocol: Protocol = PROTOCOL) -> None:
@@ -544,6 +553,8 @@ SCHEMA: dict[str, Any] = {
                 "protocol_version": {"type": "integer", "const": PROTOCOL.version},
                 "date": {"type": "string", "format": "date"},
                 "privileged": {"type": "boolean"},
+                "episode_secret": {"type": "string", "pattern": "^[0-9a-f]{64}$",
+                                   "description": METADATA_FIELDS["episode_secret"][1]},
             },
         },
         "results": {
