@@ -32,6 +32,7 @@ from langgoal_envs.evaluation.lock import board_lock
 from langgoal_envs.evaluation.names import slug
 from langgoal_envs.evaluation.protocol import PROTOCOL, Draw, Protocol, suite
 from langgoal_envs.evaluation.runner import run_protocol
+from langgoal_envs.evaluation.sandbox import sandbox_for
 from langgoal_envs.language.base import SPLIT_NAMES
 
 #: Reference agents of ``reproduce``: spec -> metadata (``privileged`` is how it runs: the registry declares the oracle so).
@@ -149,6 +150,7 @@ def verify(
     overall: Any = None,
     fresh: int | None = None,
     report: Callable[[str], None] | None = None,
+    sandbox: bool = True,
 ) -> tuple[list[str], Path | None]:
     """Re-run ``agent`` on a submission's episodes, then on fresh ones; ``(differences, record path or None)``.
 
@@ -159,7 +161,10 @@ def verify(
     ``report`` gets that check's line. When both hold and the file is a stored entry (or
     byte-identical to one), the entry's verification record gains these training seeds. The
     agent runs as the entry says it ran: privileged (handed the env) only for an entry marked
-    privileged, else in a worker process on observations only. Each seed's bar names the entry
+    privileged, else in a worker process on observations only, sandboxed (:mod:`.sandbox`) unless
+    it is one of ours or ``sandbox=False``; a privileged agent that is not ours is refused unless
+    ``sandbox=False`` (:class:`.sandbox.SandboxRefused`), and so is any agent that is not ours where
+    bubblewrap is missing (:class:`.sandbox.SandboxUnavailable`). Each seed's bar names the entry
     and the seed; ``overall`` (a larger job's bar) moves with them.
     """
     raw = Path(path).read_bytes()
@@ -171,8 +176,10 @@ def verify(
         raise ValueError(f"training seeds {unknown} are not in the submission's {data['metadata']['training_seeds']}")
     envs = list(data["results"])
     name = data["metadata"]["agent"]
+    privileged = data["metadata"]["privileged"]  # the agent runs as its entry says it ran
     common = {"agent_kwargs": agent_kwargs, "protocol": protocol, "workers": workers, "progress": progress,
-              "overall": overall, "privileged": data["metadata"]["privileged"]}  # it runs as its entry says it ran
+              "overall": overall, "privileged": privileged,
+              "sandbox": sandbox_for(agent, agent_kwargs, privileged=privileged, sandboxed=sandbox)}
     replay = Draw(data["metadata"].get("episode_secret"))
     fresh_draw = Draw.new(fresh=fresh_per_split(protocol, envs) if fresh is None else fresh)
     try:
@@ -228,11 +235,13 @@ def _record(raw: bytes, data: Mapping[str, Any], root: Path, seeds: Sequence[int
 
 
 def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: Protocol = PROTOCOL,
-              workers: int | None = None, progress: bool = True, log: Callable[[str], None] = print) -> Path:
+              workers: int | None = None, progress: bool = True, log: Callable[[str], None] = print,
+              sandbox: bool = True) -> Path:
     """Evaluate the reference agents on ``env``, submit (or confirm) and verify them, build the page.
 
     Entries verified earlier with a loadable agent (the shipped baselines) whose envs lie in
-    ``env`` are re-verified too, so their rows are re-scored on the protocol's episodes.
+    ``env`` are re-verified too, so their rows are re-scored on the protocol's episodes; one
+    that is not ours runs sandboxed, as in :func:`verify` (``sandbox``).
     """
     from tqdm.auto import tqdm
 
@@ -255,7 +264,7 @@ def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: P
         f"{len(trained)} trained entries re-verified: {total:,} episodes in all")
     overall = tqdm(total=total, desc=f"reproduce {env}: all", unit="ep", disable=not progress, dynamic_ncols=True, position=0)
     try:
-        _reproduce(root, env, protocol, workers, progress, log, trained, overall)
+        _reproduce(root, env, protocol, workers, progress, log, trained, overall, sandbox)
     finally:
         overall.close()
     index = site.build(root, protocol)
@@ -271,7 +280,7 @@ def _episodes(data: Mapping[str, Any], protocol: Protocol) -> int:
 
 
 def _reproduce(root: Path, env: str, protocol: Protocol, workers: int | None, progress: bool,
-               log: Callable[[str], None], trained: list, overall: Any) -> None:
+               log: Callable[[str], None], trained: list, overall: Any, sandbox: bool = True) -> None:
     """The runs of :func:`reproduce`, in its plan's order, advancing its ``overall`` bar."""
     for spec, meta in REFERENCE_AGENTS.items():
         # One entry per agent and suite: "random" is the KGW suite's, "random (doom)" the Doom suite's.
@@ -311,7 +320,8 @@ def _reproduce(root: Path, env: str, protocol: Protocol, workers: int | None, pr
     # Trained entries (e.g. the shipped ACTRCE-DQN checkpoints): re-run each agent recorded by an
     # earlier verification, so the main job scores them on the protocol's episodes again.
     for spec, stored, _ in trained:
-        problems, record = verify(stored, spec, root, protocol=protocol, workers=workers, progress=progress, overall=overall)
+        problems, record = verify(stored, spec, root, protocol=protocol, workers=workers, progress=progress, overall=overall,
+                                  sandbox=sandbox)
         if problems:
             raise BoardError(f"{stored.name} no longer reproduces with agent {spec!r}: {problems[0]}")
         log(f"{spec}: {stored.name} re-verified ({record})")
