@@ -129,6 +129,10 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
     The env holds one ViZDoom engine process: :meth:`close` frees it (and its
     shared memory and temp files) and may be called any number of times. A
     pickled env re-creates its engine and replays the current episode.
+
+    ## Version History
+    - v0: first release (langgoal-envs 0.1.0). An env's id gains a version (``-v1``) whenever a change
+      can alter what an agent sees, earns or is told for the same seed and actions; see CHANGELOG.md.
     """
 
     metadata = {"render_modes": RenderModes(["human", "rgb_array"]), "render_fps": 7}

@@ -96,6 +96,10 @@ class KrazyGridEnv(LanguageGoalMixin, gym.Env):
       overrides it for one episode with any instruction the language knows.
     - ``max_steps``: step limit; ``None`` keeps the paper's T.
     - ``render_mode``: ``"rgb_array"`` or ``"human"``; ``tile_size``: pixels per cell (1 to 256).
+
+    ## Version History
+    - v0: first release (langgoal-envs 0.1.0). An env's id gains a version (``-v1``) whenever a change
+      can alter what an agent sees, earns or is told for the same seed and actions; see CHANGELOG.md.
     """
 
     metadata = {"render_modes": RenderModes(["human", "rgb_array"]), "render_fps": 8}
