@@ -132,3 +132,22 @@ def test_teachers_never_speak_held_out_instructions():
         info = {"achieved_mask": mask, "ended": True}
         for teacher in ALL.values():
             assert not {a.instruction for a in teacher.advise(language, info, np.random.default_rng(0))} & held_out
+
+
+@pytest.mark.parametrize("family", ["kgw", "doom"])
+@pytest.mark.parametrize("info, says", [
+    ({}, r"info=\{\} lacks \["),
+    ({"ended": True, "objects": ()}, r"lacks \['(achieved_mask|reached)'\]"),
+    ([1, 2], r"info=\[1, 2\] \(list\) is not a step info"),
+])
+def test_teachers_name_an_info_without_what_they_read(family, info, says):
+    # Every teacher group, positive and negative advice: a ValueError naming the keys, not a KeyError from a rule.
+    if family == "doom":
+        pytest.importorskip("vizdoom")
+        from langgoal_envs.doom.language import doom_language as make_language
+    else:
+        from langgoal_envs.kgw.language import kgw_language as make_language
+    language = make_language("single")
+    for group in (ACTRCE, ACTRCE_MINUS, PESSIMISTIC):
+        with pytest.raises(ValueError, match=says):
+            advise(group, language, info, np.random.default_rng(0))

@@ -299,6 +299,7 @@ class DoomLanguage(Language):
     # --------------------------------------------------------------- teachers
     def achieved(self, info: Mapping[str, Any]) -> list[str]:
         """Positive advice candidates (appendix B.5): train instructions describing the reached object(s)."""
+        self.check_info(info)
         reached = list(info["reached"])
         objects = self.present(info)
         if len(reached) >= 2 and self.variant == "compose":
@@ -313,6 +314,7 @@ class DoomLanguage(Language):
 
         ``seen_only``: and never an object outside ``info["seen"]`` (module doc).
         """
+        self.check_info(info)
         reached = set(info["reached"])
         objects = self.present(info)
         free = [j for j in range(len(objects)) if j not in reached]

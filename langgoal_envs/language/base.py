@@ -283,12 +283,16 @@ class Language(ABC):
             raise ValueError(f"infos={brief_repr(infos)} ({type(infos).__name__}); "
                              "pass the episode's step infos (what env.step returned) as a list of dicts")
         for t, info in enumerate(infos):
-            if not isinstance(info, Mapping):
-                raise ValueError(f"infos[{t}]={brief_repr(info)} ({type(info).__name__}) is not a step info (a dict)")
-            missing = [k for k in self.info_keys if k not in info]
-            if missing:
-                raise ValueError(f"infos[{t}]={brief_repr(info)} lacks {missing}; a step info of "
-                                 f"{self.split_data.name} holds {list(self.info_keys)} (what env.step returns)")
+            self.check_info(info, f"infos[{t}]")
+
+    def check_info(self, info: Mapping[str, Any], where: str = "info") -> None:
+        """A ``ValueError`` unless ``info`` is one step info holding :attr:`info_keys` (``where`` names it)."""
+        if not isinstance(info, Mapping):
+            raise ValueError(f"{where}={brief_repr(info)} ({type(info).__name__}) is not a step info (a dict)")
+        missing = [k for k in self.info_keys if k not in info]
+        if missing:
+            raise ValueError(f"{where}={brief_repr(info)} lacks {missing}; a step info of "
+                             f"{self.split_data.name} holds {list(self.info_keys)} (what env.step returns)")
 
     @abstractmethod
     def satisfied(self, instruction: str, info: Mapping[str, Any]) -> bool:
@@ -332,6 +336,7 @@ class Language(ABC):
     # ------------------------------------------------------------- teachers
     def achieved(self, info: Mapping[str, Any]) -> list[str]:
         """Instructions of the advice pool that ``info`` satisfies (knowledgeable teacher's candidates)."""
+        self.check_info(info)
         return [g for g in self.advice_pool if self.satisfied(g, info)]
 
     def unachieved(self, info: Mapping[str, Any], seen_only: bool = False) -> list[str]:
@@ -340,6 +345,7 @@ class Language(ABC):
         ``seen_only``: only those about objects the agent saw, for a family whose infos record what it
         saw (Doom's ``info["seen"]``); elsewhere a ``ValueError``.
         """
+        self.check_info(info)
         if seen_only:
             raise ValueError(f"{self.split_data.name}: its step infos do not record what the agent saw, so no "
                              "advice can be limited to seen objects (the Doom envs' infos do: info['seen'])")
