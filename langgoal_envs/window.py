@@ -43,7 +43,7 @@ def open_display() -> None:
         raise NoDisplayError(
             f"no display to open a window on (SDL chose its {driver!r} driver; DISPLAY={os.environ.get('DISPLAY')!r}). "
             "Run it where a desktop is available, or under a virtual one (`xvfb-run langgoal play ...`); "
-            f"set SDL_VIDEODRIVER={driver} to run without a visible window on purpose"
+            "set SDL_VIDEODRIVER=dummy (as the README and the tests do) to run without a visible window on purpose"
         )
 
 

@@ -105,6 +105,8 @@ def test_no_display_fails_at_once_with_a_clear_message(tmp_path):
     )
     assert done.returncode == 2, done.stdout + done.stderr
     assert "no display" in done.stderr and "xvfb-run" in done.stderr
+    # the way round it it names is the README's (SDL_VIDEODRIVER=dummy), not the driver SDL fell back to
+    assert "SDL_VIDEODRIVER=dummy" in done.stderr and "SDL_VIDEODRIVER=offscreen" not in done.stderr
     assert "episode 1" not in done.stdout  # nothing started
 
 
