@@ -22,6 +22,7 @@ from langgoal_baselines import a3c
 from langgoal_baselines.agent import build_network, load_agent
 from langgoal_baselines.checkpoints import load_checkpoint
 from langgoal_baselines.cli import algo_of, parser
+from langgoal_baselines.config import parse_frame
 from langgoal_baselines.networks import DoomNet, PolicyValue
 
 SINGLE = "LangGoal/KGW-Single-v0"
@@ -134,10 +135,11 @@ def test_bad_config_names_the_value():
                             (dict(workers=0), "workers=0; it must be a positive int"),
                             (dict(frame="84"), "frame='84'; write HxW"),
                             (dict(gamma=1.5), r"gamma=1.5; it must be in \[0, 1\]"),
-                            (dict(algo="dqn"), "algo='dqn'; this Config is A3C's")):
+                            (dict(algo="dqn"), "algo='dqn' is a run of 'dqn'; A3CConfig is 'a3c''s"),
+                            (dict(teachers="actrce"), "algo='a3c' learns from no advice")):
         with pytest.raises(ValueError, match=message):
             a3c.Config(**kwargs)
-    assert a3c.parse_frame("84x150") == (84, 150) and a3c.parse_frame("") is None
+    assert parse_frame("84x150") == (84, 150) and parse_frame("") is None
 
 
 def test_cli_takes_a3c_flags_and_resume_finds_the_run_s_algo(tmp_path):

@@ -269,10 +269,10 @@ def test_changed_settings_are_what_the_flags_changed_from_the_env_s_defaults():
     assert changed_settings(kgw) == {}  # length, seed and schedules are not the agent's settings
     assert changed_settings({**kgw, "learning_rate": 3e-4, "teacher_k": 0}) == {"learning_rate": 3e-4, "teacher_k": 0}
     easy = "LangGoal/Doom-Easy-v0"
-    assert changed_settings(asdict(dqn.config_for(easy, algo="dqn", frame="60x108"))) == {}  # the preset is the default
+    assert changed_settings(asdict(dqn.Config.for_env(easy, algo="dqn", frame="60x108"))) == {}  # the preset is the default
     # every 16 frames with its own derived target sync (500 updates) changes one setting; an explicit sync is a second
-    assert changed_settings(asdict(dqn.config_for(easy, algo="dqn", train_every=16))) == {"train_every": 16}
-    both = changed_settings(asdict(dqn.config_for(easy, algo="dqn", train_every=16, target_sync_frames=2_000)))
+    assert changed_settings(asdict(dqn.Config.for_env(easy, algo="dqn", train_every=16))) == {"train_every": 16}
+    both = changed_settings(asdict(dqn.Config.for_env(easy, algo="dqn", train_every=16, target_sync_frames=2_000)))
     assert settings_flags(both) == "--train-every 16, --target-sync-frames 2000"
     # a key an older run's config.json lacks is not a change
     assert changed_settings({k: v for k, v in kgw.items() if k != "discouraging_k"}) == {}

@@ -15,8 +15,9 @@ import pytest
 import torch
 
 import langgoal_envs  # noqa: F401
-from langgoal_baselines import a3c, cli, dqn
-from langgoal_baselines.agent import DOOM_FRAME, load_agent
+from langgoal_baselines import cli, dqn
+from langgoal_baselines.agent import load_agent
+from langgoal_baselines.config import DOOM_FRAME
 from langgoal_baselines.buffer import unpacked
 from langgoal_baselines.checkpoints import load_checkpoint
 from langgoal_envs.evaluation.protocol import Protocol
@@ -30,7 +31,7 @@ needs_vizdoom = pytest.mark.skipif(importlib.util.find_spec("vizdoom") is None, 
 @pytest.mark.parametrize(("env_id", "buffer_size", "train_every"), [(EASY, 10_000, 4), ("LangGoal/Doom-Compose-v0", 10_000, 4),
                                                                      (HARD, 20_000, 16), ("LangGoal/Doom-Hard7-v0", 20_000, 16)])
 def test_doom_preset_is_appendix_e_s(env_id, buffer_size, train_every):
-    cfg = dqn.config_for(env_id)
+    cfg = dqn.Config.for_env(env_id)
     assert (cfg.buffer_size, cfg.train_every) == (buffer_size, train_every)
     assert (cfg.learning_rate, cfg.gamma, cfg.eps_start, cfg.eps_end, cfg.eps_frames) == (1e-4, 0.99, 1.0, 0.01, 10_000)
     assert (cfg.learning_starts, cfg.num_envs, cfg.batch_size, cfg.sequence_length) == (1_000, 16, 1, 32)
@@ -40,10 +41,7 @@ def test_doom_preset_is_appendix_e_s(env_id, buffer_size, train_every):
 @pytest.mark.parametrize("algo", ["actrce", "a3c"])
 def test_doom_agents_shrink_frames_to_the_measured_size_unless_told(algo):
     def cfg(*flags):
-        args = cli.parser(algo).parse_args(["--algo", algo, *flags])
-        if algo == "a3c":
-            return a3c.Config(env_id=args.env, frame=args.frame)
-        return cli.dqn_config(args)
+        return cli.run_config(cli.parser(algo).parse_args(["--algo", algo, *flags]))
 
     assert DOOM_FRAME == "84x150" and cfg("--env", EASY).frame == DOOM_FRAME and cfg("--env", HARD).frame == DOOM_FRAME
     assert cfg("--env", EASY, "--frame", "").frame == ""  # the full frame, asked for
@@ -52,28 +50,28 @@ def test_doom_agents_shrink_frames_to_the_measured_size_unless_told(algo):
 
 
 def test_kgw_keeps_the_config_defaults():
-    assert dqn.config_for("LangGoal/KGW-Single-v0") == dqn.Config(env_id="LangGoal/KGW-Single-v0")
+    assert dqn.Config.for_env("LangGoal/KGW-Single-v0") == dqn.Config(env_id="LangGoal/KGW-Single-v0")
 
 
 def test_explicit_values_override_the_preset():
-    cfg = dqn.config_for(EASY, train_every=16, learning_rate=3e-4, buffer_size=5_000)
+    cfg = dqn.Config.for_env(EASY, train_every=16, learning_rate=3e-4, buffer_size=5_000)
     assert (cfg.train_every, cfg.learning_rate, cfg.buffer_size) == (16, 3e-4, 5_000)
     assert cfg.target_sync_frames == 500 * 16  # still 500 updates, at the overridden schedule
-    assert dqn.config_for(EASY, target_sync_frames=777).target_sync_frames == 777
+    assert dqn.Config.for_env(EASY, target_sync_frames=777).target_sync_frames == 777
     args = cli.parser("actrce").parse_args(["--env", HARD, "--gamma", "0.9", "--frame", "60x108", "--train-every", "4"])
-    cfg = cli.dqn_config(args)
+    cfg = cli.run_config(args)
     assert (cfg.gamma, cfg.frame, cfg.train_every, cfg.buffer_size, cfg.learning_rate) == (0.9, "60x108", 4, 20_000, 1e-4)
 
 
 def test_bad_values_name_themselves():
     with pytest.raises(ValueError, match="env_id='LangGoal/Nope-v0' is not a registered env"):
-        dqn.config_for("LangGoal/Nope-v0")
+        dqn.Config.for_env("LangGoal/Nope-v0")
     with pytest.raises(ValueError, match=r"unknown Config fields \['trian_every'\]"):
-        dqn.config_for(EASY, trian_every=4)
+        dqn.Config.for_env(EASY, trian_every=4)
     with pytest.raises(ValueError, match="frame='60by108'; write HxW"):
-        dqn.config_for(EASY, frame="60by108")
+        dqn.Config.for_env(EASY, frame="60by108")
     with pytest.raises(ValueError, match="sequence_length=1; it must be >= 2"):
-        dqn.config_for(EASY, sequence_length=1)
+        dqn.Config.for_env(EASY, sequence_length=1)
     with pytest.raises(ValueError, match="batch_size=0; it must be a positive int"):
         dqn.Config(batch_size=0)
 

@@ -20,7 +20,8 @@ from langgoal_baselines import cli, dqn
 from langgoal_baselines.buffer import unpacked
 from langgoal_baselines.checkpoints import load_checkpoint, save_checkpoint
 from langgoal_baselines.dqn import Config, train
-from langgoal_baselines.submit import AGENT_NAMES, IN_NAME, changed_settings, settings_flags
+from langgoal_baselines.algorithms import ALGORITHMS, algo_choices
+from langgoal_baselines.submit import changed_settings, settings_flags
 from langgoal_envs.relabel import Episode, relabel
 from langgoal_envs.teachers import ACTRCE_SEEN, Discouraging, Knowledgeable, SeenDiscouraging, teacher_group
 
@@ -172,12 +173,15 @@ def test_seen_only_teacher_refuses_a_family_that_does_not_record_what_was_seen()
 
 def test_the_actrce_seen_group_is_named_and_trained_like_the_others():
     assert [type(t) for t in teacher_group("actrce-seen")] == [Knowledgeable, SeenDiscouraging]
-    assert dqn.ALGOS["actrce-seen"] == "actrce-seen"
+    assert "actrce-seen" in algo_choices()  # the group's run label, as --algo
     every = dqn.advice_teachers(Config(algo="actrce-seen", discouraging_k=0))
     assert [type(t) for t in every] == [Knowledgeable, SeenDiscouraging] and every[1].k is None
-    assert set(AGENT_NAMES) == set(dqn.ALGOS) | {"a3c"} and AGENT_NAMES["actrce-seen"] == "ACTRCE-seen DQN"
-    cfg = cli.dqn_config(cli.parser("actrce-seen").parse_args(["--env", HARD, "--algo", "actrce-seen"]))
-    assert cfg.algo == "actrce-seen" and cfg.buffer_size == 20_000  # the hard preset, as for actrce
+    assert ALGORITHMS["dqn"].display_name("actrce-seen") == "ACTRCE-seen DQN"
+    cfg = cli.run_config(cli.parser("actrce-seen").parse_args(["--env", HARD, "--algo", "actrce-seen"]))
+    assert (cfg.algo, cfg.teachers, cfg.label) == ("dqn", "actrce-seen", "actrce-seen")
+    assert cfg.buffer_size == 20_000  # the hard preset, as for actrce
+    split = cli.run_config(cli.parser("dqn").parse_args(["--env", HARD, "--algo", "dqn", "--teachers", "actrce-seen"]))
+    assert split == cfg
 
 
 # ------------------------------------------------------------------ advice-only replay
@@ -216,8 +220,8 @@ def test_advice_only_stores_the_advice_copies_and_no_played_copy(tmp_path):
 
 def test_advice_only_is_a_flag_named_in_the_entry_and_refused_where_nothing_would_be_stored(tmp_path, capsys):
     args = cli.parser("actrce").parse_args(["--env", HARD, "--stored-copies", "advice"])
-    assert cli.dqn_config(args).stored_copies == "advice"
-    assert cli.dqn_config(cli.parser("actrce").parse_args(["--env", HARD])).stored_copies == "all"
+    assert cli.run_config(args).stored_copies == "advice"
+    assert cli.run_config(cli.parser("actrce").parse_args(["--env", HARD])).stored_copies == "all"
     with pytest.raises(SystemExit):
         cli.parser("actrce").parse_args(["--stored-copies", "played"])
     assert "invalid choice: 'played'" in capsys.readouterr().err
@@ -229,12 +233,13 @@ def test_advice_only_is_a_flag_named_in_the_entry_and_refused_where_nothing_woul
         Config(stored_copies="some")
     from dataclasses import asdict
 
-    changed = changed_settings(asdict(dqn.config_for(HARD, algo="actrce", stored_copies="advice", frame="60x108")))
+    changed = changed_settings(asdict(dqn.Config.for_env(HARD, algo="actrce", stored_copies="advice", frame="60x108")))
     assert changed == {"stored_copies": "advice"} and settings_flags(changed) == "--stored-copies advice"
-    assert IN_NAME["stored_copies"].format("advice") == "no played copy"
+    words = Config.in_name()["stored_copies"]
+    assert words.format("advice") == "no played copy"
     # the entry name as submit_runs writes it fits the submission format's 64 characters
-    assert len(f"{AGENT_NAMES['actrce']} (gru, Doom-Hard7-v0, {IN_NAME['stored_copies']}, 60x108 frames)") <= 64
-    assert changed_settings(asdict(dqn.config_for(HARD, algo="actrce", stored_copies="all"))) == {}
+    assert len(f"{ALGORITHMS['dqn'].display_name('actrce')} (gru, Doom-Hard7-v0, {words}, 60x108 frames)") <= 64
+    assert changed_settings(asdict(dqn.Config.for_env(HARD, algo="actrce", stored_copies="all"))) == {}
 
 
 def test_a_run_from_before_the_option_loads_and_resumes(tmp_path):
@@ -250,7 +255,7 @@ def test_a_run_from_before_the_option_loads_and_resumes(tmp_path):
     saved = json.loads((run / "config.json").read_text())
     del saved["stored_copies"]
     (run / "config.json").write_text(json.dumps(saved, indent=1))
-    assert Config(**saved).stored_copies == "all"
+    assert Config.from_saved(saved).stored_copies == "all"
     before = load_checkpoint(run / "checkpoint.pt")["counters"]["episodes"]
     assert cli.main(["--run-dir", str(run), "--resume", "--frames", "1200", "--no-progress", "--no-submission"]) == 0
     summary = json.loads((run / "summary.json").read_text())

@@ -65,7 +65,7 @@ import queue
 import time
 import traceback
 from collections import deque
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -77,77 +77,15 @@ from torch.nn import functional as F
 
 import langgoal_envs  # noqa: F401  (registers the envs)
 
-from langgoal_baselines.agent import (QAgent, batch_of_one, build_network, default_frame, env_facts, float_weights,
-                                      obs_tensors, played_obs, save_agent)
+from langgoal_baselines.agent import (QAgent, batch_of_one, build_network, env_facts, float_weights, obs_tensors,
+                                      played_obs, save_agent)
+from langgoal_baselines.config import A3CConfig as Config
 from langgoal_baselines.networks import PolicyValue
 from langgoal_baselines.run import Run
 
-OPTIMIZERS = ("adam", "sgd")
-
-
-@dataclass
-class Config:
-    """Hyperparameters of one A3C run (defaults: Chaplot et al.'s, see the module docstring for the choices)."""
-
-    env_id: str = "LangGoal/KGW-Single-v0"
-    algo: str = "a3c"
-    encoder: str = "gru"  # gru | onehot | pretrained
-    total_frames: int = 2_000_000
-    seed: int = 0
-    workers: int = field(default_factory=lambda: os.cpu_count() or 1)  # Hogwild processes, one compute thread each
-    learning_rate: float = 1e-3
-    optimizer: str = "sgd"  # sgd (their code) | adam (shared state); Adam at 1e-3 killed the Doom net (README)
-    gamma: float = 0.99
-    gae_tau: float = 1.0
-    rollout: int = 20  # steps per update (fewer where an episode ends)
-    entropy_coef: float = 0.01
-    value_coef: float = 0.5  # on the summed squared error; their code's effective weight is 0.25
-    grad_clip: float = 40.0  # gradient-norm clip
-    frame: str | None = None  # "HxW" a Doom agent shrinks frames to; "" = the full frame; None = agent.default_frame
-    eval_every: int = 100_000  # frames between MT evaluations
-    eval_episodes: int = 240
-    log_every: int = 10_000
-    checkpoint_every: int = 100_000
-    init_from: str = ""  # optional A3C agent/checkpoint whose weights start the run
-    learn: bool = True  # False: act and count frames only (the speed bench's loop without learning)
-
-    def __post_init__(self) -> None:
-        if self.algo != "a3c":
-            raise ValueError(f"algo={self.algo!r}; this Config is A3C's ('a3c')")
-        for name in ("total_frames", "workers", "rollout", "eval_every", "eval_episodes", "log_every", "checkpoint_every"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name}={value!r}; it must be a positive int")
-        if self.optimizer not in OPTIMIZERS:
-            raise ValueError(f"optimizer={self.optimizer!r}; choose one of {OPTIMIZERS}")
-        for name in ("learning_rate", "grad_clip"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name}={getattr(self, name)!r}; it must be > 0")
-        for name in ("gamma", "gae_tau"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name}={getattr(self, name)!r}; it must be in [0, 1]")
-        for name in ("entropy_coef", "value_coef"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name}={getattr(self, name)!r}; it must be >= 0")
-        if self.frame is None:  # not given: the env family's default (resolved here, so config.json records it)
-            self.frame = default_frame(self.env_id)
-        parse_frame(self.frame)
-
-
-def parse_frame(text: str) -> tuple[int, int] | None:
-    """``"84x150"`` -> ``(84, 150)``; ``""`` -> None (the full frame)."""
-    if not text:
-        return None
-    parts = text.lower().split("x")
-    if len(parts) != 2 or not all(p.isdigit() and int(p) > 0 for p in parts):
-        raise ValueError(f"frame={text!r}; write HxW with positive integers, such as '84x150', or '' for the full frame")
-    return int(parts[0]), int(parts[1])
-
-
 def net_options(cfg: Config) -> dict[str, Any]:
     """How the agent's net is built (saved in its metadata, so ``load_agent`` rebuilds it)."""
-    frame = parse_frame(cfg.frame)
-    return {"head": "actor-critic", **({"frame": list(frame)} if frame else {})}
+    return {"head": "actor-critic", **({"frame": list(cfg.frame_shape)} if cfg.frame_shape else {})}
 
 
 # ------------------------------------------------------------------ the loss
@@ -505,12 +443,18 @@ class Monitor:
                                {"workers": self.cfg.workers, **(extra or {})})
 
 
-def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool = True) -> dict[str, Any]:
+def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool = True,
+          ray: str | None = None) -> dict[str, Any]:
     """Train one A3C agent; logs, checkpoints, curves and the final agent go to ``run_dir`` (:class:`~langgoal_baselines.run.Run`).
 
-    Hogwild worker processes on this machine (``a3c_ray.train`` runs the same on a Ray cluster).
-    Returns a summary dict (frames, wall time, frames/s, updates, last MT evaluation).
+    Hogwild worker processes on this machine; ``ray`` (``langgoal-train --ray [ADDRESS]``) runs the same
+    with Ray actors instead (:func:`langgoal_baselines.a3c_ray.train`: ``""`` starts Ray here, else the
+    cluster's address). Returns a summary dict (frames, wall time, frames/s, updates, last MT evaluation).
     """
+    if ray is not None:
+        from langgoal_baselines import a3c_ray
+
+        return a3c_ray.train(cfg, run_dir, resume=resume, progress=progress, address=ray or None)
     monitor = Monitor(cfg, run_dir, resume, progress)
     cfg, c, net = monitor.cfg, monitor.c, monitor.net
     ctx = mp.get_context("spawn")
@@ -567,7 +511,3 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
         monitor.close_bar()
     return monitor.finish()
 
-
-def config_fields() -> list[str]:
-    """Names of the :class:`Config` fields (for the CLI)."""
-    return [f.name for f in fields(Config)]

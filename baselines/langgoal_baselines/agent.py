@@ -31,35 +31,6 @@ from langgoal_baselines.encoders import GoalEncoding, InstructionTable
 from langgoal_baselines.networks import action_scores, make_network
 
 
-#: The HxW a ViZDoom agent shrinks its frames to (inside its forward pass) when no ``frame`` is given. The protocol's
-#: observation stays 168x300. Chosen by measured learning speed (baselines/README.md, "Frame size"): ACTRCE-DQN on
-#: Doom-Easy, two seeds, learned faster per frame at 84x150 than at 60x108 and about as fast per CPU hour. The full
-#: frame costs ~8x 84x150's step (issue 15: 370 vs 47 ms per Adam step on 32 frames). KGW agents take the grid as is.
-DOOM_FRAME = "84x150"
-
-
-def env_family(env_id: str) -> str:
-    """``"doom"`` or ``"kgw"``: the LangGoal family of a registered env id, by its entry point's package.
-
-    Raises ValueError naming ``env_id`` when it is not registered or not a LangGoal env.
-    """
-    try:
-        spec = gym.spec(env_id)
-    except gym.error.Error as e:
-        raise ValueError(f"env_id={env_id!r} is not a registered env ({e})") from None
-    entry = spec.entry_point if isinstance(spec.entry_point, str) else ""
-    for family in ("doom", "kgw"):
-        if entry.startswith(f"langgoal_envs.{family}"):
-            return family
-    raise ValueError(f"env_id={env_id!r} is neither a KrazyGrid nor a ViZDoom LangGoal env "
-                     f"(entry point {spec.entry_point!r})")
-
-
-def default_frame(env_id: str) -> str:
-    """The ``frame`` an agent of ``env_id`` uses when none is given: :data:`DOOM_FRAME` on ViZDoom, ``""`` on KGW."""
-    return DOOM_FRAME if env_family(env_id) == "doom" else ""
-
-
 def env_kind(observation_space: gym.spaces.Dict) -> str:
     """Which appendix-C net fits an env's (single) observation space."""
     spaces = observation_space.spaces
@@ -319,10 +290,11 @@ def _training_facts(algo: str) -> Callable[..., dict[str, Any]]:
         """Training frames, encoder and advice (None: none; True: given, its budget not recorded) of the shipped
         ``algo`` checkpoint of ``env_id`` and ``training_seed``: the leaderboard checks a submission's claims
         against these (``langgoal_envs.evaluation.board.check_claims``)."""
-        from langgoal_baselines.submit import NO_ADVICE
+        from langgoal_baselines.algorithms import NO_TEACHERS, resolve
 
         meta = load_checkpoint(shipped_checkpoint(env_id, algo, seed=training_seed or 0))["metadata"]
-        advice = None if meta["algo"] in NO_ADVICE else meta.get("advice_fraction", True)
+        _, teachers = resolve(meta["algo"])  # the agent file's algo is the run's label
+        advice = None if teachers == NO_TEACHERS else meta.get("advice_fraction", True)
         return {"training_frames": int(meta["frames"]), "encoder": meta["encoder"], "advice": advice}
 
     return training_facts

@@ -13,11 +13,14 @@ one gradient step alone (Double-DQN loss, backward, Adam) on a minibatch of
 the env's own observations, which bounds the full loop's rate, with its
 arithmetic (GFLOP counted by torch's ``FlopCounterMode``) as a share of this
 machine's float32 peak, a 2048x2048 matmul on the same threads timed in the
-same run. DQN runs take
-the env's preset (:func:`langgoal_baselines.dqn.config_for`: on ViZDoom one
-update every 4 frames on easy, 16 on hard, each on a run of 32 consecutive
-frames, frames shrunk to ``agent.DOOM_FRAME``); ``--train-every`` and
-``--frame`` override it (``--frame ''`` for the full frame).
+same run. Runs take
+the env's preset (``Config.for_env`` of the algorithm's Config, from the
+registry: for DQN on ViZDoom one update every 4 frames on easy, 16 on hard,
+each on a run of 32 consecutive frames, frames shrunk to
+``config.DOOM_FRAME``); ``--train-every`` and ``--frame`` override it
+(``--frame ''`` for the full frame). ``--algo`` takes the registry's names and
+labels (``actrce``, the default, is DQN with the ACTRCE teachers); the bench
+has a step-cost measurement for DQN and A3C (:data:`BENCHES`).
 
 ``--algo a3c``: the env alone is one single env per worker process (random
 actions, all workers at once), the loop without learning is
@@ -37,10 +40,11 @@ import time
 import gymnasium as gym
 import numpy as np
 
-from langgoal_baselines import a3c
+from langgoal_baselines import a3c, algorithms
 from langgoal_baselines.agent import played_obs
 from langgoal_baselines.buffer import ReplayBuffer
-from langgoal_baselines.dqn import Config, build_learner, config_for, loss_for, minibatch, obs_layout, preset_name, train
+from langgoal_baselines.config import preset_name
+from langgoal_baselines.dqn import Config, build_learner, gradient_step, loss_for, minibatch, obs_layout, train
 
 
 def env_only(env_id: str, frames: int, num_envs: int = 16) -> float:
@@ -101,8 +105,7 @@ def gradient_step_ms(cfg: Config, steps: int = 100) -> tuple[float, float]:
     recurrent = getattr(net, "recurrent", False)
     need = cfg.batch_size * (cfg.sequence_length if recurrent else 1)
     env = gym.make(cfg.env_id)
-    buffer = ReplayBuffer(max(need, 64) * 4, obs_layout(env.observation_space, a3c.parse_frame(cfg.frame)),
-                          store_next=not recurrent)
+    buffer = ReplayBuffer(max(need, 64) * 4, obs_layout(env.observation_space, cfg.frame_shape), store_next=not recurrent)
     rng = np.random.default_rng(0)
     seed = 0
     while len(buffer) < need:
@@ -125,10 +128,7 @@ def gradient_step_ms(cfg: Config, steps: int = 100) -> tuple[float, float]:
     loss_fn = loss_for(net)
 
     def step() -> None:
-        loss, _ = loss_fn(net, target, batch, cfg.gamma)
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
+        gradient_step(net, target, optimizer, loss_fn, batch, cfg.gamma)
 
     for _ in range(max(1, steps // 10)):
         step()
@@ -140,8 +140,9 @@ def gradient_step_ms(cfg: Config, steps: int = 100) -> tuple[float, float]:
 
 def loop(env_id: str, frames: int, threads: int, learn: bool, **overrides) -> tuple[float, float]:
     """Frames/s of :func:`langgoal_baselines.dqn.train` (with or without gradient steps): (steady, whole run)."""
-    cfg = config_for(env_id, total_frames=frames, eval_every=10**12, checkpoint_every=10**12, log_every=max(1, frames // 10),
-                     eval_episodes=16, threads=threads, learning_starts=0 if learn else 10**12, **overrides)
+    cfg = Config.for_env(env_id, total_frames=frames, eval_every=10**12, checkpoint_every=10**12,
+                         log_every=max(1, frames // 10), eval_episodes=16, threads=threads,
+                         learning_starts=0 if learn else 10**12, **overrides)
     return timed_run(train, cfg)
 
 
@@ -222,7 +223,7 @@ def main_a3c(args: argparse.Namespace) -> int:
     """The ``--algo a3c`` bench (see the module docstring)."""
     base = dict(env_id=args.env, total_frames=args.frames, workers=args.workers, frame=args.frame, eval_every=10**12,
                 eval_episodes=min(16, a3c.Config.eval_episodes), checkpoint_every=10**12, log_every=max(1, args.frames // 10))
-    frame = a3c.Config(**base).frame  # resolved: the env's default where --frame is not given
+    frame = a3c.Config(**base).frame  # resolved: the env's default where --frame is not given (None)
     print(f"{args.env}, A3C, {args.frames} frames, {args.workers} workers (one thread each), rollout {a3c.Config.rollout}"
           + (f", frames shrunk to {frame}" if frame else ""))
     print(f"env alone, one per worker (random actions): {envs_alone(args.env, args.frames, args.workers):>10,.0f} frames/s")
@@ -237,6 +238,33 @@ def main_a3c(args: argparse.Namespace) -> int:
     return 0
 
 
+def main_dqn(args: argparse.Namespace) -> int:
+    """The DQN bench (see the module docstring)."""
+    given = {"algo": args.algo, "teachers": args.teachers, "teacher_k": args.teacher_k,
+             **({} if args.frame is None else {"frame": args.frame}),
+             **({} if args.train_every is None else {"train_every": args.train_every})}
+    cfg = Config.for_env(args.env, threads=args.threads, **given)
+    recurrent = preset_name(cfg.env_id).startswith("doom")  # the Doom net is recurrent
+    shape = f"{cfg.batch_size} x {cfg.sequence_length} consecutive frames" if recurrent else f"{cfg.batch_size}"
+    print(f"{args.env}, {args.frames} frames, torch threads {args.threads}, train every {cfg.train_every} frames, "
+          f"batch {shape}, " + (f"frames shrunk to {cfg.frame}, " if cfg.frame else "") + f"teacher k {args.teacher_k}")
+    print(f"batched env alone (random actions): {env_only(args.env, args.frames, cfg.num_envs):>10,.0f} frames/s")
+    print("                                    steady frames/s  (whole run, start-up included)")
+    full = f"full {algorithms.ALGORITHMS['dqn'].display_name(cfg.teachers)} training loop:"  # ACTRCE-DQN by default
+    for name, learn in (("loop without learning:", False), (full, True)):
+        steady, whole = loop(args.env, args.frames, args.threads, learn, **given)
+        print(f"{name:<36}{steady:>10,.0f}       ({whole:,.0f})")
+    peak = matmul_gflops(args.threads)
+    print(f"float32 matmul peak, {args.threads} thread{'s' if args.threads > 1 else ''}: {peak:>10,.1f} GFLOP/s")
+    ms, gflop = gradient_step_ms(cfg, args.steps)
+    print(f"one gradient step alone, batch {shape}: {ms:>7.1f} ms" + arithmetic(ms, gflop, peak))
+    return 0
+
+
+#: The bench of each registered algorithm that has one (by learner name).
+BENCHES = {"dqn": main_dqn, "a3c": main_a3c}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--env", default="LangGoal/KGW-Single-v0")
@@ -245,30 +273,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--train-every", type=int, default=None, help="frames per gradient step (default: the env's preset)")
     p.add_argument("--steps", type=int, default=100, help="DQN gradient steps timed for the step cost (after a tenth as warm-up)")
     p.add_argument("--teacher-k", type=int, default=Config.teacher_k, help="advice per teacher and episode (0 = every description)")
-    p.add_argument("--algo", default="actrce", choices=("actrce", "a3c"), help="which training loop")
+    p.add_argument("--algo", default="actrce", choices=algorithms.algo_choices(),
+                   help="which training loop: a learner or a run label of the registry (default %(default)s)")
+    p.add_argument("--teachers", default=None, choices=algorithms.teacher_groups(),
+                   help="the teacher group (default: the one --algo names)")
     p.add_argument("--workers", type=int, default=a3c.Config().workers, help="A3C worker processes (default: the CPU count)")
     p.add_argument("--frame", default=None, help="Doom: HxW frames shrunk to in the agent, '' for the full frame "
-                                                 "(default: the training default, agent.DOOM_FRAME on Doom)")
+                                                 "(default: the training default, config.DOOM_FRAME on Doom)")
     args = p.parse_args(argv)
-    if args.algo == "a3c":
-        return main_a3c(args)
-    given = {"teacher_k": args.teacher_k, **({} if args.frame is None else {"frame": args.frame}),
-             **({} if args.train_every is None else {"train_every": args.train_every})}
-    cfg = config_for(args.env, threads=args.threads, **given)
-    recurrent = preset_name(cfg.env_id).startswith("doom")  # the Doom net is recurrent
-    shape = f"{cfg.batch_size} x {cfg.sequence_length} consecutive frames" if recurrent else f"{cfg.batch_size}"
-    print(f"{args.env}, {args.frames} frames, torch threads {args.threads}, train every {cfg.train_every} frames, batch {shape}, "
-          + (f"frames shrunk to {cfg.frame}, " if cfg.frame else "") + f"teacher k {args.teacher_k}")
-    print(f"batched env alone (random actions): {env_only(args.env, args.frames, cfg.num_envs):>10,.0f} frames/s")
-    print("                                    steady frames/s  (whole run, start-up included)")
-    for name, learn in (("loop without learning:", False), ("full ACTRCE-DQN training loop:", True)):
-        steady, whole = loop(args.env, args.frames, args.threads, learn, **given)
-        print(f"{name:<36}{steady:>10,.0f}       ({whole:,.0f})")
-    peak = matmul_gflops(args.threads)
-    print(f"float32 matmul peak, {args.threads} thread{'s' if args.threads > 1 else ''}: {peak:>10,.1f} GFLOP/s")
-    ms, gflop = gradient_step_ms(cfg, args.steps)
-    print(f"one gradient step alone, batch {shape}: {ms:>7.1f} ms" + arithmetic(ms, gflop, peak))
-    return 0
+    try:
+        algorithm, _ = algorithms.resolve(args.algo, args.teachers)
+    except ValueError as e:
+        p.error(str(e))
+    if algorithm.name not in BENCHES:
+        p.error(f"--algo {args.algo}: no bench for {algorithm.name!r}; benches exist for {sorted(BENCHES)}")
+    return BENCHES[algorithm.name](args)
 
 
 if __name__ == "__main__":

@@ -7,27 +7,30 @@ epsilon-greedy from 1.0 to 0.01 linearly over 10k frames; one gradient step
 every ``train_every`` frames; the target net copied every
 ``target_sync_frames`` frames.
 
-Settings per env family: :class:`Config`'s defaults are KrazyGrid's;
-:data:`PRESETS` holds what appendix E sets differently for ViZDoom, and
-:func:`config_for` resolves a run's config as defaults < the env's preset <
-explicit values (the command line's flags). ViZDoom runs train the recurrent
+Settings (:class:`~langgoal_baselines.config.DQNConfig`, torch-free, imported
+here as ``Config``): its defaults are KrazyGrid's; its ``presets`` hold what
+appendix E sets differently for ViZDoom, and ``Config.for_env`` resolves a
+run's config as defaults < the env's preset < explicit values (the command
+line's flags). ViZDoom runs train the recurrent
 :class:`~langgoal_baselines.networks.DoomNet` on sequential minibatches
 (:func:`minibatch`): ``batch_size`` runs of ``sequence_length`` consecutive
 frames, each from the start of a random stored episode. ``frame="HxW"``
 makes the Doom agent shrink frames in its own forward pass (saved with the
 agent, so evaluation on the protocol's full frames does the same).
 
-ACTRCE (Algorithm 1): every finished episode of every sub-env is written to
-the replay buffer under its own mission and, while the advice budget lasts,
+ACTRCE (Algorithm 1, :func:`relabel_and_store`): every finished episode of
+every sub-env is written to the replay buffer under its own mission and,
+while the advice budget lasts,
 once more per piece of advice from the teacher group, with the mission
 replaced by the advice and every step's reward recomputed by the env's reward
 rule (``langgoal_envs.relabel.relabel``). Keeping the original-mission copy
 as well (Algorithm 1 lists only the advice copies) is our choice: it makes
 DQN exactly ACTRCE without teachers; ``stored_copies="advice"`` stores the
-advice copies alone, as Algorithm 1 does. Groups: ``actrce`` (knowledgeable +
+advice copies alone, as Algorithm 1 does. The learning step is
+:func:`gradient_step`. Teacher groups (``Config.teachers``): ``actrce`` (knowledgeable +
 discouraging), ``actrce-minus`` (optimistic + discouraging), ``pessimistic``
 (pre-training, appendix F), ``actrce-seen`` (knowledgeable + discouraging
-about objects seen during the episode only; the Doom envs).
+about objects seen during the episode only; the Doom envs), ``none`` (DQN).
 
 A "frame" is one env step of one sub-env in which the agent acted (the
 ignored autoreset steps of the batched env are not counted).
@@ -46,7 +49,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -59,131 +62,16 @@ import langgoal_envs  # noqa: F401  (registers the envs)
 from langgoal_envs.relabel import AdviceBudget, Episode, relabel
 from langgoal_envs.teachers import teacher_group
 
-from langgoal_baselines.a3c import parse_frame
-from langgoal_baselines.agent import (DOOM_FRAME, QAgent, build_network, env_family, env_kind, float_weights,
-                                      obs_tensors, played_obs, save_agent)
+from langgoal_baselines.agent import QAgent, build_network, env_kind, float_weights, obs_tensors, played_obs, save_agent
+from langgoal_baselines.algorithms import NO_TEACHERS
 from langgoal_baselines.buffer import ReplayBuffer
+from langgoal_baselines.config import DQNConfig as Config
 from langgoal_baselines.run import Run
-
-ALGOS: dict[str, str | None] = {"actrce": "actrce", "actrce-minus": "actrce-minus", "pessimistic": "pessimistic",
-                                "actrce-seen": "actrce-seen", "dqn": None}
-#: What goes into the replay buffer per finished episode: ``all`` (its played copy and the advice copies),
-#: ``advice`` (the advice copies only: Algorithm 1 as written).
-STORED_COPIES = ("all", "advice")
-
-
-@dataclass
-class Config:
-    """Hyperparameters of one run (defaults: KrazyGrid, chosen within appendix E's ranges where it gives them)."""
-
-    env_id: str = "LangGoal/KGW-Single-v0"
-    algo: str = "actrce"  # actrce | actrce-minus | pessimistic | actrce-seen | dqn
-    encoder: str = "gru"  # gru | onehot | pretrained
-    total_frames: int = 2_000_000
-    seed: int = 0
-    num_envs: int = 16
-    learning_rate: float = 1e-3  # appendix E range {3e-4, 1e-3, 3e-3}
-    buffer_size: int = 100_000  # transitions, advice copies included
-    batch_size: int = 64  # transitions (KGW), or sequences of sequence_length frames (recurrent Doom net)
-    sequence_length: int = 32  # consecutive frames per sequence of a recurrent net's minibatch (appendix E)
-    gamma: float = 0.9  # not given for KGW; 0.99 left action gaps of ~1% that the net could not resolve (measured)
-    train_every: int = 16  # frames per gradient step (one step per batched env step)
-    target_sync_frames: int = 8_000
-    learning_starts: int = 1_000  # frames before the first gradient step (appendix E)
-    eps_start: float = 1.0
-    eps_end: float = 0.01
-    eps_frames: int = 10_000
-    advice_fraction: float = 1.0  # advice only in the first fraction of frames (1.0, 0.1, 0.01)
-    # Pieces of advice per episode from each teacher that describes what was achieved (knowledgeable,
-    # optimistic, pessimistic) and from the discouraging teacher; 0 = every candidate. Section 3 makes
-    # "each different description of the goal" its own teacher: KGW-Compose needs that (teacher_k=0),
-    # since one episode there fits ~7 descriptions and one of them alone was too little (measured).
-    teacher_k: int = 1
-    discouraging_k: int = 1
-    eval_every: int = 100_000  # frames between MT evaluations
-    eval_episodes: int = 240
-    log_every: int = 10_000
-    checkpoint_every: int = 100_000
-    threads: int = 2  # torch threads: 2 measured faster than 1 (875 vs 659 frames/s, bench.py); the reproduction runs used 1
-    init_from: str = ""  # optional agent/checkpoint file whose weights start the run (pre-training)
-    frame: str = ""  # "HxW" a Doom agent shrinks frames to; "" = the full frame (the Doom presets: agent.DOOM_FRAME)
-    stored_copies: str = "all"  # STORED_COPIES; older config.json files lack it: "all", what they did
-
-    def __post_init__(self) -> None:
-        if self.algo not in ALGOS:
-            raise ValueError(f"algo={self.algo!r}; choose one of {tuple(ALGOS)}")
-        for name in ("total_frames", "num_envs", "train_every", "batch_size", "sequence_length", "buffer_size",
-                     "target_sync_frames"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name}={value!r}; it must be a positive int")
-        if self.sequence_length < 2:
-            raise ValueError(f"sequence_length={self.sequence_length!r}; it must be >= 2 (the last frame only bootstraps)")
-        for name in ("teacher_k", "discouraging_k"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name}={getattr(self, name)!r}; it must be >= 0 (0: every candidate)")
-        if not 0.0 <= self.advice_fraction <= 1.0:
-            raise ValueError(f"advice_fraction={self.advice_fraction!r}; it must be in [0, 1]")
-        parse_frame(self.frame)
-        if self.stored_copies not in STORED_COPIES:
-            raise ValueError(f"stored_copies={self.stored_copies!r}; choose one of {STORED_COPIES}")
-        if self.stored_copies == "advice" and (ALGOS[self.algo] is None or self.advice_fraction < 1.0):
-            raise ValueError(f"stored_copies='advice' with algo={self.algo!r} and advice_fraction="
-                             f"{self.advice_fraction!r} would store nothing where no advice is given; it needs a "
-                             "teacher group and advice_fraction 1")
-
-
-#: Appendix E's ViZDoom DQN settings, shared by both modes: Adam 1e-4, epsilon 1.0 -> 0.01 over 10k frames,
-#: learning from frame 1,000, 16 parallel envs (the paper's 16 threads). A minibatch is one run of 32 consecutive
-#: frames (appendix E samples "the start of a random episode and select[s] 32 consecutive frames"; its 16 threads
-#: each stepped on such a batch), so an update costs 32 frames of work: 8 per frame played at every-4, 2 at
-#: every-16. Gamma is not given for ViZDoom: 0.99 is Arnold's default (the DQN code the paper built on) and
-#: Chaplot et al.'s. Frames are shrunk to :data:`~langgoal_baselines.agent.DOOM_FRAME` in the agent (measured).
-DOOM_DQN: dict[str, Any] = dict(learning_rate=1e-4, gamma=0.99, eps_start=1.0, eps_end=0.01, eps_frames=10_000,
-                                learning_starts=1_000, num_envs=16, batch_size=1, sequence_length=32, frame=DOOM_FRAME)
-#: Settings that differ from :class:`Config`'s defaults, per env family (:func:`preset_name`). The buffer is
-#: 10k transitions on easy and 20k on hard, with one update every 4 / 16 frames (appendix E).
-PRESETS: dict[str, dict[str, Any]] = {
-    "kgw": {},
-    "doom-easy": {**DOOM_DQN, "buffer_size": 10_000, "train_every": 4},
-    "doom-hard": {**DOOM_DQN, "buffer_size": 20_000, "train_every": 16},
-}
-#: Gradient steps between target-net copies on ViZDoom (appendix E); :func:`config_for` turns it into
-#: ``target_sync_frames`` at the run's ``train_every`` unless ``target_sync_frames`` is given.
-DOOM_TARGET_SYNC_UPDATES = 500
-
-
-def preset_name(env_id: str) -> str:
-    """The :data:`PRESETS` entry of a registered env: ``kgw``, or ``doom-easy`` / ``doom-hard`` by the room's mode.
-
-    Doom-Easy and Doom-Compose (easy rooms, as the paper's composition task) take ``doom-easy``; Doom-Hard,
-    Doom-Hard7 and Doom-Medium (a mode the paper does not have) take ``doom-hard``.
-    """
-    if env_family(env_id) == "kgw":
-        return "kgw"
-    return "doom-easy" if gym.spec(env_id).kwargs.get("mode", "easy") == "easy" else "doom-hard"
-
-
-def config_for(env_id: str, **values: Any) -> Config:
-    """The :class:`Config` of a run on ``env_id``: defaults, then the env's :data:`PRESETS` entry, then ``values``.
-
-    ``values`` are the explicitly chosen fields (command-line flags); they always win. On ViZDoom,
-    ``target_sync_frames`` defaults to :data:`DOOM_TARGET_SYNC_UPDATES` updates at the resolved ``train_every``.
-    """
-    unknown = sorted(set(values) - set(config_fields()) - {"env_id"})
-    if unknown:
-        raise ValueError(f"unknown Config fields {unknown}; known: {config_fields()}")
-    name = preset_name(env_id)
-    resolved = {**PRESETS[name], **values}
-    if name.startswith("doom") and "target_sync_frames" not in values:
-        resolved["target_sync_frames"] = DOOM_TARGET_SYNC_UPDATES * resolved.get("train_every", Config.train_every)
-    return Config(env_id=env_id, **resolved)
 
 
 def net_options(cfg: Config) -> dict[str, Any]:
     """How the agent's net is built beyond env and encoder (saved in its metadata, so ``load_agent`` rebuilds it)."""
-    frame = parse_frame(cfg.frame)
-    return {"frame": list(frame)} if frame else {}
+    return {"frame": list(cfg.frame_shape)} if cfg.frame_shape else {}
 
 
 def epsilon(cfg: Config, frame: int) -> float:
@@ -193,10 +81,10 @@ def epsilon(cfg: Config, frame: int) -> float:
 
 def advice_teachers(cfg: Config) -> tuple:
     """The run's teacher group, each teacher giving ``teacher_k`` / ``discouraging_k`` pieces of advice (0: all)."""
-    name = ALGOS[cfg.algo]
-    if name is None:
+    if cfg.teachers == NO_TEACHERS:
         return ()
-    return tuple(type(t)(k=(cfg.teacher_k if t.speaks_of_achieved else cfg.discouraging_k) or None) for t in teacher_group(name))
+    return tuple(type(t)(k=(cfg.teacher_k if t.speaks_of_achieved else cfg.discouraging_k) or None)
+                 for t in teacher_group(cfg.teachers))
 
 
 def build_learner(cfg: Config, instructions: Sequence[str] | None = None) -> tuple[torch.nn.Module, torch.nn.Module, Any, torch.optim.Optimizer]:
@@ -274,6 +162,54 @@ def minibatch(cfg: Config, buffer: ReplayBuffer, rng: np.random.Generator, recur
     return buffer.sample(cfg.batch_size, rng)
 
 
+def gradient_step(net: torch.nn.Module, target: torch.nn.Module, optimizer: torch.optim.Optimizer, loss_fn: Any,
+                  batch: dict[str, Any], gamma: float) -> tuple[float, float]:
+    """The learning step: the minibatch's Double-DQN loss (``loss_fn``, :func:`loss_for`), backward, one optimizer
+    step on the online net. Returns ``(loss, mean Q)``."""
+    loss, qmean = loss_fn(net, target, batch, gamma)
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    optimizer.step()
+    return float(loss.detach()), float(qmean)
+
+
+@dataclass
+class Teachers:
+    """The run's hindsight teachers: the group (empty for DQN), the env's language (whose reward rule relabels),
+    the teachers' own RNG and the advice budget."""
+
+    group: tuple
+    language: Any
+    rng: np.random.Generator
+    budget: AdviceBudget
+
+    def advice(self, episode: Episode, frame: int) -> list:
+        """The relabelled goals of the group's advice on a finished ``episode`` at ``frame`` (none once the budget
+        is spent, or without teachers)."""
+        return relabel(episode, self.language, self.group, self.rng, self.budget, frame) if self.group else []
+
+
+def relabel_and_store(buffer: ReplayBuffer, table: Any, arrays: dict[str, np.ndarray], episode: Episode, advice: list,
+                      stored_copies: str) -> int:
+    """ACTRCE's idea (Algorithm 1): a finished episode goes into the replay buffer once per piece of hindsight advice.
+
+    Each advice copy replaces the mission by the advice and takes the rewards and flags the env's reward
+    rule gives the played steps under it (``advice``: :meth:`Teachers.advice`); where the advice's episode
+    would have ended earlier (a flag) the copy is cut there. With ``stored_copies="all"`` the episode is
+    also stored as played, under its own mission, first (so DQN is ACTRCE without teachers).
+    Returns the number of advice copies stored.
+    """
+    acts = np.asarray(episode.actions)
+    if stored_copies == "all":
+        played = np.asarray(episode.rewards, dtype=np.float32)
+        buffer.add_episode(arrays, acts, played, np.asarray(episode.terminated), table.id(episode.mission))
+    for goal in advice:
+        n = len(goal)
+        kept = {k: v[: n + 1] for k, v in arrays.items()}
+        buffer.add_episode(kept, acts[:n], goal.rewards, goal.terminated, table.id(goal.mission))
+    return len(advice)
+
+
 class EpisodeRecorder:
     """Per-sub-env episodes in progress: observations, actions, rewards, flags and step infos."""
 
@@ -302,6 +238,22 @@ class EpisodeRecorder:
         self.truncated[i].append(trunc)
         self.infos[i].append(info)
 
+    def record(self, actions: np.ndarray, obs: dict[str, Any], reward: np.ndarray, term: np.ndarray, trunc: np.ndarray,
+               info: dict[str, Any], autoreset: np.ndarray) -> list[int]:
+        """One batched env step: sub-envs in ``autoreset`` start a new episode with ``obs`` (their action was ignored,
+        NEXT_STEP autoreset), the others record the step. Returns the sub-envs whose episode ended, in order."""
+        info_keys = [k for k in info if not k.startswith("_")]
+        ended = []
+        for i in range(len(actions)):
+            if autoreset[i]:
+                self.start(i, obs)
+                continue
+            self.step(i, int(actions[i]), obs, float(reward[i]), bool(term[i]), bool(trunc[i]),
+                      {k: info[k][i] for k in info_keys})
+            if term[i] or trunc[i]:
+                ended.append(i)
+        return ended
+
     def episode(self, i: int) -> tuple[dict[str, np.ndarray], Episode]:
         """Stacked observation arrays and the ``relabel`` view of sub-env ``i``'s finished episode."""
         arrays = {k: np.stack(v) for k, v in self.obs[i].items()}
@@ -315,6 +267,78 @@ class EpisodeRecorder:
             infos=self.infos[i],
         )
         return arrays, episode
+
+
+class Learner:
+    """A run's learning side: online and target nets, instruction table, optimizer, replay buffer, and the RNG of
+    acting and minibatches (:meth:`act`, :meth:`learn`, :meth:`sync`)."""
+
+    def __init__(self, cfg: Config, instructions: Sequence[str] | None, layout: dict[str, Any], n_actions: int) -> None:
+        self.cfg, self.n_actions = cfg, n_actions
+        torch.manual_seed(cfg.seed)  # before the nets are built: a run's initial weights follow its seed
+        self.net, self.target, self.table, self.optimizer = build_learner(cfg, instructions)
+        self.recurrent = getattr(self.net, "recurrent", False)
+        self.buffer = ReplayBuffer(cfg.buffer_size, layout, store_next=not self.recurrent)
+        self.loss_fn = loss_for(self.net)
+        self.min_fill = cfg.sequence_length if self.recurrent else cfg.batch_size  # what one minibatch needs
+        self.rng = np.random.default_rng(cfg.seed)  # actions, minibatches
+        self.rnn_state = None
+
+    def act(self, obs: dict[str, Any], starts: np.ndarray, eps: float) -> np.ndarray:
+        """Epsilon-greedy actions of the sub-envs (``starts``: those whose observation begins an episode)."""
+        ids = torch.as_tensor(self.table.ids(obs["mission"]))
+        with torch.inference_mode():
+            image, history = obs_tensors(obs)
+            if self.recurrent:
+                self.rnn_state = self.net.reset_state(self.rnn_state, torch.as_tensor(starts))
+                q, self.rnn_state = self.net(image, self.net.encoder(ids), self.rnn_state)
+            else:
+                q = self.net(image, self.net.encoder(ids), history)
+        n = len(ids)
+        explore = self.rng.random(n) < eps
+        return np.where(explore, self.rng.integers(0, self.n_actions, n), q.argmax(1).numpy())
+
+    def ready(self, frame: int, learn_from: int) -> bool:
+        """Whether learning is on at ``frame``: past ``learn_from`` with a minibatch's worth of buffer."""
+        return frame >= learn_from and len(self.buffer) >= self.min_fill
+
+    def learn(self) -> tuple[float, float]:
+        """One :func:`gradient_step` on a fresh :func:`minibatch`; ``(loss, mean Q)``."""
+        batch = minibatch(self.cfg, self.buffer, self.rng, self.recurrent)
+        return gradient_step(self.net, self.target, self.optimizer, self.loss_fn, batch, self.cfg.gamma)
+
+    def sync(self) -> None:
+        """Copy the online net into the target net."""
+        self.target.load_state_dict(self.net.state_dict())
+
+    def restore(self, state: dict[str, Any] | None, init: dict[str, Any] | None, c: dict[str, Any],
+                advice_rng: np.random.Generator) -> None:
+        """Load a resumed run's checkpoint (``state``; a light one refills the buffer before learning again) or the
+        ``init_from`` weights; the target starts as a copy of the online net where the checkpoint has none."""
+        if not state:
+            if init:
+                self.net.load_state_dict(float_weights(init["model"]))
+            self.sync()
+            return
+        self.net.load_state_dict(float_weights(state["model"]))
+        if state.get("light"):  # run.LIGHT: no target, optimizer or buffer; refill before learning again
+            self.sync()
+            c["learn_from"] = c["frame"] + self.cfg.learning_starts
+            c["next_sync"] = c["frame"] + self.cfg.target_sync_frames
+        else:
+            self.target.load_state_dict(state["target"])
+            self.optimizer.load_state_dict(state["optimizer"])
+            self.buffer.load_state_dict(state["buffer"])
+        if "rng" in state:  # a light copy made from a shipped agent has none: the seeds go on
+            self.rng.bit_generator.state = state["rng"]
+            advice_rng.bit_generator.state = state["advice_rng"]
+            torch.set_rng_state(state["torch_rng"])
+
+    def state(self, advice_rng: np.random.Generator) -> dict[str, Any]:
+        """What a checkpoint holds of the learning side (and the teachers' RNG)."""
+        return {"model": self.net.state_dict(), "target": self.target.state_dict(), "optimizer": self.optimizer.state_dict(),
+                "buffer": self.buffer.state_dict(), "rng": self.rng.bit_generator.state,
+                "advice_rng": advice_rng.bit_generator.state, "torch_rng": torch.get_rng_state()}
 
 
 PROGRESS_COLUMNS = ["frame", "wall", "fps", "episodes", "train_success", "epsilon", "loss", "q", "advice", "buffer", "updates"]
@@ -331,57 +355,21 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
 
     envs = gym.make_vec(cfg.env_id, num_envs=cfg.num_envs, vectorization_mode="vector_entry_point")
     language = envs.unwrapped.language if hasattr(envs.unwrapped, "language") else gym.make(cfg.env_id).unwrapped.language
-    kind = env_kind(envs.single_observation_space)
-    run.meta.update(kind=kind, net=net_options(cfg))
-    layout = obs_layout(envs.single_observation_space, parse_frame(cfg.frame))
-    instructions = state["instructions"] if state else (init["instructions"] if init else None)
-    torch.manual_seed(cfg.seed)  # before the nets are built: a run's initial weights follow its seed
-    net, target, table, optimizer = build_learner(cfg, instructions)
-    recurrent = getattr(net, "recurrent", False)
-    buffer = ReplayBuffer(cfg.buffer_size, layout, store_next=not recurrent)
-    group = advice_teachers(cfg)
-    budget = AdviceBudget(cfg.advice_fraction, cfg.total_frames)
-    rng = np.random.default_rng(cfg.seed)  # actions, minibatches
-    advice_rng = np.random.default_rng([cfg.seed, 1])  # teachers' sampling
+    run.meta.update(kind=env_kind(envs.single_observation_space), net=net_options(cfg))
+    layout = obs_layout(envs.single_observation_space, cfg.frame_shape)
+    learner = Learner(cfg, state["instructions"] if state else (init["instructions"] if init else None), layout,
+                      int(envs.single_action_space.n))
+    teachers = Teachers(advice_teachers(cfg), language, np.random.default_rng([cfg.seed, 1]),
+                        AdviceBudget(cfg.advice_fraction, cfg.total_frames))
     c.setdefault("advice", 0)
-    if state:
-        net.load_state_dict(float_weights(state["model"]))
-        if state.get("light"):  # run.LIGHT: no target, optimizer or buffer; refill before learning again
-            target.load_state_dict(net.state_dict())
-            c["learn_from"] = c["frame"] + cfg.learning_starts
-            c["next_sync"] = c["frame"] + cfg.target_sync_frames
-        else:
-            target.load_state_dict(state["target"])
-            optimizer.load_state_dict(state["optimizer"])
-            buffer.load_state_dict(state["buffer"])
-        if "rng" in state:  # a light copy made from a shipped agent has none: the seeds above go on
-            rng.bit_generator.state = state["rng"]
-            advice_rng.bit_generator.state = state["advice_rng"]
-            torch.set_rng_state(state["torch_rng"])
-    else:
-        if init:
-            net.load_state_dict(float_weights(init["model"]))
-        target.load_state_dict(net.state_dict())
-    loss_fn = loss_for(net)
-    min_fill = cfg.sequence_length if recurrent else cfg.batch_size  # what one minibatch needs in the buffer
-
-    def checkpoint() -> None:
-        run.checkpoint({
-            "model": net.state_dict(),
-            "target": target.state_dict(),
-            "optimizer": optimizer.state_dict(),
-            "buffer": buffer.state_dict(),
-            "rng": rng.bit_generator.state,
-            "advice_rng": advice_rng.bit_generator.state,
-            "torch_rng": torch.get_rng_state(),
-        }, table.strings, light=("rng", "advice_rng", "torch_rng"))
+    learner.restore(state, init, c, teachers.rng)
+    net, table = learner.net, learner.table
 
     def run_eval() -> None:
         run.evaluate(QAgent(net, table))
         net.train()
 
-    keys = tuple(layout)
-    recorder = EpisodeRecorder(cfg.num_envs, keys)
+    recorder = EpisodeRecorder(cfg.num_envs, tuple(layout))
     # a fresh reset seed per (run, resume point): never the layouts of an earlier segment
     obs, _ = envs.reset(seed=int(cfg.seed) * 1_000_003 + c["frame"])
     obs = played_obs(net, obs)  # Doom frames shrunk once, here, to the agent's size (acting and the buffer use them)
@@ -391,107 +379,76 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     starts = np.ones(cfg.num_envs, dtype=bool)  # sub-envs whose observation begins an episode
     recent = deque(maxlen=10 * cfg.num_envs)
     losses, qs = deque(maxlen=100), deque(maxlen=100)
-    n_actions = int(envs.single_action_space.n)
     next_sync = c.get("next_sync", cfg.target_sync_frames)
     train_credit = c.get("train_credit", 0)
-    rnn_state = None
     if c["frame"] == 0 and c["last_eval"] is None:
         run_eval()
 
-    bar = run.progress_bar(f"{cfg.algo}/{cfg.encoder}") if progress else None
+    bar = run.progress_bar(f"{cfg.label}/{cfg.encoder}") if progress else None
     net.train()
     while c["frame"] < cfg.total_frames:
-        # ---- act (epsilon-greedy over the 16 sub-envs)
         eps = epsilon(cfg, c["frame"])
-        ids = torch.as_tensor(table.ids(obs["mission"]))
-        with torch.inference_mode():
-            image, history = obs_tensors(obs)
-            if recurrent:
-                rnn_state = net.reset_state(rnn_state, torch.as_tensor(starts))
-                q, rnn_state = net(image, net.encoder(ids), rnn_state)
-            else:
-                q = net(image, net.encoder(ids), history)
-        actions = q.argmax(1).numpy()
-        explore = rng.random(cfg.num_envs) < eps
-        actions = np.where(explore, rng.integers(0, n_actions, cfg.num_envs), actions)
-
+        actions = learner.act(obs, starts, eps)
         next_obs, reward, term, trunc, info = envs.step(actions)
         next_obs = played_obs(net, next_obs)
-        live = ~autoreset
-        info_keys = [k for k in info if not k.startswith("_")]
-        for i in range(cfg.num_envs):
-            if autoreset[i]:  # NEXT_STEP autoreset: this obs starts a new episode, the action was ignored
-                recorder.start(i, next_obs)
-                continue
-            step_info = {k: info[k][i] for k in info_keys}
-            recorder.step(i, int(actions[i]), next_obs, float(reward[i]), bool(term[i]), bool(trunc[i]), step_info)
-            if term[i] or trunc[i]:
-                arrays, episode = recorder.episode(i)
-                acts = np.asarray(episode.actions)
-                flags = np.asarray(episode.terminated)
-                if cfg.stored_copies == "all":
-                    played = np.asarray(episode.rewards, dtype=np.float32)
-                    buffer.add_episode(arrays, acts, played, flags, table.id(episode.mission))
-                for goal in relabel(episode, language, group, advice_rng, budget, c["frame"]) if group else ():
-                    n = len(goal)  # fewer steps where the advice's episode would have ended earlier (a flag)
-                    kept = {k: v[: n + 1] for k, v in arrays.items()}
-                    buffer.add_episode(kept, acts[:n], goal.rewards, goal.terminated, table.id(goal.mission))
-                    c["advice"] += 1
-                recent.append(float(sum(episode.rewards) > 0))
-                c["episodes"] += 1
+        for i in recorder.record(actions, next_obs, reward, term, trunc, info, autoreset):
+            arrays, episode = recorder.episode(i)
+            c["advice"] += relabel_and_store(learner.buffer, table, arrays, episode, teachers.advice(episode, c["frame"]),
+                                             cfg.stored_copies)
+            recent.append(float(sum(episode.rewards) > 0))
+            c["episodes"] += 1
+        new_frames = int((~autoreset).sum())  # the autoreset sub-envs' actions were ignored: no frame
         starts = autoreset  # this step reset those sub-envs: their next observation begins an episode
         autoreset = term | trunc
-        new_frames = int(live.sum())
         c["frame"] += new_frames
 
-        # ---- learn
-        if c["frame"] >= c.get("learn_from", cfg.learning_starts) and len(buffer) >= min_fill:
+        if learner.ready(c["frame"], c.get("learn_from", cfg.learning_starts)):
             train_credit += new_frames
             while train_credit >= cfg.train_every:
                 train_credit -= cfg.train_every
-                batch = minibatch(cfg, buffer, rng, recurrent)
-                loss, qmean = loss_fn(net, target, batch, cfg.gamma)
-                optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                optimizer.step()
+                loss, q = learner.learn()
                 c["updates"] += 1
-                losses.append(float(loss.detach()))
-                qs.append(float(qmean))
+                losses.append(loss)
+                qs.append(q)
         if c["frame"] >= next_sync:
-            target.load_state_dict(net.state_dict())
+            learner.sync()
             next_sync += cfg.target_sync_frames
         c["next_sync"], c["train_credit"] = next_sync, train_credit
         obs = next_obs
 
-        # ---- report
         if bar is not None:
             bar.update(new_frames)
         if run.log_due.due(c["frame"]):
-            row = {
-                "fps": round(run.fps(), 1), "episodes": c["episodes"],
-                "train_success": round(float(np.mean(recent)) if recent else 0.0, 4), "epsilon": round(eps, 4),
-                "loss": round(float(np.mean(losses)), 6) if losses else "", "q": round(float(np.mean(qs)), 4) if qs else "",
-                "advice": c["advice"], "buffer": len(buffer), "updates": c["updates"],
-            }
-            run.log_progress(row, ("fps", "train_success", "epsilon", "loss", "q"))
+            row = progress_row(run, c, eps, recent, losses, qs, len(learner.buffer))
             if bar is not None:
                 bar.set_postfix(fps=f"{row['fps']:.0f}", success=f"{row['train_success']:.2f}", loss=row["loss"],
                                 mt=c["last_eval"], eps=f"{eps:.2f}")
         if run.eval_due.due(c["frame"]):
             run_eval()
         if run.checkpoint_due.due(c["frame"]):
-            checkpoint()
+            run.checkpoint(learner.state(teachers.rng), table.strings, light=LIGHT_KEYS)
 
     if bar is not None:
         bar.close()
     envs.close()
     if c.get("last_eval_frame") != c["frame"]:
         run_eval()
-    checkpoint()
-    return run.finish(lambda path, m: save_agent(path, net, table, {**m, "name": f"{cfg.algo}-dqn-{cfg.encoder}"}),
+    run.checkpoint(learner.state(teachers.rng), table.strings, light=LIGHT_KEYS)
+    return run.finish(lambda path, m: save_agent(path, net, table, {**m, "name": f"{cfg.label}-dqn-{cfg.encoder}"}),
                       {"advice_episodes": c["advice"]})
 
 
-def config_fields() -> list[str]:
-    """Names of the :class:`Config` fields (for the CLI)."""
-    return [f.name for f in fields(Config)]
+#: What a light checkpoint carries of :meth:`Learner.state` besides the weights: the small RNG states.
+LIGHT_KEYS = ("rng", "advice_rng", "torch_rng")
+
+
+def progress_row(run: Run, c: dict[str, Any], eps: float, recent: deque, losses: deque, qs: deque, buffer: int) -> dict[str, Any]:
+    """Write one ``progress.csv`` row (and TensorBoard scalars) of the run's counters and recent statistics; returns it."""
+    row = {
+        "fps": round(run.fps(), 1), "episodes": c["episodes"],
+        "train_success": round(float(np.mean(recent)) if recent else 0.0, 4), "epsilon": round(eps, 4),
+        "loss": round(float(np.mean(losses)), 6) if losses else "", "q": round(float(np.mean(qs)), 4) if qs else "",
+        "advice": c["advice"], "buffer": buffer, "updates": c["updates"],
+    }
+    run.log_progress(row, ("fps", "train_success", "epsilon", "loss", "q"))
+    return row

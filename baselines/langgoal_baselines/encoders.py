@@ -36,7 +36,7 @@ from torch import nn
 from langgoal_envs.language.base import Language, normalise
 from langgoal_envs.language.tokenizer import Tokenizer
 
-ENCODERS: tuple[str, ...] = ("gru", "onehot", "pretrained")
+from langgoal_baselines.config import ENCODERS  # the names, torch-free for the command line's choices
 
 
 class UnseenInstructionError(ValueError):

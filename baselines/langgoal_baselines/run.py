@@ -46,6 +46,8 @@ from langgoal_baselines.checkpoints import load_checkpoint, save_checkpoint
 from langgoal_baselines.evaluate import EvalResult, evaluate_split
 
 EVAL_COLUMNS = ["frame", "wall", "split", "episodes", "success", "mean_length", "terminated"]
+#: What every algorithm's ``progress.csv`` has (the learning curve, ``plots.curve_points``, reads them); each adds its own.
+PROGRESS_REQUIRED = ("frame", "wall", "train_success")
 CHECKPOINT, LIGHT = "checkpoint.pt", "light.pt"
 
 
@@ -121,8 +123,9 @@ class Run:
         init: the ``init_from`` agent's saved dict, else None.
         counters: ``frame``, ``episodes``, ``updates``, ``wall`` (seconds), ``last_eval`` and
             whatever the algorithm adds; saved in every checkpoint and restored on resume.
-        meta: the agent metadata: ``env_id``, ``encoder``, ``algo``, ``seed`` of the run's config,
-            and what the algorithm adds (``kind``, ``net``).
+        meta: the agent metadata: ``env_id``, ``encoder``, ``algo`` (the run's label, ``cfg.label``:
+            ``actrce``, ``dqn``, ``a3c``, as agent files always had it), ``seed`` of the run's config, and
+            what the algorithm adds (``kind``, ``net``).
     """
 
     def __init__(self, cfg: Any, run_dir: Path, state: dict | None, init: dict | None, progress_columns: list[str],
@@ -130,7 +133,7 @@ class Run:
         self.cfg, self.dir, self.state, self.init = cfg, run_dir, state, init
         self.progress = progress  # progress bars (training frames, evaluation episodes)
         # from the run's own config (on resume the checkpoint's, not the command line's defaults)
-        self.meta: dict[str, Any] = {"env_id": cfg.env_id, "encoder": cfg.encoder, "algo": cfg.algo, "seed": cfg.seed}
+        self.meta: dict[str, Any] = {"env_id": cfg.env_id, "encoder": cfg.encoder, "algo": cfg.label, "seed": cfg.seed}
         self.counters: dict[str, Any] = {"frame": 0, "updates": 0, "episodes": 0, "wall": 0.0, "last_eval": None,
                                          "segments": []}
         if state:
@@ -159,7 +162,11 @@ class Run:
 
         The algorithm adds what else its agent's metadata needs to ``run.meta`` (``kind``, ``net``).
         ``progress``: show a bar during each MT evaluation too (the training bar is :meth:`progress_bar`).
+        ``progress_columns``: the algorithm's ``progress.csv`` columns, :data:`PROGRESS_REQUIRED` among them.
         """
+        missing = [c for c in PROGRESS_REQUIRED if c not in progress_columns]
+        if missing:
+            raise ValueError(f"progress_columns={progress_columns!r} lack {missing}: every run logs {PROGRESS_REQUIRED}")
         run_dir = Path(run_dir)
         if run_dir.exists() and not run_dir.is_dir():
             raise FileExistsError(f"--run-dir {str(run_dir)!r} is a file, not a folder; name a folder")
@@ -174,7 +181,7 @@ class Run:
                 print(f"langgoal-train: no {CHECKPOINT} in {run_dir}: resuming from {LIGHT} at frame "
                       f"{state['counters']['frame']:,} (float16 weights, fresh optimizer, empty replay buffer)",
                       file=sys.stderr, flush=True)
-            saved = config_type(**state["config"])
+            saved = config_type.from_saved(state["config"])  # older forms too (config.TrainConfig.from_saved)
             # only the frame budget may change on resume; everything else comes from the checkpoint
             saved.total_frames = cfg.total_frames
             cfg = saved

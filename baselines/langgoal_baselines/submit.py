@@ -1,7 +1,7 @@
 """End of a run: score trained agents with the evaluation protocol and write a leaderboard submission.
 
-:func:`submit_runs` takes one run folder per training seed (same env, algo
-and encoder), evaluates each final ``agent.pt`` on every split of the
+:func:`submit_runs` takes one run folder per training seed (same env, algorithm,
+teachers and encoder), evaluates each final ``agent.pt`` on every split of the
 protocol (``langgoal_envs.evaluation``) and writes one submission file with
 the runs' learning curves (MT evaluation success against frames).
 
@@ -23,18 +23,16 @@ from langgoal_baselines.agent import QAgent, load_agent
 from langgoal_baselines.encoders import UnseenInstructionError
 from langgoal_baselines.plots import curve_points
 
-AGENT_NAMES = {"actrce": "ACTRCE-DQN", "actrce-minus": "ACTRCE-minus DQN", "pessimistic": "Pessimistic-DQN", "dqn": "DQN",
-               "a3c": "GA-A3C", "actrce-seen": "ACTRCE-seen DQN"}
-#: Algorithms that take no advice (their submissions have no advice budget).
-NO_ADVICE = ("dqn", "a3c")
-#: Config fields that are not the agent's settings: what the run is, its length, its logging, evaluation and
-#: checkpoint schedule and how it ran (A3C's worker count is in the description), or settings the
-#: name and description state in their own words (advice budget, frame size, pre-training).
-NOT_SETTINGS = ("env_id", "algo", "encoder", "total_frames", "seed", "eval_every", "eval_episodes", "log_every",
-                "checkpoint_every", "threads", "init_from", "learn", "workers", "advice_fraction", "frame")
-#: Changed settings that also go into the entry's name, so that these variants of an agent never share one.
-#: (``stored_copies`` differs from its default only as ``advice``; the words are short, as names have 64 characters.)
-IN_NAME = {"train_every": "update every {}", "optimizer": "{}", "stored_copies": "no played copy"}
+#: Config fields that are not the agent's settings but are compared between the seeds of one submission.
+SAME_ACROSS_SEEDS = ("env_id", "algo", "teachers", "encoder", "advice_fraction", "frame")
+
+
+def saved_config(config: dict[str, Any]) -> Any:
+    """The Config of a run folder's ``config.json`` contents, through the registry (older forms too)."""
+    from langgoal_baselines import algorithms
+
+    algorithm, _ = algorithms.resolve(config["algo"], config.get("teachers"))
+    return algorithm.config_class().from_saved(config)
 
 
 class RunAgents:
@@ -55,23 +53,15 @@ def learning_curve(run_dir: Path) -> list[tuple[int, float]]:
 def changed_settings(config: dict[str, Any]) -> dict[str, Any]:
     """The run's settings that differ from what ``langgoal-train`` uses on its env when no flag is given.
 
-    DQN's defaults are the env family's preset (:func:`~langgoal_baselines.dqn.config_for`; on ViZDoom the
-    target sync derived from the run's own ``train_every`` counts as a default), A3C's its ``Config``.
-    Fields in :data:`NOT_SETTINGS` and fields an older run's ``config.json`` lacks are left out.
+    The defaults are the algorithm's Config for the env's preset (``TrainConfig.env_defaults``: on ViZDoom the
+    DQN target sync derived from the run's own ``train_every`` counts as a default). Fields that are not the
+    agent's settings (``hp(setting=False)``: what the run is, its length, schedules, how it ran; the advice
+    budget and frame size, which name and description state in their own words) and fields an older run's
+    ``config.json`` lacks are left out.
     """
-    from dataclasses import asdict
-
-    from langgoal_baselines import a3c, dqn
-
-    env_id, algo = config["env_id"], config["algo"]
-    if algo == "a3c":
-        defaults = asdict(a3c.Config(env_id=env_id))
-    else:
-        defaults = asdict(dqn.config_for(env_id, algo=algo))
-        # the target sync follows the schedule: the one the run's own train_every gives is its default
-        every = config.get("train_every", defaults["train_every"])
-        defaults["target_sync_frames"] = dqn.config_for(env_id, algo=algo, train_every=every).target_sync_frames
-    return {k: v for k, v in config.items() if k in defaults and k not in NOT_SETTINGS and v != defaults[k]}
+    cls = type(saved_config(config))
+    defaults, settings = cls.env_defaults(config), set(cls.settings())
+    return {k: v for k, v in config.items() if k in settings and v != defaults[k]}
 
 
 def settings_flags(changed: dict[str, Any]) -> str:
@@ -115,6 +105,68 @@ def check_entry_label(name: str | None, authors: Sequence[str] | None) -> None:
                 raise ValueError(f"--authors {a!r} {problem}")
 
 
+def one_agent(configs: Sequence[dict[str, Any]]) -> tuple[Any, dict[str, Any]]:
+    """The first run's Config and :func:`changed_settings`, after checking that every run trained the same agent.
+
+    Raises:
+        ValueError: naming what the runs differ in (env, label, encoder, advice budget, frame size, settings).
+    """
+    cfgs = [saved_config(c) for c in configs]
+    changed = changed_settings(configs[0])
+    for cfg, raw in zip(cfgs[1:], configs[1:]):
+        for key in SAME_ACROSS_SEEDS:
+            mine, first = getattr(cfg, key, None), getattr(cfgs[0], key, None)
+            if mine != first:
+                raise ValueError(f"runs differ in {key}: {first!r} vs {mine!r}; one submission holds one agent")
+        other = changed_settings(raw)
+        if other != changed:
+            raise ValueError(f"runs differ in their settings: {settings_flags(changed) or 'defaults'} vs "
+                             f"{settings_flags(other) or 'defaults'}; one submission holds one agent")
+    return cfgs[0], changed
+
+
+def entry_metadata(cfg: Any, changed: dict[str, Any], pre: dict[str, Any] | None, counts: Sequence[int],
+                   seeds: Sequence[int], name: str | None = None, authors: Sequence[str] | None = None) -> dict[str, Any]:
+    """The submission's metadata: name, description, authors, training frames, advice budget, encoder.
+
+    The name is the algorithm's display name (the registry's, for its teachers) with the encoder and
+    the env, plus every part that makes it another agent: an advice budget under 1, the changed
+    settings a Config field names (``hp(in_name=...)``), the frame size, pre-training; so entries
+    never collide. ``counts``: each seed's frames (the entry claims the fewest); ``pre``: :func:`pretraining`.
+    """
+    from langgoal_baselines import algorithms
+
+    algorithm = algorithms.ALGORITHMS[cfg.algo]
+    frames = min(counts)  # the shortest seed's: an entry never claims frames a seed lacks
+    # seeds stopped at different frames say so, so the longer seeds' outcomes are not read as the shortest's
+    trained = (f"{frames:,} frames" if len(set(counts)) == 1 else
+               f"{' / '.join(f'{n:,}' for n in counts)} frames (training seeds {' / '.join(map(str, seeds))})")
+    budget = None if cfg.teachers == algorithms.NO_TEACHERS else float(cfg.advice_fraction)
+    partial = f", advice {budget:g}" if budget is not None and budget < 1.0 else ""
+    for key, words in type(cfg).in_name().items():
+        if key in changed:
+            partial += ", " + words.format(changed[key])
+    if cfg.frame:
+        partial += f", {cfg.frame} frames"  # the agent's own frame size is part of what it is
+    if pre:
+        partial += f", after {pre['algo']}"  # pre-training (the description says more)
+    pre_frames = pre["frames"] if pre else 0
+    return {
+        "agent": name or f"{algorithm.display_name(cfg.teachers)} ({cfg.encoder}, {cfg.env_id.split('/')[-1]}{partial})",
+        "description": f"langgoal_baselines {cfg.label}/{cfg.encoder}, {trained}, langgoal-train defaults"
+                       + (f" but {settings_flags(changed)}" if changed else "")
+                       + (f", {cfg.workers} workers" if hasattr(cfg, "workers") else "")
+                       + (f", frames shrunk to {cfg.frame} in the agent" if cfg.frame else "")
+                       + (f", advice in the first {budget:.0%} of frames" if budget is not None else "")
+                       + (f", started from {pre_frames:,} frames of {pre['algo']} pre-training (counted in training_frames)"
+                          if pre else ""),
+        "authors": list(authors or OUR_AUTHORS),
+        "training_frames": int(frames) + pre_frames,
+        "advice_budget": budget,
+        "encoder": cfg.encoder,
+    }
+
+
 def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, workers: int = 1, progress: bool = False,
                 overwrite: bool = False, protocol: Any = None, name: str | None = None,
                 authors: Sequence[str] | None = None) -> dict[str, Any]:
@@ -130,55 +182,17 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     protocol = protocol or PROTOCOL
     runs = [Path(r) for r in run_dirs]
     configs = [json.loads((r / "config.json").read_text()) for r in runs]
-    first = configs[0]
-    changed = changed_settings(first)
-    for cfg in configs[1:]:
-        for key in ("env_id", "algo", "encoder", "advice_fraction", "frame"):
-            if cfg.get(key) != first.get(key):
-                raise ValueError(f"runs differ in {key}: {first.get(key)!r} vs {cfg.get(key)!r}; one submission holds one agent")
-        other = changed_settings(cfg)
-        if other != changed:
-            raise ValueError(f"runs differ in their settings: {settings_flags(changed) or 'defaults'} vs "
-                             f"{settings_flags(other) or 'defaults'}; one submission holds one agent")
+    cfg, changed = one_agent(configs)
     pre = [pretraining(c) for c in configs]
     if any((p or {}).get("algo") != (pre[0] or {}).get("algo") for p in pre[1:]):
         raise ValueError(f"runs differ in pre-training: {pre}; one submission holds one agent")
+    # like the runs' frames, the shortest seed's pre-training
+    first_pre = {"algo": pre[0]["algo"], "frames": min(p["frames"] for p in pre)} if pre[0] else None
     seeds = [int(c["seed"]) for c in configs]
-    summaries = [json.loads((r / "summary.json").read_text()) for r in runs]
-    counts = [int(s["frames"]) for s in summaries]
-    frames = min(counts)  # the shortest seed's: an entry never claims frames a seed lacks
-    # seeds stopped at different frames say so, so the longer seeds' outcomes are not read as the shortest's
-    trained = (f"{frames:,} frames" if len(set(counts)) == 1 else
-               f"{' / '.join(f'{n:,}' for n in counts)} frames (training seeds {' / '.join(map(str, seeds))})")
-    env_id, algo, encoder = first["env_id"], first["algo"], first["encoder"]
-    budget = None if algo in NO_ADVICE else float(first["advice_fraction"])
-    # One submission per env and agent: the env (and an advice budget under 1, and pre-training)
-    # is part of the name, so entries never collide.
-    partial = f", advice {budget:g}" if budget is not None and budget < 1.0 else ""
-    for key, label in IN_NAME.items():
-        if key in changed:
-            partial += ", " + label.format(changed[key])
-    if first.get("frame"):
-        partial += f", {first['frame']} frames"  # the agent's own frame size is part of what it is
-    if pre[0]:
-        partial += f", after {pre[0]['algo']}"  # pre-training (the description says more)
-    name = name or f"{AGENT_NAMES[algo]} ({encoder}, {env_id.split('/')[-1]}{partial})"
-    pre_frames = min(p["frames"] for p in pre) if pre[0] else 0  # like the runs' frames: the shortest seed's
-    meta = {
-        "agent": name,
-        "description": f"langgoal_baselines {algo}/{encoder}, {trained}, langgoal-train defaults"
-                       + (f" but {settings_flags(changed)}" if changed else "")
-                       + (f", {first['workers']} workers" if algo == "a3c" else "")
-                       + (f", frames shrunk to {first['frame']} in the agent" if first.get("frame") else "")
-                       + (f", advice in the first {budget:.0%} of frames" if budget is not None else "")
-                       + (f", started from {pre_frames:,} frames of {pre[0]['algo']} pre-training (counted in training_frames)"
-                          if pre[0] else ""),
-        "authors": list(authors or OUR_AUTHORS),
-        "training_frames": int(frames) + pre_frames,
-        "advice_budget": budget,
-        "encoder": encoder,
-    }
-    out = Path(out) if out else runs[0] / f"submission-{env_id.split('/')[-1]}-{algo}-{encoder}.json"
+    counts = [int(json.loads((r / "summary.json").read_text())["frames"]) for r in runs]
+    meta = entry_metadata(cfg, changed, first_pre, counts, seeds, name, authors)
+    env_id = cfg.env_id
+    out = Path(out) if out else runs[0] / f"submission-{env_id.split('/')[-1]}-{cfg.label}-{cfg.encoder}.json"
     if overwrite and out.exists():
         out.unlink()
     curves = {env_id: {s: learning_curve(r) for s, r in zip(seeds, runs)}}
@@ -187,17 +201,7 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
         data = evaluate_submission(factory, out, metadata=meta, training_seeds=seeds, env=[env_id],
                                    learning_curves=curves, workers=workers, progress=progress, protocol=protocol)
     except UnseenInstructionError as e:
-        # no guessing: score what the agent can read (the MT split) and name the rest unsupported
-        from langgoal_envs.evaluation import evaluate
-
-        mt = {s: evaluate(factory, [env_id], "train", training_seed=s, protocol=protocol, workers=workers,
-                          progress=progress)[env_id]["train"]
-              for s in seeds}
-        report = {
-            "path": None,
-            "unsupported": str(e),
-            "summary": {"train": {"success_rate": {s: sum(r["success"] for r in rows) / len(rows) for s, rows in mt.items()}}},
-        }
+        report = mt_only_report(factory, env_id, seeds, str(e), protocol, workers, progress)
         (runs[0] / "final_eval.json").write_text(json.dumps(report, indent=1))
         return report
     summary = {
@@ -208,6 +212,21 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     report = {"path": str(out), "summary": summary}
     (runs[0] / "final_eval.json").write_text(json.dumps(report, indent=1, default=str))
     return report
+
+
+def mt_only_report(factory: RunAgents, env_id: str, seeds: Sequence[int], unsupported: str, protocol: Any, workers: int,
+                   progress: bool) -> dict[str, Any]:
+    """For agents that cannot read every split: no guessing, the MT split's score and the rest named unsupported."""
+    from langgoal_envs.evaluation import evaluate
+
+    mt = {s: evaluate(factory, [env_id], "train", training_seed=s, protocol=protocol, workers=workers,
+                      progress=progress)[env_id]["train"]
+          for s in seeds}
+    return {
+        "path": None,
+        "unsupported": unsupported,
+        "summary": {"train": {"success_rate": {s: sum(r["success"] for r in rows) / len(rows) for s, rows in mt.items()}}},
+    }
 
 
 def submit_run(run_dir: str | Path, progress: bool = False, name: str | None = None,

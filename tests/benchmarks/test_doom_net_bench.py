@@ -21,7 +21,7 @@ from torch import nn
 
 pytest.importorskip("langgoal_baselines")
 
-from langgoal_baselines.dqn import build_learner, config_for, recurrent_dqn_loss  # noqa: E402
+from langgoal_baselines.dqn import Config, build_learner, recurrent_dqn_loss  # noqa: E402
 from langgoal_baselines.networks import DoomNet  # noqa: E402
 
 FRAME = (60, 108)
@@ -43,7 +43,7 @@ def cell_by_cell_unroll(net: DoomNet, images, goal, starts, state=None):
 def learner():
     torch.set_num_threads(1)
     torch.manual_seed(0)
-    net, target, _, optimizer = build_learner(config_for("LangGoal/Doom-Easy-v0", frame="x".join(map(str, FRAME))))
+    net, target, _, optimizer = build_learner(Config.for_env("LangGoal/Doom-Easy-v0", frame="x".join(map(str, FRAME))))
     rng = np.random.default_rng(0)
     steps = 32
     start = np.zeros((steps, 1), bool)
