@@ -725,3 +725,39 @@ def test_one_s_own_run_is_submitted_under_its_own_name_and_a_bad_one_is_refused_
         done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         assert done.returncode == 2 and says in done.stderr and "Traceback" not in done.stderr, done.stderr
         assert not (tmp_path / "r").exists()
+
+
+def test_relabel_and_store_writes_the_played_copy_then_one_copy_per_advice():
+    """ACTRCE's step on one real episode: the played copy under its mission, each advice copy under the advice with
+    the env's rewards for it; ``stored_copies="advice"`` leaves the played copy out."""
+    from langgoal_envs.relabel import AdviceBudget
+
+    from langgoal_baselines.dqn import EpisodeRecorder, Teachers, obs_layout, relabel_and_store
+
+    envs = gym.make_vec(SINGLE, num_envs=1, vectorization_mode="vector_entry_point")
+    layout = obs_layout(envs.single_observation_space)
+    recorder, rng = EpisodeRecorder(1, tuple(layout)), np.random.default_rng(0)
+    obs, _ = envs.reset(seed=5)
+    recorder.start(0, obs)
+    ended, autoreset = [], np.zeros(1, dtype=bool)
+    while not ended:
+        actions = rng.integers(0, int(envs.single_action_space.n), 1)
+        obs, reward, term, trunc, info = envs.step(actions)
+        ended = recorder.record(actions, obs, reward, term, trunc, info, autoreset)
+    arrays, episode = recorder.episode(0)
+    teachers = Teachers(advice_teachers(Config(algo="actrce")), envs.unwrapped.language, np.random.default_rng(1),
+                        AdviceBudget(1.0, 10))
+    advice = teachers.advice(episode, frame=0)
+    assert len(advice) == 2  # knowledgeable + discouraging, one piece each
+    table = InstructionTable(kgw_language("single"))
+    for copies, first in (("all", 1), ("advice", 0)):
+        buffer = ReplayBuffer(1_000, layout)
+        assert relabel_and_store(buffer, table, arrays, episode, advice, copies) == 2
+        stored = unpacked(buffer.state_dict())
+        starts = list(np.flatnonzero(stored["start"][: len(buffer)]))
+        assert len(starts) == first + 2
+        missions = [table.strings[stored["mission"][s]] for s in starts]
+        assert missions == [episode.mission] * first + [goal.mission for goal in advice]
+        for s, goal in zip(starts[first:], advice):
+            assert np.array_equal(stored["reward"][s: s + len(goal)], goal.rewards)
+    envs.close()

@@ -420,8 +420,9 @@ def add_flags(parser: argparse.ArgumentParser, cls: type[TrainConfig]) -> None:
         default = _default_of(f)
         kind = str if default is None else type(default)
         flag = f.metadata.get("flag") or "--" + f.name.replace("_", "-")
-        parser.add_argument(flag, dest=f.name, metavar=flag[2:].upper().replace("-", "_"), type=kind,
-                            default=argparse.SUPPRESS, choices=f.metadata.get("choices"),
+        choices = f.metadata.get("choices")
+        metavar = None if choices else flag[2:].upper().replace("-", "_")  # --frames FRAMES, not TOTAL_FRAMES
+        parser.add_argument(flag, dest=f.name, metavar=metavar, type=kind, default=argparse.SUPPRESS, choices=choices,
                             help=flag_help(cls, f).replace("%", "%%"))  # argparse formats help with %
 
 

@@ -341,6 +341,22 @@ class Learner:
                 "advice_rng": advice_rng.bit_generator.state, "torch_rng": torch.get_rng_state()}
 
 
+#: What a light checkpoint carries of :meth:`Learner.state` besides the weights: the small RNG states.
+LIGHT_KEYS = ("rng", "advice_rng", "torch_rng")
+
+
+def progress_row(run: Run, c: dict[str, Any], eps: float, recent: deque, losses: deque, qs: deque, buffer: int) -> dict[str, Any]:
+    """Write one ``progress.csv`` row (and TensorBoard scalars) of the run's counters and recent statistics; returns it."""
+    row = {
+        "fps": round(run.fps(), 1), "episodes": c["episodes"],
+        "train_success": round(float(np.mean(recent)) if recent else 0.0, 4), "epsilon": round(eps, 4),
+        "loss": round(float(np.mean(losses)), 6) if losses else "", "q": round(float(np.mean(qs)), 4) if qs else "",
+        "advice": c["advice"], "buffer": buffer, "updates": c["updates"],
+    }
+    run.log_progress(row, ("fps", "train_success", "epsilon", "loss", "q"))
+    return row
+
+
 PROGRESS_COLUMNS = ["frame", "wall", "fps", "episodes", "train_success", "epsilon", "loss", "q", "advice", "buffer", "updates"]
 
 
@@ -437,18 +453,3 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
     return run.finish(lambda path, m: save_agent(path, net, table, {**m, "name": f"{cfg.label}-dqn-{cfg.encoder}"}),
                       {"advice_episodes": c["advice"]})
 
-
-#: What a light checkpoint carries of :meth:`Learner.state` besides the weights: the small RNG states.
-LIGHT_KEYS = ("rng", "advice_rng", "torch_rng")
-
-
-def progress_row(run: Run, c: dict[str, Any], eps: float, recent: deque, losses: deque, qs: deque, buffer: int) -> dict[str, Any]:
-    """Write one ``progress.csv`` row (and TensorBoard scalars) of the run's counters and recent statistics; returns it."""
-    row = {
-        "fps": round(run.fps(), 1), "episodes": c["episodes"],
-        "train_success": round(float(np.mean(recent)) if recent else 0.0, 4), "epsilon": round(eps, 4),
-        "loss": round(float(np.mean(losses)), 6) if losses else "", "q": round(float(np.mean(qs)), 4) if qs else "",
-        "advice": c["advice"], "buffer": buffer, "updates": c["updates"],
-    }
-    run.log_progress(row, ("fps", "train_success", "epsilon", "loss", "q"))
-    return row
