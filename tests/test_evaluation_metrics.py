@@ -76,6 +76,34 @@ def test_iqm_and_bootstrap():
         metrics.iqm_interval(np.zeros((0, 2)))
 
 
+def _rliable_interval(scores: np.ndarray) -> tuple[float, float]:
+    """The interval as rliable computes it (2,000 calls through scipy and arch): the reference."""
+    import warnings
+
+    from rliable import library as rly
+    from rliable import metrics as rm
+
+    np.random.seed(metrics.BOOTSTRAP_SEED)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        _, ci = rly.get_interval_estimates({"a": scores}, lambda x: np.array([rm.aggregate_iqm(x)]),
+                                           reps=metrics.BOOTSTRAP_REPS, confidence_interval_size=metrics.CONFIDENCE,
+                                           random_state=np.random.RandomState(metrics.BOOTSTRAP_SEED))
+    return float(ci["a"][0, 0]), float(ci["a"][1, 0])
+
+
+@pytest.mark.parametrize("shape", [(2, 1), (3, 1), (2, 3), (5, 4), (7, 3), (10, 1), (16, 2)])
+def test_bootstrap_is_rliables_to_the_bit(shape):
+    """The one-pass bootstrap gives rliable's interval exactly (the stored aggregates were computed by rliable).
+
+    Success rates come in steps of 1/episodes, so ties (which a partition orders) are tested too.
+    """
+    rng = np.random.default_rng(sum(shape))
+    for scores in (rng.random(shape), np.round(rng.random(shape) * 8) / 8):
+        _, lo, hi = metrics.iqm_interval(scores.copy())
+        assert (lo, hi) == _rliable_interval(scores)
+
+
 def test_aggregate_runs():
     runs = [metrics.summarize([True, False], [3, 5], 10), metrics.summarize([True, True], [2, 2], 10)]
     agg = metrics.aggregate_runs(runs)

@@ -23,7 +23,6 @@ recompute them). With a single run the interval is that run's value twice
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Sequence
 from statistics import NormalDist
 
@@ -112,26 +111,34 @@ _INTERVALS: dict[tuple, tuple[float, float]] = {}
 
 
 def _bootstrap(x: np.ndarray, reps: int, seed: int) -> tuple[float, float]:
-    from rliable import library as rly
-    from rliable import metrics
+    """rliable's 95% percentile stratified-bootstrap interval of the IQM of ``x``, computed in one pass.
 
-    # rliable 1.2's StratifiedBootstrap draws its resampling indices from the global
-    # numpy RNG (its random_state only reaches arch), so seed that and put it back.
+    The same numbers as ``rliable.library.get_interval_estimates`` with ``StratifiedBootstrap``
+    (checked against it in the tests): the same resampling indices from the global RNG seeded with
+    ``seed`` (its ``np.random.choice(runs, (runs, tasks))`` per replication is ``randint(0, runs,
+    ...)``, and one call for every replication draws the same stream as 2,000 calls), the same IQM
+    per replication (scipy's ``trim_mean``: partition, drop ``int(0.25 n)`` from each
+    end, mean), the same percentiles (arch's ``conf_int``). Only the IQMs of the replications
+    are taken together (one partition and one mean over a ``(reps, n)`` array) instead of 2,000
+    calls through scipy and arch, which cost about a second per interval: the validator and the
+    page recompute every interval of every submission.
+    """
+    runs, tasks = x.shape
+    # rliable 1.2's StratifiedBootstrap draws its indices from the global numpy RNG: seed that, then put it back.
     saved = np.random.get_state()
     try:
         np.random.seed(seed)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", FutureWarning)  # arch's RandomState deprecation notice
-            _, intervals = rly.get_interval_estimates(
-                {"agent": x},
-                lambda s: np.array([metrics.aggregate_iqm(s)]),
-                reps=reps,
-                confidence_interval_size=CONFIDENCE,
-                random_state=np.random.RandomState(seed),
-            )
+        rows = np.random.randint(0, runs, size=(reps, runs, tasks))
     finally:
         np.random.set_state(saved)
-    low, high = intervals["agent"][:, 0]
+    samples = x[rows, np.arange(tasks)[None, None, :]].reshape(reps, runs * tasks)  # strata = tasks (columns)
+    n = runs * tasks
+    low_cut = int(0.25 * n)
+    high_cut = n - low_cut
+    parted = np.partition(samples, (low_cut, high_cut - 1), axis=1)
+    iqms = np.mean(parted[:, low_cut:high_cut], axis=1)
+    alpha = (1.0 - CONFIDENCE) / 2
+    low, high = np.percentile(iqms, [100 * alpha, 100 * (1.0 - alpha)])
     return float(low), float(high)
 
 
