@@ -62,7 +62,7 @@ REFERENCE_AGENTS: dict[str, dict[str, Any]] = {
     },
     "oracle": {
         "agent": "oracle",
-        "description": "Planner with the env's rules: shortest plan that satisfies the mission (KGW), the ceiling.",
+        "description": "Planner with the env's rules: shortest plan that satisfies the mission, the ceiling.",
         "authors": ["LangGoal maintainers"],
         "training_frames": 0,
         "advice_budget": None,
