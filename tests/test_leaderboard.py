@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from langgoal_envs.evaluation import Protocol, board, evaluate, records, site, submission, suite
+from langgoal_envs.evaluation import Protocol, board, evaluate, picture_cache, plots, records, site, submission, suite
 from langgoal_envs.evaluation.names import confusable as names_confusable
 from langgoal_envs.evaluation.submission import SubmissionError
 from langgoal_envs.leaderboard_cli import main as board_main
@@ -377,7 +377,7 @@ def test_build_that_fails_midway_leaves_the_previous_page_whole(tmp_path, monkey
 
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig", savefig_until_the_disk_fills)
     with pytest.raises(OSError, match="No space left"):
-        site.build(root, SMALL)
+        site.build(root, SMALL, pictures=picture_cache.PictureCache(None))  # drawn, not copied from a cache
     assert _page_state(root) == before
     assert sorted(p.name for p in root.iterdir()) == ["assets", "index.html", "submission.schema.json", "submissions"]
     monkeypatch.undo()
@@ -842,3 +842,147 @@ def test_suite_agents_do_not_merge_two_claims_for_one_env(page_board):
     agents = {a.name: a for a in suite_agents([*entries, clash], site._env_order(entries), "kgw")}
     assert {"random", "random (KGW-Single-v0)"} <= set(agents)  # apart, under their full names
     assert list(agents["random"].entries) == ["LangGoal/KGW-Single-v0", "LangGoal/KGW-Single-6Lava-v0", "LangGoal/KGW-Compose-v0"]
+
+
+# ------------------------------------------------------------------ the page: learned agents, the paper, pictures
+
+
+def test_learned_agents_are_trained_and_not_privileged(page_board):
+    """Each env's second table holds learned agents only, then the paper's rows, marked as not run here."""
+    entries = {e.name: e for e in site.load_entries(page_board, PAGE)}
+    assert [n for n, e in sorted(entries.items()) if site.learned(e)] == ["agent-x-gru-kgw-compose-v0", "agent-x-gru-kgw-single-v0"]
+    trained_oracle = copy.deepcopy(entries["oracle"])
+    trained_oracle.data["metadata"]["training_frames"] = 10  # trained, but it reads the env: not a learned agent
+    assert not site.learned(trained_oracle)
+    page = (page_board / "index.html").read_text()
+    single = _section(page, "kgw-single-v0")
+    learned = single.split('<table class="board learned" id="learned-kgw-single-v0"', 1)[1].split("</table>", 1)[0]
+    ours, reported = learned.split('<tbody class="group-paper">', 1)
+    assert 'data-entry="agent-x-gru-kgw-single-v0"' in ours and 'data-entry="oracle"' not in ours
+    assert 'data-entry="random"' not in ours
+    assert single.index('id="summary-kgw-single-v0"') < single.index('id="learned-kgw-single-v0"')  # the summary first
+    assert "Reported in the paper, not run here: KGW, 3 lavas, single goals." in reported
+    assert '<tr class="paper" data-paper-agent="ACTRCE (GRU)">' in reported and "section 4.3.1" in reported
+    assert '<span class="point">\u2248\u202f0.8</span>' in reported  # "around 80%": approximate
+    assert "failed to learn at all" in reported and 'class="reported"' in reported
+
+
+def test_paper_numbers_stand_on_envs_without_learned_agents(tmp_path):
+    """Doom-Hard holds only the references here: the table says so, and shows the paper's numbers at their frames."""
+    root = tmp_path / "lb"
+    data = submission.build(dict(META, agent="random (doom)"), {0: evaluate("random", "LangGoal/Doom-Hard-v0",
+                                                                            progress=False, protocol=PAGE)}, protocol=PAGE)
+    submission.write(root / "submissions" / "random-doom.json", data, protocol=PAGE)
+    page = site.build(root, PAGE, pictures=picture_cache.PictureCache(tmp_path / "cache")).read_text()
+    table = page.split('id="learned-doom-hard-v0"', 1)[1].split("</table>", 1)[0]
+    assert "No learned agent has an entry on LangGoal/Doom-Hard-v0 yet." in table
+    row = table.split('data-paper-agent="ACTRCE (GRU)"', 1)[1].split("</tr>", 1)[0]
+    assert ('<span class="point">0.69 &plusmn; 0.04<span class="ci">at 8.0M frames</span></span>'
+            '<span class="point">0.83 &plusmn; 0.02<span class="ci">at 16M frames</span></span>') in row
+    assert "table 3 (vizdoom_results_5obj_single)" in row and ">8.0M, 16M</td>" in row
+    assert "arXiv:1902.04546" in page
+
+
+def test_frames_of_seeds_that_trained_apart_read_as_a_range():
+    """The Doom-Easy ACTRCE-DQN entry: its seeds trained 650,003 and 500,002 frames; the row says 500k-650k."""
+    stem = "actrce-dqn-gru-doom-easy-v0-update-every-16-60x108-frames"
+    raw = (REPO / "leaderboard" / "submissions" / f"{stem}.json").read_bytes()
+    data = json.loads(raw)
+    env_id = "LangGoal/Doom-Easy-v0"
+    assert curves.seed_frames(data, env_id) == {0: 650_003, 1: 500_002}
+    cell = site._frames_cell(site.Entry(stem, data, hashlib.sha256(raw).hexdigest(), ()), env_id)
+    assert ">500k\u2013650k</td>" in cell and "seed 0: 650,003; seed 1: 500,002" in cell and 'data-value="500002"' in cell
+    assert display.frames_span([900_001, 900_400]) == "900k" and display.frames_span([900_001, 1_000_002]) == "900k\u20131.0M"
+    no_curves = dict(data, learning_curves={})
+    assert curves.seed_frames(no_curves, env_id) == {0: 500_002, 1: 500_002}  # without curves, the one number
+    # curves that run past the claimed frames (the fewest of the seeds') show the claim as well: nothing hidden
+    claims_less = dict(data, metadata=dict(data["metadata"], training_frames=5))
+    assert ">5–650k</td>" in site._frames_cell(site.Entry(stem, claims_less, "0" * 64, ()), env_id)
+
+
+def test_the_doom_oracle_is_not_described_as_kgws():
+    assert "KGW" not in board.REFERENCE_AGENTS["oracle"]["description"]
+    for stem in ("oracle-doom", "random-doom"):
+        meta = json.loads((REPO / "leaderboard" / "submissions" / f"{stem}.json").read_text())["metadata"]
+        assert "KGW" not in meta["description"], stem
+
+
+def test_an_entrys_style_is_its_own():
+    """Styles follow names, not ranks: a name keeps its style when others join, and up to 32 names stay apart."""
+    names = [f"entry-{i}" for i in range(12)]
+    first = plots.styles(names)
+    assert len(set(first.values())) == 12 and all(s.linestyle == "-" for s in list(first.values())[:8])
+    grown = plots.styles([*names, "newcomer", "another"])
+    assert {n: grown[n] for n in names} == first
+    assert plots.styles(names) == first  # the same on every build
+    many = plots.styles([f"n{i}" for i in range(32)])
+    assert len(set(many.values())) == 32
+    lone = {n: plots.styles([n])[n].colour for n in names}
+    assert len(set(lone.values())) > 1  # a name's own colour, not the first colour for the first row
+
+
+def _text_px(fig) -> list[float]:
+    """Heights in pixels of every piece of text a figure draws."""
+    from matplotlib.text import Text
+
+    return [t.get_fontsize() * plots.DPI / 72 for t in fig.findobj(Text) if t.get_text().strip() and t.get_visible()]
+
+
+@pytest.mark.parametrize("train, test, entries", [(55, 15, 5), (3, 3, 13), (17, 4, 4)])
+def test_heat_map_text_is_readable_and_fits_the_page(train, test, entries):
+    """Doom's 70 instructions, KGW-Single's 13 entries, KGW-Compose's 21 instructions: text >= 11 px, width <= the page's."""
+    import numpy as np
+
+    columns = {"train": [f"Go to the smallest green object {i}" for i in range(train)],
+               "test": [f"Go to the tall red pillar {i}" for i in range(test)]}
+    names = [f"ACTRCE-DQN (gru, update every 16, 60x108 frames) {i}" for i in range(entries)]
+    rng = np.random.default_rng(0)
+    values = {s: rng.random((entries, len(columns[s.split("-")[0]]))) for s in ("train", "test", "train-syn", "test-syn")}
+    fig = plots.heatmap("LangGoal/Doom-Easy-v0", names, columns, values)
+    try:
+        assert min(_text_px(fig)) >= 11
+        assert fig.get_figwidth() * plots.DPI <= plots.PAGE_PX
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
+    assert "figure.heatmap img { max-width: none; }" in site.STYLE  # shown at full size, never shrunk
+
+
+def test_a_rebuild_draws_only_the_pictures_whose_inputs_changed(tmp_path):
+    root, cache = tmp_path / "lb", picture_cache.PictureCache(tmp_path / "cache")
+    for name, agent in (("random", "random"), ("oracle", "oracle")):
+        data = submission.build(dict(META, agent=name, privileged=agent == "oracle"),
+                                {0: evaluate(agent, [ENV, "LangGoal/KGW-Compose-v0"], progress=False, protocol=PAGE)},
+                                protocol=PAGE)
+        submission.write(root / "submissions" / f"{name}.json", data, protocol=PAGE)
+    site.build(root, PAGE, pictures=cache)
+    pictures = {p.name: p.read_bytes() for p in (root / "assets").glob("*.png")}
+    assert sorted(cache.drawn) == sorted(pictures) and cache.reused == []
+    cache.drawn, cache.reused = [], []
+    site.build(root, PAGE, pictures=cache)  # nothing changed: nothing drawn, the same files
+    assert cache.drawn == [] and sorted(cache.reused) == sorted(pictures)
+    assert {p.name: p.read_bytes() for p in (root / "assets").glob("*.png")} == pictures
+    # an entry on KGW-Single only: its pictures are drawn again, KGW-Compose's are not
+    runs = {s: evaluate("random", ENV, progress=False, protocol=PAGE, training_seed=s) for s in (0, 1)}
+    data = submission.build(dict(META, agent="new (gru)", training_frames=1000, encoder="gru"), runs, protocol=PAGE,
+                            learning_curves={ENV: {s: [(0, 0.0), (1000, 0.5)] for s in runs}})
+    submission.write(root / "submissions" / "new-gru.json", data, protocol=PAGE)
+    cache.drawn, cache.reused = [], []
+    site.build(root, PAGE, pictures=cache)
+    assert sorted(cache.drawn) == ["csr-kgw-single-v0.png", "efficiency-kgw-single-v0.png", "instructions-kgw-single-v0.png",
+                                   "learning-kgw-single-v0.png"]
+    assert "csr-kgw-compose-v0.png" in cache.reused and "favicon.png" in cache.reused
+    # the drawing code is part of the key: another version of it draws again
+    key = cache.key(plots.favicon, ())
+    try:
+        picture_cache.code_version.cache_clear()
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(picture_cache, "code_version", lambda module: "another version")
+            assert cache.key(plots.favicon, ()) != key
+    finally:
+        picture_cache.code_version.cache_clear()
+    assert cache.key(plots.favicon, ()) == key
+    with pytest.raises(TypeError, match="cannot hash a object"):
+        picture_cache.digest(object())
+    assert picture_cache.digest([1, "1"]) != picture_cache.digest(["1", 1]) and picture_cache.digest(1.0) != picture_cache.digest(1)

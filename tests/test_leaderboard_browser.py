@@ -55,7 +55,7 @@ def _serve(root: Path):
 def served(tmp_path, monkeypatch):
     monkeypatch.setenv("LANGGOAL_BOARD_KEY", "test-only key: signs the records these tests write")  # records count signed
     root = tmp_path / "lb"
-    meta = {"authors": ["T"], "training_frames": 5, "advice_budget": 0.1, "encoder": "gru"}
+    meta = {"authors": ["T"], "training_frames": 1000, "advice_budget": 0.1, "encoder": "gru"}  # where its curves end
     for name, agent, seeds in (("random", "random", (0,)), (HOSTILE, "oracle", (0, 1))):
         runs = {s: evaluate(agent, "kgw", progress=False, protocol=SMALL, training_seed=s) for s in seeds}
         claims = (dict(meta, training_frames=0, advice_budget=None, encoder="none") if agent == "random"  # what verify checks

@@ -20,6 +20,10 @@ points (the baselines report MT success, measured during training). Two readings
   reached at once by an agent that never learns, so it would not compare agents. 0.75 is
   what the best KGW baselines reach, 0.5 what a partly successful one does.
   :func:`reach_by_seed` gives it per training seed; ``None`` means not reached.
+* **Frames per seed.** ``training_frames`` is one number, the fewest of the seeds' (as
+  ``langgoal_baselines.submit`` writes it); seeds that trained longer say so only where
+  their curves end. :func:`seed_frames` gives each seed's count: its curve's last point
+  (pre-training included), or ``training_frames`` where that is more or there is no curve.
 """
 
 from __future__ import annotations
@@ -106,3 +110,15 @@ def frames_to_reach(points: Sequence[Sequence[float]], level: float, offset: int
 def reach_by_seed(curves: Shifted, level: float) -> dict[int, int | None]:
     """``{training seed: frames to reach level}`` over an entry's (shifted) curves of one env."""
     return {seed: frames_to_reach(list(zip(x, y)), level) for seed, x, y in curves.runs}
+
+
+def seed_frames(data: Mapping[str, Any], env_id: str) -> dict[int, int]:
+    """``{training seed: frames it trained for}`` on ``env_id``, as its learning curve shows (see the module docstring).
+
+    A curve that declares an impossible pre-training (:func:`pretraining` raises) is read unshifted.
+    """
+    meta = data["metadata"]
+    least = int(meta["training_frames"])
+    drawn = shifted(data, env_id)
+    ends = {seed: x[-1] for seed, x, _ in drawn.runs if x} if drawn else {}
+    return {int(seed): max(least, ends.get(int(seed), least)) for seed in meta["training_seeds"]}

@@ -2,6 +2,8 @@
 
 * :func:`frames`: training frames rounded for reading (``900,001`` -> ``"900k"``,
   ``2,000,003`` -> ``"2.0M"``); the page keeps the exact count in a tooltip.
+* :func:`frames_span`: frames of several training seeds, one number where they round alike,
+  else their range (``"500k-650k"``, with an en dash).
 * :func:`advice`: the advice budget (a fraction of training frames) as a percentage
   (``1.0`` -> ``"100%"``, ``0.01`` -> ``"1%"``, ``None`` -> ``"none"``).
 * :func:`short_name`: an agent name without the items of its trailing parenthesis that
@@ -54,6 +56,19 @@ def frames(n: int) -> str:
         if float(text) < 1000 or unit == "B":  # 999,600 rounds to 1000k: write it as 1.0M
             return f"{text}{unit}"
     raise AssertionError("unreachable")
+
+
+def frames_span(counts: Iterable[int]) -> str:
+    """Frames of several training seeds: ``"900k"`` where all round alike, else ``"fewest-most"`` with an en dash (rounded).
+
+    Raises:
+        ValueError: no counts, or a count :func:`frames` refuses.
+    """
+    shown = sorted(set(counts))
+    if not shown:
+        raise ValueError("frames_span needs at least one count")
+    low, high = frames(shown[0]), frames(shown[-1])
+    return low if low == high else f"{low}\u2013{high}"
 
 
 def advice(budget: float | None) -> str:

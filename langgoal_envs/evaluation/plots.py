@@ -2,15 +2,24 @@
 
 Every picture of an env section draws that env's entries in the summary table's order with
 one :class:`Style` each (:func:`styles`): the Okabe-Ito palette, which stays distinct under
-the common colour-vision deficiencies, and from the ninth line on the same colours again
-with another line style. The page shows each row's style as a key next to its name.
-Legends sit outside the axes, so no curve is hidden under one. Labels are plain text
-(:func:`label`: no mathtext from a submitted ``$``). The functions take plain numbers, not
-submissions: :mod:`.site` reads the submissions.
+the common colour-vision deficiencies, and past eight lines the same colours again with
+another line style. An entry's style is its own, not its rank's: its name picks its colour,
+so it keeps it from build to build while entries come and go. The page shows each row's
+style as a key next to its name. Legends sit outside the axes, so no curve is hidden under
+one. Labels are plain text (:func:`label`: no mathtext from a submitted ``$``).
+
+The heat maps' text is :data:`TEXT_PT` (11.8 px at :data:`DPI`) and the page shows them at
+full size (in a box of their own that scrolls where one is wider than the page); one whose
+instructions would make it wider than :data:`PAGE_PX` turns them into rows instead
+(Doom's 70 instructions), so it fits.
+
+The functions take plain numbers, not submissions: :mod:`.site` reads the submissions, and
+:mod:`.picture_cache` reuses a picture drawn before from the same arguments and this code.
 """
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +33,10 @@ LINE_STYLES: tuple[tuple[str, str], ...] = (("-", ""), ("--", "6 3"), (":", "1.5
 #: The heat maps' colour map: sequential and colour-blind safe (perceptually uniform, readable in grey).
 HEAT_CMAP = "cividis"
 DPI = 100
+#: Text size of the heat maps, in points: 8.5 pt is 11.8 px at DPI 100 (the page's floor for text is 11 px).
+TEXT_PT = 8.5
+#: The widest picture the page's column shows without scaling it down (76rem less its padding, at 16 px per rem).
+PAGE_PX = 1180
 
 
 @dataclass(frozen=True)
@@ -35,12 +48,25 @@ class Style:
     dasharray: str
 
 
-def styles(n: int) -> list[Style]:
-    """``n`` distinct styles: the 8 Okabe-Ito colours, then again with the next line style, and so on."""
-    out = []
-    for i in range(n):
-        ls, dash = LINE_STYLES[(i // len(OKABE_ITO)) % len(LINE_STYLES)]
-        out.append(Style(OKABE_ITO[i % len(OKABE_ITO)], ls, dash))
+def styles(names: Sequence[str]) -> dict[str, Style]:
+    """A distinct style per name, each name's own from build to build.
+
+    A name prefers the palette colour its SHA-256 picks (not its rank, which moves whenever an
+    entry joins). Names are served in the order given, each taking the first free (colour, line
+    style) from its preferred colour on, solid lines first: up to 32 names get distinct styles,
+    and a name keeps its style when names after it join. The page gives an env's entries oldest
+    first, so a new entry never takes an older one's colour.
+    """
+    combos = len(OKABE_ITO) * len(LINE_STYLES)
+    taken: set[tuple[int, int]] = set()
+    out: dict[str, Style] = {}
+    for name in names:
+        prefer = int.from_bytes(hashlib.sha256(name.encode("utf-8")).digest()[:8], "big") % len(OKABE_ITO)
+        slots = [(k // len(OKABE_ITO), (prefer + k) % len(OKABE_ITO)) for k in range(combos)]
+        free = [slot for slot in slots if slot not in taken]
+        dash, colour = free[0] if free else slots[len(out) % combos]  # past 32 names, styles repeat
+        taken.add((dash, colour))
+        out[name] = Style(OKABE_ITO[colour], *LINE_STYLES[dash])
     return out
 
 
@@ -156,40 +182,70 @@ def efficiency_figure(path: Path, env_id: str, rows: Sequence[tuple[Style, str, 
 
 def heatmap_figure(path: Path, env_id: str, names: Sequence[str], columns: Mapping[str, Sequence[str]],
                    values: Mapping[str, np.ndarray]) -> None:
-    """Success per instruction: rows = entries, columns = canonical instructions of ``columns["train"]`` and ``["test"]``.
+    """Success per instruction (:func:`heatmap`), saved to ``path``."""
+    _save(heatmap(env_id, names, columns, values), path)
 
-    ``values[split]`` is ``(entries, columns of its base split)``, NaN where there were no episodes;
-    the top row of panels is ``train`` and ``test``, the bottom row ``train-syn`` and ``test-syn``.
+
+def _text_inches(chars: int) -> float:
+    """About how long a line of ``chars`` characters of :data:`TEXT_PT` text is, in inches."""
+    return chars * TEXT_PT / 72 * 0.58
+
+
+def heatmap(env_id: str, names: Sequence[str], columns: Mapping[str, Sequence[str]], values: Mapping[str, np.ndarray]):
+    """The heat map of success per instruction and entry, as a matplotlib figure (:func:`heatmap_figure` saves it).
+
+    ``columns["train"]`` and ``["test"]`` are the canonical instructions; ``values[split]`` is
+    ``(entries, instructions of its base split)``, NaN where there were no episodes. Four panels:
+    ``train`` and ``test`` (the instructions as written), ``train-syn`` and ``test-syn`` (their
+    synonym phrasings). Instructions run across, one column each, unless that makes the
+    picture wider than :data:`PAGE_PX`: then they run down, one row each, and the entries across.
     """
     plt = _pyplot()
-    widths = [max(len(columns["train"]), 1), max(len(columns["test"]), 1)]
-    annotated = sum(widths) <= 24  # numbers in the cells where they fit (and stay quick to draw)
-    cell_w = 0.42 if annotated else 0.2
-    longest = max(len(c) for cs in columns.values() for c in cs)
-    height = 0.5 + 2 * (0.2 * len(names) + 0.25) + min(0.062 * longest, 3.2)
-    width = 2.4 + cell_w * sum(widths) + 0.9
-    fig, axes = plt.subplots(2, 2, figsize=(width, height), width_ratios=widths, sharex="col", sharey=True,
-                             layout="constrained")
+    counts = [max(len(columns["train"]), 1), max(len(columns["test"]), 1)]
+    annotated = sum(counts) <= 24  # numbers in the cells where they fit (and stay quick to draw)
+    line = 0.17  # a cell along the tick labels: one line of text
+    cell = 0.45 if annotated else line  # room for "100" as well
+    longest_name = _text_inches(max(len(n) for n in names)) + 0.15
+    longest_text = _text_inches(max(len(c) for cs in columns.values() for c in cs)) + 0.15
+    colourbar = 1.0
+    width_across = longest_name + cell * sum(counts) + colourbar + 0.3
+    down = width_across * DPI > PAGE_PX
+    if down:  # rows: train | train-syn above test | test-syn, an instruction each; columns: entries
+        panels = (("train", "train-syn"), ("test", "test-syn"))
+        width = longest_text + 2 * max(cell, 0.26) * len(names) + colourbar + 0.4
+        height = 0.9 + max(line, 0.26 if annotated else line) * sum(counts) + longest_name + 0.4
+        ratios = {"height_ratios": counts}
+    else:  # rows: train | test above train-syn | test-syn, an entry each; columns: instructions
+        panels = (("train", "test"), ("train-syn", "test-syn"))
+        width = width_across
+        height = 0.9 + 2 * 0.26 * len(names) + 0.5 + min(longest_text, 3.6)
+        ratios = {"width_ratios": counts}
+    fig, axes = plt.subplots(2, 2, figsize=(width, height), sharex="col", sharey="row", layout="constrained", **ratios)
     cmap = plt.get_cmap(HEAT_CMAP).with_extremes(bad="#dddddd")
     image = None
-    for r, row in enumerate((("train", "test"), ("train-syn", "test-syn"))):
+    for r, row in enumerate(panels):
         for c, split in enumerate(row):
             ax = axes[r][c]
-            data = values[split]
+            base = ("train", "test")[r if down else c]
+            instructions = [label(t) for t in columns[base]]
+            data = values[split].T if down else values[split]
             image = ax.imshow(data, cmap=cmap, vmin=0, vmax=1, aspect="auto", interpolation="nearest")
             if annotated:
                 for (i, j), v in np.ndenumerate(data):
                     if not np.isnan(v):
-                        ax.text(j, i, f"{v * 100:.0f}", ha="center", va="center", fontsize=6,
+                        ax.text(j, i, f"{v * 100:.0f}", ha="center", va="center", fontsize=TEXT_PT,
                                 color="black" if v > 0.55 else "white")
-            ax.set_title(split, fontsize=8)
-            ax.set_yticks(range(len(names)), [label(n) for n in names], fontsize=7)
-            ax.set_xticks(range(len(columns[('train', 'test')[c]])),
-                          [label(t) for t in columns[("train", "test")[c]]], rotation=90, fontsize=6 if cell_w < 0.3 else 7)
+            ax.set_title(split, fontsize=TEXT_PT + 1)
+            entries = [label(n) for n in names]
+            rows, cols = (instructions, entries) if down else (entries, instructions)
+            ax.set_yticks(range(len(rows)), rows, fontsize=TEXT_PT)
+            ax.set_xticks(range(len(cols)), cols, rotation=90, fontsize=TEXT_PT)
             ax.tick_params(length=2)
-    fig.colorbar(image, ax=axes, shrink=0.6, label="success rate").ax.tick_params(labelsize=7)
-    fig.suptitle(f"{env_id.split('/')[-1]}: success per instruction (%)", fontsize=9)
-    _save(fig, path)
+    bar = fig.colorbar(image, ax=axes, shrink=0.6 if not down else 0.3)
+    bar.set_label("success rate", fontsize=TEXT_PT)
+    bar.ax.tick_params(labelsize=TEXT_PT)
+    fig.suptitle(f"{env_id.split('/')[-1]}: success per instruction (%)", fontsize=TEXT_PT + 1.5)
+    return fig
 
 
 def favicon(path: Path) -> None:

@@ -16,9 +16,15 @@ verification records ``root/verified/*.json``, and writes
   - per env, the **summary table** first: one row per entry, MT / ZSL / MT+syn /
     ZSL+syn success IQM with their 95% intervals, the ZSL gap (MT - ZSL), sample
     efficiency (frames to reach success 0.5 and 0.75 on the learning curve,
-    :mod:`.curves`), training frames (rounded, :mod:`.display`), encoder, advice
-    budget (a percentage of frames); then the pictures (learning curves, sample
-    efficiency, success per instruction as a heat map, :mod:`.breakdown`); then,
+    :mod:`.curves`), training frames (rounded, :mod:`.display`; the range of the
+    seeds' counts where their curves end apart, :func:`.curves.seed_frames`), encoder,
+    advice budget (a percentage of frames); then the **learned agents** (:func:`learned`:
+    trained for more than 0 frames and not privileged, as submitted, so not random play
+    nor the oracle planner) ranked alike, MT and ZSL, and under them what the ACTRCE
+    paper reports for the env (:mod:`.paper`, the numbers in
+    ``langgoal_envs/data/paper_results.json``), each row marked as reported in the paper
+    and not run here, with where in the paper it is; then the pictures (learning curves,
+    sample efficiency, success per instruction as a heat map, :mod:`.breakdown`); then,
     collapsed under ``<details>``, the four per-split tables (CSR area, mean
     length, seeds, date) and the CSR curves. Details stay on the same page rather
     than on per-env pages: one file is what ``build`` checks and swaps in whole,
@@ -27,7 +33,10 @@ verification records ``root/verified/*.json``, and writes
     column heading carries its definition as a tooltip too), the submissions
     (links, and commits linked where the entry names a repository on a known forge);
 
-* ``root/assets/style.css``, ``root/assets/*.png`` (:mod:`.plots`, matplotlib Agg);
+* ``root/assets/style.css``, ``root/assets/*.png`` (:mod:`.plots`, matplotlib Agg), each picture
+  drawn only when its inputs or the drawing code changed since it was last drawn and copied
+  from the picture cache otherwise (:mod:`.picture_cache`, outside the board), so adding an
+  entry redraws the pictures of its envs only;
 * ``root/submission.schema.json`` (the format's JSON Schema),
 
 all rendered into a temporary folder first and moved into place only when
@@ -79,9 +88,10 @@ from typing import Any
 
 import numpy as np
 
-from langgoal_envs.evaluation import breakdown, curves, display, metrics, plots, records, submission
+from langgoal_envs.evaluation import breakdown, curves, display, metrics, paper, plots, records, submission
 from langgoal_envs.evaluation.lock import board_lock
 from langgoal_envs.evaluation.names import slug  # noqa: F401  (entries and env sections are named by it)
+from langgoal_envs.evaluation.picture_cache import PictureCache
 from langgoal_envs.evaluation.protocol import FAMILIES, PROTOCOL, Protocol, env_facts, family
 from langgoal_envs.evaluation.suite_agents import SuiteAgent, suite_agents
 from langgoal_envs.language.base import SPLIT_NAMES
@@ -127,7 +137,9 @@ COLUMNS: dict[str, tuple[str, str]] = {
                                      "ones that did are named below it); 'no curve' when the entry has none. Always "
                                      "in italics: a learning curve is a claim no checkpoint can confirm."),
     "frames": ("Frames", "Training frames (env frames used for training, pre-training included), rounded: "
-                         "900k = about 900,000; the exact count is the tooltip. In italics: as the submission claims "
+                         "900k = about 900,000; a range (500k\u2013650k) where the training seeds trained for different "
+                         "counts (each seed's count read where its learning curve ends; the submission's one number "
+                         "is the fewest); the exact counts are the tooltip. In italics: as the submission claims "
                          "it, not checked against the agent's own training record."),
     "encoder": ("Encoder", "The goal (instruction) encoder: gru, onehot, pretrained (a frozen sentence encoder), none. "
                            "In italics: as the submission claims it, not checked."),
@@ -187,6 +199,14 @@ figure { margin: .6rem 0; }
 figure img { max-width: 100%; height: auto; border: 1px solid #eee; }
 figcaption { font-size: .8rem; color: #444; }
 figure.wide { grid-column: 1 / -1; }
+figure.heatmap { min-width: 0; }  /* in a box of its own that scrolls (.scroll): shown at full size */
+figure.heatmap img { max-width: none; }
+table.board tbody.group-paper tr.group th { background: #eef0f6; color: #333; font-weight: 400; }
+table.board tr.paper td, table.board tr.paper td.agent { color: #444; background: #f7f8fb; }
+.badge.paper { background: #dfe3ee; }
+.quote { font-size: .78rem; font-style: italic; color: #555; max-width: 26rem; }
+.point { display: block; white-space: nowrap; }
+.reported { color: #555; font-size: .8rem; }
 details { margin: .6rem 0; }
 details > summary { cursor: pointer; color: #0b5cad; font-size: .9rem; }
 td.packages { min-width: 8rem; font-size: .78rem; }
@@ -409,10 +429,17 @@ def _shown(entry: Entry, env_id: str) -> str:
     return display.section_name(entry.data["metadata"]["agent"], env_id)
 
 
-def _frames_cell(entry: Entry) -> str:
+def _frames_cell(entry: Entry, env_id: str) -> str:
+    """Training frames: one count, or the range of the seeds' counts where their learning curves differ (:mod:`.curves`)."""
     n = entry.data["metadata"]["training_frames"]
-    css, title = _claimed(entry, "training_frames", f"{n:,} training frames")
-    return f'<td class="frames{css}" data-value="{n}" title="{_e(title)}">{display.frames(n)}</td>'
+    per_seed = curves.seed_frames(entry.data, env_id)
+    title = f"{n:,} training frames"
+    if len({n, *per_seed.values()}) > 1:  # the claim is shown too: a curve that runs past it is not hidden
+        title = (f"training frames by seed: {'; '.join(f'seed {s}: {f:,}' for s, f in sorted(per_seed.items()))} "
+                 f"(training_frames, {n:,}, is the fewest; a seed's own count is where its learning curve ends)")
+    css, title = _claimed(entry, "training_frames", title)
+    return (f'<td class="frames{css}" data-value="{n}" title="{_e(title)}">'
+            f"{_e(display.frames_span([n, *per_seed.values()]))}</td>")
 
 
 def _advice_cell(entry: Entry) -> str:
@@ -441,7 +468,7 @@ def _row(rank: int, entry: Entry, env_id: str, split: str) -> str:
         f'<td class="interval" data-low="{lo!r}" data-high="{hi!r}" title="{_e(ci_title)}">[{_fmt(lo)}, {_fmt(hi)}]</td>'
         f'<td class="csr" data-value="{agg["csr_area_iqm"]!r}">{_fmt(agg["csr_area_iqm"])}</td>'
         f'<td class="length" data-value="{agg["mean_length"]!r}">{_fmt(agg["mean_length"], 2)}</td>'
-        f'<td class="seeds">{len(meta["training_seeds"])}</td>{_frames_cell(entry)}'
+        f'<td class="seeds">{len(meta["training_seeds"])}</td>{_frames_cell(entry, env_id)}'
         f'{_advice_cell(entry)}{_encoder_cell(entry)}<td class="date">{_e(meta["date"])}</td></tr>'
     )
 
@@ -477,23 +504,29 @@ def _reach_cell(entry: Entry, env_id: str, level: float) -> str:
     return f'<td class="reach none{css}" data-level="{level:g}" title="{_e(title)}">not reached{note}</td>'
 
 
+def _split_cell(block: dict[str, Any], split: str) -> str:
+    """A split's success IQM with its 95% interval under it."""
+    lo, hi, title = _interval(block)
+    value = block["aggregate"]["success_iqm"]
+    return (f'<td class="split" data-split="{split}" data-value="{value!r}" data-low="{lo!r}" data-high="{hi!r}" '
+            f'title="{_e(title)}">{_fmt(value)}<span class="ci">{_fmt(lo, 2)}&ndash;{_fmt(hi, 2)}</span></td>')
+
+
+def _gap_cell(splits: dict[str, Any]) -> str:
+    gap = splits["train"]["aggregate"]["success_iqm"] - splits["test"]["aggregate"]["success_iqm"]
+    return f'<td class="gap" data-value="{gap!r}">{gap:+.3f}</td>'
+
+
 def _summary_row(rank: int, entry: Entry, env_id: str, style: plots.Style) -> str:
     meta = entry.data["metadata"]
     splits = entry.data["results"][env_id]["splits"]
-    cells = []
-    for split in SPLIT_NAMES:
-        lo, hi, title = _interval(splits[split])
-        value = splits[split]["aggregate"]["success_iqm"]
-        cells.append(f'<td class="split" data-split="{split}" data-value="{value!r}" data-low="{lo!r}" data-high="{hi!r}" '
-                     f'title="{_e(title)}">{_fmt(value)}<span class="ci">{_fmt(lo, 2)}&ndash;{_fmt(hi, 2)}</span></td>')
-    gap = splits["train"]["aggregate"]["success_iqm"] - splits["test"]["aggregate"]["success_iqm"]
     return (
         f'<tr data-agent="{_e(meta["agent"])}" data-entry="{_e(entry.name)}"><td class="rank">{rank}</td>'
         f'<td class="agent">{_agent_cell(meta, _shown(entry, env_id), style, authors=False)}</td><td class="mark">{_mark(entry)}</td>'
-        + "".join(cells)
-        + f'<td class="gap" data-value="{gap!r}">{gap:+.3f}</td>'
+        + "".join(_split_cell(splits[split], split) for split in SPLIT_NAMES)
+        + _gap_cell(splits)
         + "".join(_reach_cell(entry, env_id, level) for level in curves.LEVELS)
-        + f'{_frames_cell(entry)}{_encoder_cell(entry)}{_advice_cell(entry)}</tr>'
+        + f'{_frames_cell(entry, env_id)}{_encoder_cell(entry)}{_advice_cell(entry)}</tr>'
     )
 
 
@@ -504,6 +537,101 @@ def _summary_table(ranked: Sequence[Entry], env_id: str, style: dict[str, plots.
     columns = 3 + len(SPLIT_NAMES) + 1 + len(curves.LEVELS) + 3
     body = _grouped_body(ranked, columns, lambda rank, e: _summary_row(rank, e, env_id, style[e.name]))
     return (f'<div class="scroll"><table class="board summary" id="summary-{slug(env_id)}" data-env="{_e(env_id)}">'
+            f"<thead><tr>{heads}</tr></thead>{body}</table></div>")
+
+
+def learned(entry: Entry) -> bool:
+    """Whether the page counts ``entry`` as a learned agent: trained (``training_frames`` > 0) and not privileged.
+
+    Both as submitted: an agent that is not trained (random, a hand-written planner such as the
+    oracle) submits 0 frames, and a privileged one reads more than the observation.
+    """
+    meta = entry.data["metadata"]
+    return meta["training_frames"] > 0 and not meta["privileged"]
+
+
+#: The MT and ZSL splits, the ones the paper reports.
+PAPER_SPLITS = ("train", "test")
+
+
+def _learned_legend() -> str:
+    """Under each env's table of learned agents: what is in it, and that the paper's rows were not run here."""
+    source = paper.load()
+    return ("Learned agents: the entries trained for more than 0 frames and not privileged, as submitted (so neither "
+            "random play nor a hand-written planner such as the oracle), ranked as in the summary. Below them, the "
+            "numbers the ACTRCE paper reports for this env, <strong>reported in the paper, not run here</strong>: its "
+            "tables give the mean &plusmn; standard deviation over 2 seeds of a success rate over 100 episodes, its "
+            "text a training success read off its learning curves; ours are IQMs over training seeds on this board's "
+            f'episodes. The paper: <a href="{_e(source.url)}" rel="nofollow noopener noreferrer">arXiv:{_e(source.arxiv)}</a>.')
+
+
+def _decimals(x: float) -> int:
+    """Digits after the point in the shortest form of ``x`` (0.065 -> 3, 0.4 -> 1)."""
+    text = repr(float(x))
+    return len(text.split(".", 1)[1].rstrip("0")) if "." in text and "e" not in text else 0
+
+
+def _paper_point(point: paper.Point) -> str:
+    """A number as the paper writes it, the frames under it where it names them.
+
+    Mean and deviation to the same digits (0.10 and 0.01, 0.4 and 0.2), and "about" where its words
+    say "around".
+    """
+    digits = max(_decimals(point.mean), _decimals(point.sd) if point.sd is not None else 0, 1)
+    value = ("\u2248\u202f" if point.approximate else "") + f"{point.mean:.{digits}f}" + (
+        f" &plusmn; {point.sd:.{digits}f}" if point.sd is not None else "")
+    at = f'<span class="ci">at {display.frames(point.frames)} frames</span>' if point.frames else ""
+    return f'<span class="point">{value}{at}</span>'
+
+
+def _paper_row(row: paper.Reported) -> str:
+    """One agent the paper reports: its numbers and where in the paper they are, marked as not run here."""
+    cells = []
+    for split in PAPER_SPLITS:
+        points = row.splits[split]
+        if points:
+            cells.append(f'<td class="split paper" data-split="{split}" data-value="{points[-1].mean!r}">'
+                         + "".join(_paper_point(p) for p in points) + "</td>")
+        else:
+            cells.append(f'<td class="none" data-split="{split}" title="the paper gives no number for this">&mdash;</td>')
+    frames = sorted({p.frames for pts in row.splits.values() for p in pts if p.frames})
+    frames_text = ", ".join(display.frames(f) for f in frames) if frames else "not given"
+    quote = f'<div class="quote">&ldquo;{_e(row.source["quote"])}&rdquo;</div>' if "quote" in row.source else ""
+    return (f'<tr class="paper" data-paper-agent="{_e(row.agent)}"><td class="rank"></td>'
+            f'<td class="agent"><span>{_e(row.agent)}</span><span class="badge paper">paper</span>'
+            f'<div class="authors">{_e(row.cited())}</div>{quote}</td>'
+            '<td class="mark"><span class="reported" title="reported in the paper, not run here">reported</span></td>'
+            f'{"".join(cells)}<td class="none">&mdash;</td><td class="frames">{frames_text}</td>'
+            f'<td class="encoder">{_e(row.encoder)}</td><td class="advice">{_e(display.advice(row.advice_budget))}</td></tr>')
+
+
+def _learned_table(ranked: Sequence[Entry], env_id: str, style: dict[str, plots.Style]) -> str:
+    """Learned agents only (:func:`learned`), ranked as in the summary, and below them what the paper reports here."""
+    mine = [e for e in ranked if learned(e)]
+    heads = (_th("rank") + _th("agent", "agent") + _th("mark") + "".join(_th(s) for s in PAPER_SPLITS) + _th("gap")
+             + _th("frames") + _th("encoder") + _th("advice"))
+    columns = 3 + len(PAPER_SPLITS) + 1 + 3
+
+    def row(rank: int, entry: Entry) -> str:
+        meta = entry.data["metadata"]
+        splits = entry.data["results"][env_id]["splits"]
+        return (f'<tr data-agent="{_e(meta["agent"])}" data-entry="{_e(entry.name)}"><td class="rank">{rank}</td>'
+                f'<td class="agent">{_agent_cell(meta, _shown(entry, env_id), style[entry.name], authors=False)}</td>'
+                f'<td class="mark">{_mark(entry)}</td>' + "".join(_split_cell(splits[s], s) for s in PAPER_SPLITS)
+                + f"{_gap_cell(splits)}{_frames_cell(entry, env_id)}{_encoder_cell(entry)}{_advice_cell(entry)}</tr>")
+
+    body = (_grouped_body(mine, columns, row) if mine else
+            f'<tbody class="group-none"><tr><td colspan="{columns}" class="none">No learned agent has an entry on '
+            f"{_e(env_id)} yet.</td></tr></tbody>")
+    source = paper.load()
+    report = source.envs.get(env_id)
+    label = (f"Reported in the paper, not run here: {report.setting}. {source.statistic}" if report
+             else "The paper reports no result for this env.")
+    rows = "".join(_paper_row(r) for r in report.results) if report else ""
+    body += (f'<tbody class="group-paper"><tr class="group"><th colspan="{columns}" scope="rowgroup">{_e(label)}</th></tr>'
+             f"{rows}</tbody>")
+    return (f'<div class="scroll"><table class="board learned" id="learned-{slug(env_id)}" data-env="{_e(env_id)}">'
+            f"<caption>Learned agents (trained, not privileged) next to the ACTRCE paper</caption>"
             f"<thead><tr>{heads}</tr></thead>{body}</table></div>")
 
 
@@ -653,12 +781,16 @@ def _columns_section() -> str:
             "env names are dropped (e.g. ACTRCE-DQN (gru, KGW-Single-v0) and ACTRCE-DQN (gru, KGW-Compose-v0)), and "
             "none of them claims an env another does; a verified agent's row holds only verified entries (an "
             "unverified entry of its name stands apart under its full name). An agent ranks by verification, then by the number of envs it covers, then by mean MT success over them."
-            "</dd></dl></section>")
+            "</dd><dt>Learned agents</dt><dd>Each env's second table: only the entries trained for more than 0 "
+            "frames and not privileged, as submitted (random play and the oracle, a planner with the env's rules, are "
+            "not learned), then the ACTRCE paper's own numbers for the env, reported in the paper and not run here "
+            "(where in the paper is under each name: a table or a section, with its words where it gives only "
+            "words).</dd></dl></section>")
 
 
 def _styles(ranked: Sequence[Entry]) -> dict[str, plots.Style]:
-    """One picture style per entry of an env section, in the summary's order."""
-    return {e.name: s for e, s in zip(ranked, plots.styles(len(ranked)))}
+    """One picture style per entry of an env section, its own (:func:`.plots.styles`): served oldest entry first."""
+    return plots.styles([e.name for e in sorted(ranked, key=lambda e: (e.data["metadata"]["date"], e.name))])
 
 
 def _figure(name: str, caption: str, css: str = "") -> str:
@@ -666,7 +798,8 @@ def _figure(name: str, caption: str, css: str = "") -> str:
     return f'<figure{cls}><img src="assets/{_e(name)}" alt="{_e(caption)}"><figcaption>{_e(caption)}</figcaption></figure>'
 
 
-def _learning_figures(ranked: Sequence[Entry], env_id: str, style: dict[str, plots.Style], assets: Path) -> str:
+def _learning_figures(ranked: Sequence[Entry], env_id: str, style: dict[str, plots.Style], assets: Path,
+                      pictures: PictureCache) -> str:
     """Learning curves (pre-trained runs shifted, :mod:`.curves`) and sample efficiency, when any entry has curves."""
     with_curves = [e for e in ranked if e.data.get("learning_curves", {}).get(env_id)]
     if not with_curves:
@@ -684,9 +817,9 @@ def _learning_figures(ranked: Sequence[Entry], env_id: str, style: dict[str, plo
         series.append((style[entry.name], shown, [(s, np.array(x), np.array(y)) for s, x, y in drawn.runs]))
         rows.append((style[entry.name], shown, {lv: curves.reach_by_seed(drawn, lv) for lv in curves.LEVELS}))
     slugged = slug(env_id)
-    plots.learning_figure(assets / f"learning-{slugged}.png", env_id, series, curves.LEVELS, offsets)
+    pictures.draw(assets / f"learning-{slugged}.png", plots.learning_figure, env_id, series, curves.LEVELS, offsets)
     x_max = max(int(max(x.max() for _, x, _ in runs)) for _, _, runs in series)
-    plots.efficiency_figure(assets / f"efficiency-{slugged}.png", env_id, rows, max(x_max, 1))
+    pictures.draw(assets / f"efficiency-{slugged}.png", plots.efficiency_figure, env_id, rows, max(x_max, 1))
     levels = " and ".join(f"{lv:g}" for lv in curves.LEVELS)
     learning = (f"{env_id}: MT success during training, as each submission reports it (one line per training seed); "
                 f"dotted: success {levels}." + (" " + "; ".join(notes) + "." if notes else ""))
@@ -695,7 +828,7 @@ def _learning_figures(ranked: Sequence[Entry], env_id: str, style: dict[str, plo
     return _figure(f"learning-{slugged}.png", learning) + _figure(f"efficiency-{slugged}.png", efficiency)
 
 
-def _heatmap(ranked: Sequence[Entry], env_id: str, protocol: Protocol, assets: Path) -> str:
+def _heatmap(ranked: Sequence[Entry], env_id: str, protocol: Protocol, assets: Path, pictures: PictureCache) -> str:
     """Success per instruction (:mod:`.breakdown`) as a heat map, or a note saying why there is none."""
     canonical = breakdown.canonical_forms(env_id)
     facts = env_facts(env_id)
@@ -717,13 +850,14 @@ def _heatmap(ranked: Sequence[Entry], env_id: str, protocol: Protocol, assets: P
                     grid[i, j] = s / n
         values[split] = grid
     name = f"instructions-{slug(env_id)}.png"
-    plots.heatmap_figure(assets / name, env_id, [_shown(e, env_id) for e in ranked], columns, values)
-    return _figure(name, f"{env_id}: success per instruction and entry, in per cent (top: the train and test "
-                         "instructions as written; bottom: their synonym phrasings, grouped by the instruction they "
-                         "rephrase; grey: no episodes).", "wide")
+    pictures.draw(assets / name, plots.heatmap_figure, env_id, [_shown(e, env_id) for e in ranked], columns, values)
+    return _figure(name, f"{env_id}: success per instruction and entry, in per cent (train and test: the instructions "
+                         "as written; train-syn and test-syn: their synonym phrasings, grouped by the instruction they "
+                         "rephrase; grey: no episodes).", "wide heatmap scroll")
 
 
-def _csr_figure(ranked: Sequence[Entry], env_id: str, style: dict[str, plots.Style], assets: Path) -> str:
+def _csr_figure(ranked: Sequence[Entry], env_id: str, style: dict[str, plots.Style], assets: Path,
+                pictures: PictureCache) -> str:
     steps = ranked[0].data["results"][env_id]["max_steps"]
     series = []
     for entry in ranked:
@@ -732,12 +866,12 @@ def _csr_figure(ranked: Sequence[Entry], env_id: str, style: dict[str, plots.Sty
                                     for run in res["splits"][split]["runs"]], axis=0) for split in SPLIT_NAMES}
         series.append((style[entry.name], _shown(entry, env_id), by_split))
     name = f"csr-{slug(env_id)}.png"
-    plots.csr_figure(assets / name, env_id, series, steps)
+    pictures.draw(assets / name, plots.csr_figure, env_id, series, steps)
     return _figure(name, f"{env_id}: cumulative success rate CSR(x), the fraction of episodes that succeeded within x "
                          "steps (appendix F), per split.")
 
 
-def _env_section(entries: Sequence[Entry], env_id: str, protocol: Protocol, assets: Path) -> str:
+def _env_section(entries: Sequence[Entry], env_id: str, protocol: Protocol, assets: Path, pictures: PictureCache) -> str:
     ranked = _ranked(entries, env_id, "train")
     style = _styles(ranked)
     steps = ranked[0].data["results"][env_id]["max_steps"]
@@ -745,13 +879,14 @@ def _env_section(entries: Sequence[Entry], env_id: str, protocol: Protocol, asse
     legend = ("Success: IQM over training seeds, 95% interval below it. ZSL gap = MT &minus; ZSL. Frames to "
               f"{levels}: training frames until the learning curve first reaches that success, mean over seeds. "
               'Advice: share of training frames with teacher advice. <a href="#columns">Every column explained</a>.')
-    figures = _learning_figures(ranked, env_id, style, assets) + _heatmap(ranked, env_id, protocol, assets)
-    details = "".join(_table(entries, env_id, s) for s in SPLIT_NAMES) + _csr_figure(ranked, env_id, style, assets)
+    figures = _learning_figures(ranked, env_id, style, assets, pictures) + _heatmap(ranked, env_id, protocol, assets, pictures)
+    details = "".join(_table(entries, env_id, s) for s in SPLIT_NAMES) + _csr_figure(ranked, env_id, style, assets, pictures)
     return (
         f'<section id="{slug(env_id)}" class="env" data-env="{_e(env_id)}"><h2>{_e(env_id)}</h2>'
         f"<p>{protocol.n_episodes(env_id):,} episodes per split, step limit T = {steps}. Ranked by MT success "
         "(verified entries first).</p>"
         f'{_summary_table(ranked, env_id, style)}<p class="legend">{legend}</p>'
+        f'{_learned_table(ranked, env_id, style)}<p class="legend">{_learned_legend()}</p>'
         f'<div class="figures">{figures}</div>'
         f'<details class="splits"><summary>Per-split tables (CSR area, mean length, seeds, date) and CSR curves</summary>'
         f"{details}</details></section>"
@@ -774,7 +909,7 @@ def _suite_section(entries: Sequence[Entry], fam: str, fam_envs: Sequence[str]) 
 
 
 def build(root: str | Path = "leaderboard", protocol: Protocol = PROTOCOL, *,
-          verified_here: Mapping[str, Any] | None = None) -> Path:
+          verified_here: Mapping[str, Any] | None = None, pictures: PictureCache | None = None) -> Path:
     """Write the static site under ``root``; returns the path of ``index.html``.
 
     Records count when their signature checks under the key of ``LANGGOAL_BOARD_KEY`` /
@@ -783,16 +918,19 @@ def build(root: str | Path = "leaderboard", protocol: Protocol = PROTOCOL, *,
     The page is built whole in a temporary folder inside ``root`` and only then moved
     into place (file by file, each an atomic rename; the index last, stale pictures removed
     after it), so a build that fails, on a bad submission or a full disk, leaves the
-    previous page as it was.
+    previous page as it was. Pictures go through ``pictures`` (default: the user's cache,
+    :meth:`.picture_cache.PictureCache.default`): one drawn before from the same inputs is copied.
     """
+    pictures = pictures if pictures is not None else PictureCache.default()
     root = Path(root)
     key = records.load_key(root)
     with board_lock(root):  # no submit stores a file halfway through the reading
         entries = load_entries(root, protocol, key=key, verified_here=verified_here)
         with tempfile.TemporaryDirectory(prefix=".build-", dir=root) as tmp:
             staged = Path(tmp)
-            _render(entries, staged, protocol, key)
+            _render(entries, staged, protocol, key, pictures)
             _swap_in(staged, root)
+    pictures.prune()
     return root / "index.html"
 
 
@@ -817,16 +955,18 @@ def _swap_in(staged: Path, root: Path) -> None:
             old.unlink()  # pictures of envs no longer on the board
 
 
-def _render(entries: Sequence[Entry], out: Path, protocol: Protocol, key: records.Key | None = None) -> None:
-    """Write the whole page (index, assets, schema) into the empty folder ``out``."""
+def _render(entries: Sequence[Entry], out: Path, protocol: Protocol, key: records.Key | None = None,
+            pictures: PictureCache | None = None) -> None:
+    """Write the whole page (index, assets, schema) into the empty folder ``out``, pictures through ``pictures``."""
+    pictures = pictures if pictures is not None else PictureCache(None)
     assets = out / "assets"
     assets.mkdir()
     (assets / "style.css").write_text(STYLE, encoding="utf-8")
-    plots.favicon(assets / "favicon.png")
+    pictures.draw(assets / "favicon.png", plots.favicon)
     (out / "submission.schema.json").write_text(json.dumps(submission.SCHEMA, indent=2) + "\n", encoding="utf-8")
 
     envs = _env_order(entries)
-    sections = [_env_section(entries, env_id, protocol, assets) for env_id in envs]
+    sections = [_env_section(entries, env_id, protocol, assets, pictures) for env_id in envs]
     suites, nav = [], []
     for fam in FAMILIES:
         fam_envs = [e for e in envs if family(e) == fam]
@@ -855,7 +995,8 @@ def _render(entries: Sequence[Entry], out: Path, protocol: Protocol, key: record
         "ones (the validator checks that a file adds up, not that an agent produced it). Only outcomes are verified: "
         "frames, encoder and advice in <em>italics</em> are as submitted, unchecked. <em>privileged</em> = the "
         "agent takes the env (<code>bind</code>) or reads more than the observation (the reference oracle plans with "
-        f"the env's rules). {len(entries)} submission(s).</p>"
+        "the env's rules). Each env's table of learned agents sets the ACTRCE paper's reported numbers beside them "
+        f"({_e(paper.load().citation())}): reported in the paper, not run here. {len(entries)} submission(s).</p>"
         f"<nav>{''.join(nav)}</nav></header>{body}"
         '<footer>Built by <code>langgoal leaderboard build</code> from <code>leaderboard/submissions/</code>; '
         "format: <code>submission.schema.json</code>.</footer></body></html>\n"
