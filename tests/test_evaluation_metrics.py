@@ -93,15 +93,18 @@ def _rliable_interval(scores: np.ndarray) -> tuple[float, float]:
 
 
 @pytest.mark.parametrize("shape", [(2, 1), (3, 1), (2, 3), (5, 4), (7, 3), (10, 1), (16, 2)])
-def test_bootstrap_is_rliables_to_the_bit(shape):
-    """The one-pass bootstrap gives rliable's interval exactly (the stored aggregates were computed by rliable).
+def test_iqm_and_bootstrap_are_rliables_to_the_bit(shape):
+    """The IQM and the one-pass bootstrap give rliable's numbers exactly (the stored aggregates were computed by rliable).
 
     Success rates come in steps of 1/episodes, so ties (which a partition orders) are tested too.
     """
+    from rliable import metrics as rm
+
     rng = np.random.default_rng(sum(shape))
     for scores in (rng.random(shape), np.round(rng.random(shape) * 8) / 8):
-        _, lo, hi = metrics.iqm_interval(scores.copy())
+        point, lo, hi = metrics.iqm_interval(scores.copy())
         assert (lo, hi) == _rliable_interval(scores)
+        assert point == float(rm.aggregate_iqm(scores))
 
 
 def test_aggregate_runs():

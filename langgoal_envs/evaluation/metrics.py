@@ -12,11 +12,13 @@ Per split, from the per-episode outcomes of one agent:
   how long successes took, and is 1 only if every episode succeeded in one
   step). Closed form: ``mean_i success_i * (T - length_i + 1) / T``.
 
-Across training seeds (runs), following Agarwal et al. 2021 via ``rliable``:
+Across training seeds (runs), following Agarwal et al. 2021 as ``rliable`` computes it:
 the interquartile mean (IQM, 25% trimmed mean) with a 95% percentile
 stratified-bootstrap interval (strata = tasks, here envs; 2,000 replications,
 the global numpy RNG seeded with 0 for the call, so the numbers are reproducible and the validator can
-recompute them). With a single run the interval is that run's value twice
+recompute them). Both are computed here with rliable's own draws and arithmetic, to the bit
+(the tests compare them with rliable's), in one pass over the replications instead of 2,000
+calls through scipy and arch. With a single run the interval is that run's value twice
 (no bootstrap is possible); the page then shows the Wilson interval instead.
 """
 
@@ -82,11 +84,23 @@ def summarize(successes: Sequence[bool], lengths: Sequence[int], max_steps: int)
     }
 
 
-def iqm(scores: np.ndarray) -> float:
-    """Interquartile mean of all entries of a ``(runs, tasks)`` score matrix."""
-    from rliable import metrics
+def _iqms(rows: np.ndarray) -> np.ndarray:
+    """The IQM of each row of a ``(k, n)`` array, computed as rliable's ``aggregate_iqm`` does.
 
-    return float(metrics.aggregate_iqm(np.asarray(scores, dtype=np.float64)))
+    That is scipy's ``trim_mean(x, 0.25)``: partition, drop ``int(0.25 n)`` values from each end,
+    mean the rest; row by row, the same partition and the same sums, so the same bits (tested
+    against rliable). Done here, neither rliable nor scipy.stats (3 s to import) is loaded to
+    validate a submission.
+    """
+    n = rows.shape[1]
+    cut = int(0.25 * n)
+    parted = np.partition(rows, (cut, n - cut - 1), axis=1)
+    return np.mean(parted[:, cut:n - cut], axis=1)
+
+
+def iqm(scores: np.ndarray) -> float:
+    """Interquartile mean of all entries of a ``(runs, tasks)`` score matrix (rliable's ``aggregate_iqm``)."""
+    return float(_iqms(np.asarray(scores, dtype=np.float64).reshape(1, -1))[0])
 
 
 def iqm_interval(scores: np.ndarray, reps: int = BOOTSTRAP_REPS, seed: int = BOOTSTRAP_SEED) -> tuple[float, float, float]:
@@ -117,8 +131,7 @@ def _bootstrap(x: np.ndarray, reps: int, seed: int) -> tuple[float, float]:
     (checked against it in the tests): the same resampling indices from the global RNG seeded with
     ``seed`` (its ``np.random.choice(runs, (runs, tasks))`` per replication is ``randint(0, runs,
     ...)``, and one call for every replication draws the same stream as 2,000 calls), the same IQM
-    per replication (scipy's ``trim_mean``: partition, drop ``int(0.25 n)`` from each
-    end, mean), the same percentiles (arch's ``conf_int``). Only the IQMs of the replications
+    per replication (:func:`_iqms`), the same percentiles (arch's ``conf_int``). Only the IQMs of the replications
     are taken together (one partition and one mean over a ``(reps, n)`` array) instead of 2,000
     calls through scipy and arch, which cost about a second per interval: the validator and the
     page recompute every interval of every submission.
@@ -132,11 +145,7 @@ def _bootstrap(x: np.ndarray, reps: int, seed: int) -> tuple[float, float]:
     finally:
         np.random.set_state(saved)
     samples = x[rows, np.arange(tasks)[None, None, :]].reshape(reps, runs * tasks)  # strata = tasks (columns)
-    n = runs * tasks
-    low_cut = int(0.25 * n)
-    high_cut = n - low_cut
-    parted = np.partition(samples, (low_cut, high_cut - 1), axis=1)
-    iqms = np.mean(parted[:, low_cut:high_cut], axis=1)
+    iqms = _iqms(samples)
     alpha = (1.0 - CONFIDENCE) / 2
     low, high = np.percentile(iqms, [100 * alpha, 100 * (1.0 - alpha)])
     return float(low), float(high)
