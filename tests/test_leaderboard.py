@@ -983,6 +983,11 @@ def test_a_rebuild_draws_only_the_pictures_whose_inputs_changed(tmp_path):
     finally:
         picture_cache.code_version.cache_clear()
     assert cache.key(plots.favicon, ()) == key
+    with pytest.MonkeyPatch.context() as mp:  # where the cache lives: the user's, or none when the variable is empty
+        mp.setenv(picture_cache.CACHE_ENV, str(tmp_path / "elsewhere"))
+        assert picture_cache.default_folder() == tmp_path / "elsewhere" / "pictures"
+        mp.setenv(picture_cache.CACHE_ENV, "")
+        assert picture_cache.default_folder() is None and picture_cache.PictureCache.default().folder is None
     with pytest.raises(TypeError, match="cannot hash a object"):
         picture_cache.digest(object())
     assert picture_cache.digest([1, "1"]) != picture_cache.digest(["1", 1]) and picture_cache.digest(1.0) != picture_cache.digest(1)
