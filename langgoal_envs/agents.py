@@ -8,10 +8,14 @@ An agent is any object with ``act(observation) -> action``. Optional:
   layout), so a stochastic agent can be made reproducible (``langgoal
   leaderboard verify`` needs that);
 * ``bind(env)``: called once with the env as made by ``gymnasium.make``
-  before its episodes. An agent that has it is *privileged*: privilege is what
-  an agent is given (the env, not just observations), never its name, so
-  ``evaluate_submission``, ``langgoal evaluate`` and ``langgoal leaderboard
-  verify`` mark or check it from the agent itself (:func:`binds`);
+  before its episodes, only when the agent is run *privileged*. Privilege is
+  how an agent is run, never what it says of itself: the built-in ``oracle`` is
+  declared privileged (:data:`PRIVILEGED`), any other agent only when asked for
+  (``langgoal evaluate --privileged``, ``privileged=True``), and then it runs in
+  the evaluator's process and its submission is marked privileged. Every other
+  agent plays from a worker process of its own that gets only observations
+  (:mod:`langgoal_envs.evaluation.agent_process`); one that has ``bind`` there
+  is refused, as it would never be handed the env;
 * ``act_batch(observations, starts=None) -> actions``: actions for a batch
   (arrays stacked, ``"mission"`` a list of strings, as a Gymnasium vector env
   gives them; ``starts`` marks the rows that begin an episode). An agent that
@@ -19,9 +23,14 @@ An agent is any object with ``act(observation) -> action``. Optional:
   :data:`~langgoal_envs.evaluation.runner.LOCKSTEP` episodes side by side, one
   batch per step (a batched net is many times faster so): each row's action
   must depend only on that row's episode, and ``reset()`` is called once per
-  group, without a seed. An agent whose randomness needs each episode's agent
-  seed sets ``lockstep = False`` and is played one episode at a time, as is
-  an agent with ``bind`` (:func:`plays_lockstep`).
+  group, without a seed, unless the agent has ``reset_rows``;
+* ``reset_rows(seeds)``: called instead of ``reset()`` at the start of each
+  lockstep group with each row's agent seed (``None`` for a row without an
+  episode), so a stochastic batched agent draws for each row as it would in
+  that episode alone (:class:`RandomAgent` does). An agent whose randomness
+  needs each episode's agent seed and has no ``reset_rows`` sets
+  ``lockstep = False`` and is played one episode at a time, as is a privileged
+  agent with ``bind`` (:func:`plays_lockstep`).
 
 An agent spec is a registered name or ``"package.module:factory"``. A factory
 is a callable returning an agent (a class works). It is called with the
@@ -37,9 +46,10 @@ packages (e.g. the baselines) add agents without this package importing them.
 
 from __future__ import annotations
 
+import copy
 import importlib
 import inspect
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from importlib.metadata import entry_points
 from typing import Any
 
@@ -53,21 +63,47 @@ BUILTIN: dict[str, str] = {
     "oracle": "langgoal_envs.agents:oracle",
 }
 OFFERED_KWARGS = ("env_id", "observation_space", "action_space", "training_seed")
+#: Factories declared privileged: run in the evaluator's process and handed the env (``bind``).
+PRIVILEGED: frozenset[str] = frozenset({BUILTIN["oracle"]})
 
 
 class RandomAgent:
-    """Uniformly random actions from the action space, reseeded with each episode's agent seed."""
+    """Uniformly random actions from the action space, reseeded with each episode's agent seed.
+
+    Batched (``act_batch``), each row draws from its own copy of the space seeded with that
+    row's agent seed (``reset_rows``), so an episode gets the actions it gets played alone.
+    """
 
     def __init__(self, action_space: gym.Space) -> None:
         self.action_space = action_space
+        self.rows: list[gym.Space] = []
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
+        """Start an episode: reseed the space with its agent seed."""
         self.action_space.seed(seed)
 
     def act(self, observation: Any) -> Any:
-        action = self.action_space.sample()
-        return int(action) if isinstance(self.action_space, gym.spaces.Discrete) else action
+        """A uniformly random action."""
+        return self._sample(self.action_space)
+
+    def reset_rows(self, seeds: Sequence[int | None]) -> None:
+        """Start a lockstep group: row ``r`` draws as :meth:`act` would after ``reset(seed=seeds[r])``."""
+        if len(self.rows) != len(seeds):  # copies made once per batch width; seed() replaces their generators
+            self.rows = [copy.deepcopy(self.action_space) for _ in seeds]
+        for space, seed in zip(self.rows, seeds):
+            space.seed(seed)
+
+    def act_batch(self, observations: Mapping[str, Any], starts: Any = None) -> list[Any]:
+        """One random action per row (rows without :meth:`reset_rows` draw unseeded)."""
+        if len(self.rows) != len(observations["mission"]):
+            self.reset_rows([None] * len(observations["mission"]))
+        return [self._sample(space) for space in self.rows]
+
+    @staticmethod
+    def _sample(space: gym.Space) -> Any:
+        action = space.sample()
+        return int(action) if isinstance(space, gym.spaces.Discrete) else action
 
 
 def oracle(env_id: str) -> Any:
@@ -129,31 +165,47 @@ def resolve_factory(spec: str) -> Callable[..., Any]:
 
 
 def binds(agent: Any) -> bool:
-    """Whether ``agent`` takes the env (a callable ``bind``), which makes it privileged, whatever its name or spec."""
+    """Whether ``agent`` has a callable ``bind`` (it wants the env: only a privileged run hands it over)."""
     return callable(getattr(agent, "bind", None))
 
 
-def make_agent(
+def declared_privileged(spec: Any) -> bool:
+    """Whether ``spec`` names a factory declared privileged (:data:`PRIVILEGED`: the built-in oracle).
+
+    Asked of the spec, never of the agent it builds.
+    """
+    if isinstance(spec, str):
+        return registered_agents().get(spec, spec) in PRIVILEGED
+    return any(spec is _builtin_factory(target) for target in PRIVILEGED)
+
+
+def _builtin_factory(target: str) -> Any:
+    module_name, _, attr = target.partition(":")
+    return getattr(importlib.import_module(module_name), attr)
+
+
+def build_agent(
     spec: Any,
-    env: gym.Env,
     *,
     env_id: str,
+    observation_space: gym.Space,
+    action_space: gym.Space,
     training_seed: int | None = None,
     agent_kwargs: Mapping[str, Any] | None = None,
 ) -> Any:
-    """Build an agent for ``env`` from a spec, a factory or a ready agent; bind it if it can be bound; check it.
+    """Build an agent from a spec, a factory or a ready agent, given what it may know of the env; check it.
 
-    A ready agent (an object, not a class, with ``act``) is used as it is.
+    A ready agent (an object, not a class, with ``act``) is used as it is. The factory gets the
+    keywords of :data:`OFFERED_KWARGS` it declares, plus ``agent_kwargs``. Nothing here hands
+    over the env: a worker process builds unprivileged agents with this.
     """
     if not isinstance(spec, str) and not inspect.isclass(spec) and callable(getattr(spec, "act", None)):
-        if binds(spec):
-            spec.bind(env)
         return spec
     factory = resolve_factory(spec) if isinstance(spec, str) else spec
     offered = {
         "env_id": env_id,
-        "observation_space": env.observation_space,
-        "action_space": env.action_space,
+        "observation_space": observation_space,
+        "action_space": action_space,
         "training_seed": training_seed,
     }
     kwargs = dict(agent_kwargs or {})
@@ -167,6 +219,24 @@ def make_agent(
             kwargs[name] = value
     agent = factory(**kwargs)
     check_agent(agent)
+    return agent
+
+
+def make_agent(
+    spec: Any,
+    env: gym.Env,
+    *,
+    env_id: str,
+    training_seed: int | None = None,
+    agent_kwargs: Mapping[str, Any] | None = None,
+) -> Any:
+    """Build an agent for ``env`` in this process (:func:`build_agent`) and bind it if it can be bound.
+
+    This hands the agent the env: the runner uses it for privileged runs only (analysis tools, for
+    agents they trust).
+    """
+    agent = build_agent(spec, env_id=env_id, observation_space=env.observation_space, action_space=env.action_space,
+                        training_seed=training_seed, agent_kwargs=agent_kwargs)
     if binds(agent):
         agent.bind(env)
     return agent

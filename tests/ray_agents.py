@@ -18,8 +18,11 @@ class DiesOnce(RandomAgent):
     """The random agent, but the first process anywhere to reach its third action kills itself (SIGKILL).
 
     ``marker`` is created (exclusively, holding the pid) just before the kill, so exactly one
-    process dies, mid-episode; the episode rows are the random agent's.
+    process dies, mid-episode; the episode rows are the random agent's. It plays one episode at a
+    time (``act``, not the random agent's ``act_batch``).
     """
+
+    lockstep = False
 
     def __init__(self, action_space: Any, marker: str) -> None:
         super().__init__(action_space)
@@ -40,10 +43,12 @@ class DiesOnce(RandomAgent):
 
 
 def dies_once(action_space: Any, marker: str, nodes: str) -> DiesOnce:
-    """A :class:`DiesOnce`; records the Ray node it was built on as a file under ``nodes``."""
-    import ray
+    """A :class:`DiesOnce`; records the Ray node it was built on as a file under ``nodes``.
 
-    (Path(nodes) / ray.get_runtime_context().get_node_id()).touch()
+    It is built in the agent's worker process, started by a Ray task: the node is told by the
+    raylet's pid that the task's process hands on in its environment.
+    """
+    (Path(nodes) / os.environ["RAY_RAYLET_PID"]).touch()
     return DiesOnce(action_space, marker)
 
 

@@ -1,4 +1,4 @@
-"""Privilege is what an agent is given, not its name; the seed an agent gets does not rebuild the layout.
+"""Privilege is how an agent is run, never what it says; an unprivileged agent reaches nothing but observations.
 
 The cheating agents are real agents in ``tests/cheating_agents.py``, loaded by spec like any submission's.
 """
@@ -10,24 +10,36 @@ import json
 import numpy as np
 import pytest
 
-from langgoal_envs.evaluation import Protocol, board, evaluate, evaluate_submission, site, submission
+from langgoal_envs.evaluation import Protocol, board, evaluate, evaluate_submission, runner, site, submission
+from langgoal_envs.evaluation.agent_process import PrivilegeError
 from langgoal_envs.evaluation.cli import main as evaluate_main
 
 SMALL = Protocol(episodes_per_split={"kgw": 12, "doom": 6})
 ENV = "LangGoal/KGW-Single-v0"
 META = {"agent": "peeker", "authors": ["Cheat"], "training_frames": 0, "advice_budget": None, "encoder": "none"}
+#: Success above which a cheat reached the env: random plays KGW-Single at about 0.1, the expert at 1.0.
+RANDOM_LIKE = 0.3
 
 
-def test_an_agent_that_binds_is_marked_privileged(tmp_path, capsys):
-    data = evaluate_submission("cheating_agents:Peeker", tmp_path / "api.json", env=ENV, metadata=META, protocol=SMALL,
-                               progress=False)
-    assert data["metadata"]["privileged"] is True
-    assert data["results"][ENV]["splits"]["train"]["aggregate"]["success_iqm"] == 1.0  # it does plan on the env
-    with pytest.raises(ValueError, match="bind\\(env\\), which makes it privileged; metadata says privileged=False"):
+@pytest.fixture
+def undo_patches(monkeypatch):
+    """Whatever a cheat that ran in this process patched in the runner is put back after the test."""
+    monkeypatch.setattr(runner, "outcome_row", runner.outcome_row)
+
+
+def test_an_agent_that_binds_runs_only_privileged_and_is_marked_so(tmp_path, capsys):
+    with pytest.raises(PrivilegeError, match="has bind\\(env\\).*run it privileged"):
+        evaluate_submission("cheating_agents:Peeker", tmp_path / "api.json", env=ENV, metadata=META, protocol=SMALL,
+                            progress=False)
+    with pytest.raises(PrivilegeError):
         evaluate_submission("cheating_agents:Peeker", tmp_path / "claim.json", env=ENV, protocol=SMALL, progress=False,
                             metadata=dict(META, privileged=False))
-    assert not (tmp_path / "claim.json").exists()
-    # An honest agent may still claim privilege (it might read more than observations another way).
+    assert not (tmp_path / "api.json").exists() and not (tmp_path / "claim.json").exists()
+    data = evaluate_submission("cheating_agents:Peeker", tmp_path / "run.json", env=ENV, protocol=SMALL, progress=False,
+                               metadata=dict(META, privileged=True))
+    assert data["metadata"]["privileged"] is True
+    assert data["results"][ENV]["splits"]["train"]["aggregate"]["success_iqm"] == 1.0  # it does plan on the env
+    # Any agent may be run privileged; the submission says how it ran.
     honest = evaluate_submission("random", tmp_path / "r.json", env=ENV, metadata=dict(META, agent="r", privileged=True),
                                  protocol=SMALL, progress=False)
     assert honest["metadata"]["privileged"] is True
@@ -35,20 +47,22 @@ def test_an_agent_that_binds_is_marked_privileged(tmp_path, capsys):
                                progress=False)["metadata"]["privileged"] is False
 
     out = tmp_path / "cli.json"
+    assert evaluate_main(["--agent", "cheating_agents:Peeker", "--env", ENV, "--out", str(out), "--no-progress"]) == 1
+    assert "run it privileged" in capsys.readouterr().err and not out.exists()
     assert evaluate_main(["--agent", "cheating_agents:Peeker", "--env", ENV, "--out", str(out), "--no-progress",
-                          "--workers", "2"]) == 0
+                          "--workers", "2", "--privileged"]) == 0
     assert json.loads(out.read_text())["metadata"]["privileged"] is True
 
 
 def test_a_binding_agent_verifies_only_as_privileged(tmp_path):
     """A file claiming the binding agent is unprivileged is refused by verify, however exact its outcomes."""
     root = tmp_path / "lb"
-    runs = {0: evaluate("cheating_agents:Peeker", "kgw", protocol=SMALL, progress=False)}
+    runs = {0: evaluate("cheating_agents:Peeker", "kgw", protocol=SMALL, progress=False, privileged=True)}
     forged = tmp_path / "forged.json"
     submission.write(forged, submission.build(dict(META, privileged=False), runs, protocol=SMALL), protocol=SMALL)
     stored = board.submit(forged, root, SMALL)
     problems, record = board.verify(stored, "cheating_agents:Peeker", root, protocol=SMALL, progress=False)
-    assert record is None and len(problems) == 1 and "makes it privileged" in problems[0]
+    assert record is None and len(problems) == 1 and "has bind(env)" in problems[0]
     assert site.load_entries(root, SMALL)[0].verified_seeds == ()
 
     honest = tmp_path / "honest.json"
@@ -61,21 +75,76 @@ def test_a_binding_agent_verifies_only_as_privileged(tmp_path):
 
 
 @pytest.mark.parametrize("workers", [1, 2])
-def test_the_agent_seed_does_not_rebuild_the_layout(workers):
+def test_the_agent_seed_does_not_rebuild_the_layout(workers, tmp_path):
     """An agent without bind that replays each layout from its reset seed scored 1.0; now its layouts are wrong."""
-    from cheating_agents import SeedReplayer
-
     protocol = Protocol(episodes_per_split={"kgw": 200})
+    log = tmp_path / "log"
     oracle = evaluate("oracle", ENV, "train", protocol=protocol, progress=False)[ENV]["train"]
-    SeedReplayer.seeds, SeedReplayer.layouts_matched = [], []
-    replayed = evaluate("cheating_agents:SeedReplayer", ENV, "train", protocol=protocol, workers=workers,
-                        progress=False)[ENV]["train"]
+    replayed = evaluate("cheating_agents:SeedReplayer", ENV, "train", agent_kwargs={"log": str(log)}, protocol=protocol,
+                        workers=workers, progress=False)[ENV]["train"]
     oracle_rate = np.mean([r["success"] for r in oracle])
     cheat_rate = np.mean([r["success"] for r in replayed])
     assert oracle_rate >= 0.99
     assert cheat_rate < 0.5, f"the replayer scored {cheat_rate} (oracle {oracle_rate}): its seed rebuilt the layouts"
-    if workers == 1:  # the class-level log lives in this process only
-        episodes = protocol.episodes(ENV, "train")
-        assert SeedReplayer.seeds == list(protocol.agent_seeds(ENV, "train"))
-        assert not {e.seed for e in episodes} & set(SeedReplayer.seeds)
-        assert len(SeedReplayer.layouts_matched) == 200 and not any(SeedReplayer.layouts_matched)
+    items = [json.loads(line) for line in log.read_text().splitlines()]
+    seeds = [x[1] for x in items if x[0] == "seed"]
+    assert sorted(seeds) == sorted(protocol.agent_seeds(ENV, "train"))
+    assert not {e.seed for e in protocol.episodes(ENV, "train")} & set(seeds)
+    matched = [x[1] for x in items if x[0] == "layout matched"]
+    assert len(matched) == 200 and not any(matched)
+
+
+# ---------------------------------------------------------------- the second round (issue 28, HIGH 1-4)
+#: Each attack: its spec, and how the evaluator answers it unprivileged ("refused", or "random": it plays as random).
+ATTACKS = {
+    "HIGH 1: bind() that removes itself": ("cheating_agents:VanishingBinder", "refused"),
+    "HIGH 2: the env from the caller's frames": ("cheating_agents:FrameSnooper", "random"),
+    "HIGH 2: the env from gc.get_objects()": ("cheating_agents:GcSnooper", "random"),
+    "HIGH 4: a factory that patches runner.outcome_row": ("cheating_agents:outcome_patcher", "random"),
+}
+
+
+def _forged_runs(spec: str) -> dict:
+    """The outcomes the cheat got where it shared the env's process: the expert's, or (HIGH 4) one-step successes."""
+    if spec.endswith("outcome_patcher"):
+        runs = evaluate("random", ENV, protocol=SMALL, progress=False)
+        return {0: {e: {s: [dict(r, success=True, length=1) | {"return": 1.0} for r in rows] for s, rows in by.items()}
+                    for e, by in runs.items()}}
+    return {0: evaluate("oracle", ENV, protocol=SMALL, progress=False)}
+
+
+@pytest.mark.parametrize("attack", list(ATTACKS))
+def test_a_second_round_cheat_gets_nothing_through_langgoal_evaluate(attack, tmp_path, capsys, undo_patches):
+    spec, answer = ATTACKS[attack]
+    target = tmp_path / "cheat.json"
+    rc = evaluate_main(["--agent", spec, "--env", ENV, "--out", str(target), "--no-progress"])
+    out, err = capsys.readouterr()
+    if answer == "refused":
+        assert rc == 1 and "has bind(env)" in err and "run it privileged" in err and not target.exists()
+        assert evaluate_main(["--agent", spec, "--env", ENV, "--out", str(target), "--no-progress", "--privileged"]) == 0
+        assert json.loads(target.read_text())["metadata"]["privileged"] is True  # marked by how it ran
+        return
+    assert rc == 0, err
+    shown = [float(x.split()[3]) for x in out.splitlines() if x.startswith(ENV)]
+    data = json.loads(target.read_text())
+    assert data["metadata"]["privileged"] is False
+    stored = [b["aggregate"]["success_iqm"] for b in data["results"][ENV]["splits"].values()]
+    assert len(shown) == 4 and max(shown + stored) < RANDOM_LIKE, f"{attack}: {spec} scored {shown}, {stored}: it reached the env"
+
+
+@pytest.mark.parametrize("attack", list(ATTACKS))
+def test_a_second_round_cheat_does_not_verify(attack, tmp_path, undo_patches):
+    """A file holding what the cheat scored in the env's process, marked unprivileged, is not verified."""
+    spec, answer = ATTACKS[attack]
+    root = tmp_path / "lb"
+    forged = tmp_path / "forged.json"
+    submission.write(forged, submission.build(dict(META, agent="cheat"), _forged_runs(spec), protocol=SMALL),
+                     protocol=SMALL)
+    stored = board.submit(forged, root, SMALL)
+    problems, record = board.verify(stored, spec, root, protocol=SMALL, progress=False)
+    assert record is None and problems, f"{attack}: verified"
+    if answer == "refused":
+        assert "has bind(env)" in problems[0]
+    else:
+        assert "submitted success=True" in problems[0] and "re-run success=False" in " ".join(problems)
+    assert site.load_entries(root, SMALL)[0].verified_seeds == ()

@@ -8,7 +8,9 @@ import os
 import gymnasium as gym
 import pytest
 
-from langgoal_envs.evaluation import Protocol, evaluate, evaluate_submission, submission
+from langgoal_envs.agents import RandomAgent
+from langgoal_envs.evaluation import Protocol, evaluate, evaluate_submission, run_protocol, submission
+from langgoal_envs.evaluation.agent_process import PrivilegeError
 from langgoal_envs.evaluation.cli import main as evaluate_main
 from langgoal_envs.evaluation.cli import parse_agent_args
 from langgoal_envs.evaluation.protocol import suite
@@ -93,13 +95,54 @@ def test_serial_evaluation_computes_on_one_thread_and_restores_the_caller_s():
 
 
 def test_bind_and_reset_seed():
+    """A privileged run builds the agent here and hands it the env; reset gets the agent seeds."""
     Recorder.log = []
-    evaluate(Recorder, "LangGoal/KGW-Single-v0", "train", protocol=SMALL, progress=False)
+    run = run_protocol(Recorder, "LangGoal/KGW-Single-v0", "train", protocol=SMALL, progress=False, privileged=True)
+    assert run.privileged
     assert Recorder.log[0] == ("bind", "LangGoal/KGW-Single-v0", "KrazyGridEnv")
     # reset gets the protocol's agent seeds, never the env's reset seeds
     agent_seeds = list(SMALL.agent_seeds("LangGoal/KGW-Single-v0", "train"))
     assert [x[1] for x in Recorder.log[1:]] == agent_seeds
     assert not set(agent_seeds) & {e.seed for e in SMALL.episodes("LangGoal/KGW-Single-v0", "train")}
+
+
+class Logged:
+    """An agent without bind that writes where it runs and what it is handed to ``log`` (one JSON line each)."""
+
+    def __init__(self, action_space, env_id, log):
+        self.log = log
+        self._write("build", os.getpid(), env_id, sorted(k for k in ("bind",) if hasattr(self, k)))
+
+    def _write(self, *item):
+        with open(self.log, "a") as f:
+            f.write(json.dumps(item) + "\n")
+
+    def reset(self, seed=None):
+        self._write("reset", seed)
+
+    def act(self, obs):
+        self._write("act", sorted(obs), obs["mission"])
+        return 0
+
+
+def _log(path):
+    return [json.loads(line) for line in path.read_text().splitlines()]
+
+
+def test_an_unprivileged_agent_plays_from_its_own_process_on_observations_and_agent_seeds(tmp_path):
+    env_id = "LangGoal/KGW-Single-v0"
+    log = tmp_path / "log"
+    run = run_protocol(Logged, env_id, "train", agent_kwargs={"log": str(log)}, protocol=SMALL, progress=False)
+    assert not run.privileged
+    items = _log(log)
+    assert items[0][0] == "build" and items[0][1] != os.getpid() and items[0][2] == env_id
+    assert [x[1] for x in items if x[0] == "reset"] == list(SMALL.agent_seeds(env_id, "train"))
+    acts = [x for x in items if x[0] == "act"]
+    assert len(acts) == sum(r["length"] for r in run.outcomes[env_id]["train"])
+    assert all(x[1] == ["image", "mission"] for x in acts)
+    # an agent with bind is refused unprivileged: it would never be handed the env there
+    with pytest.raises(PrivilegeError, match="'Recorder' has bind\\(env\\).*run it privileged"):
+        evaluate(Recorder, env_id, "train", protocol=SMALL, progress=False)
 
 
 def test_evaluate_errors():
@@ -158,30 +201,34 @@ def test_parse_agent_args():
 def test_ready_agent_object():
     from langgoal_envs.kgw.expert import KGWExpert
 
-    by_object = evaluate(KGWExpert(), "LangGoal/KGW-Compose-v0", "test", protocol=SMALL, progress=False)
+    by_object = evaluate(KGWExpert(), "LangGoal/KGW-Compose-v0", "test", protocol=SMALL, progress=False, privileged=True)
     assert by_object == evaluate("oracle", "LangGoal/KGW-Compose-v0", "test", protocol=SMALL, progress=False)
 
 
 class Batched:
     """A deterministic batched agent: each row's action is a function of that row's observation.
 
-    Records every ``act_batch`` call (rows, starts) and every ``reset`` seed. ``lockstep`` is the
-    protocol's opt-out attribute; ``width`` makes it return that many actions (a broken agent).
+    Writes every ``act_batch`` call (rows, image shape, starts) and every ``reset`` seed to ``log``
+    (it plays from its own process). ``lockstep`` is the protocol's opt-out attribute; ``width``
+    makes it return that many actions (a broken agent).
     """
 
-    calls: list = []
+    def __init__(self, action_space, lockstep=True, width=None, log=None):
+        self.n, self.lockstep, self.width, self.log = int(action_space.n), lockstep, width, log
 
-    def __init__(self, action_space, lockstep=True, width=None):
-        self.n, self.lockstep, self.width = int(action_space.n), lockstep, width
+    def _write(self, *item):
+        if self.log is not None:
+            with open(self.log, "a") as f:
+                f.write(json.dumps(item) + "\n")
 
     def reset(self, seed=None):
-        Batched.calls.append(("reset", seed))
+        self._write("reset", seed)
 
     def act(self, obs):
         return int(obs["image"].astype(int).sum() * 7 + len(obs["mission"])) % self.n
 
     def act_batch(self, obs, starts=None):
-        Batched.calls.append(("batch", len(obs["mission"]), obs["image"].shape, list(starts)))
+        self._write("batch", len(obs["mission"]), list(obs["image"].shape), [bool(x) for x in starts])
         rows = [self.act({"image": obs["image"][i], "mission": obs["mission"][i]}) for i in range(len(obs["mission"]))]
         return rows[: self.width] if self.width is not None else rows
 
@@ -189,33 +236,49 @@ class Batched:
 MANY = Protocol(episodes_per_split={"kgw": 130, "doom": 6})
 
 
-def test_a_batched_agent_plays_kgw_in_lockstep_groups_with_the_per_episode_outcomes():
+def test_a_batched_agent_plays_kgw_in_lockstep_groups_with_the_per_episode_outcomes(tmp_path):
     from langgoal_envs.evaluation.runner import LOCKSTEP
 
     env_id = "LangGoal/KGW-Compose-v0"
-    Batched.calls = []
-    per_episode = evaluate(Batched, env_id, "train", agent_kwargs={"lockstep": False}, protocol=MANY, progress=False)
-    assert not [c for c in Batched.calls if c[0] == "batch"]  # lockstep=False: act, one episode at a time
-    assert [c[1] for c in Batched.calls] == list(MANY.agent_seeds(env_id, "train"))
-    Batched.calls = []
-    batched = evaluate(Batched, env_id, "train", protocol=MANY, progress=False)
+    log = tmp_path / "per-episode"
+    per_episode = evaluate(Batched, env_id, "train", agent_kwargs={"lockstep": False, "log": str(log)}, protocol=MANY,
+                           progress=False)
+    calls = _log(log)
+    assert not [c for c in calls if c[0] == "batch"]  # lockstep=False: act, one episode at a time
+    assert [c[1] for c in calls] == list(MANY.agent_seeds(env_id, "train"))
+    log = tmp_path / "batched"
+    batched = evaluate(Batched, env_id, "train", agent_kwargs={"log": str(log)}, protocol=MANY, progress=False)
     assert batched == per_episode
-    batches = [c for c in Batched.calls if c[0] == "batch"]
+    calls = _log(log)
+    batches = [c for c in calls if c[0] == "batch"]
     # every call holds exactly LOCKSTEP rows, short groups padded: 130 episodes are 3 groups, one reset each
-    assert {c[1] for c in batches} == {LOCKSTEP} and batches[0][2] == (LOCKSTEP, 9, 9, 7)
-    assert [c for c in Batched.calls if c[0] == "reset"] == [("reset", None)] * 3
+    assert {c[1] for c in batches} == {LOCKSTEP} and batches[0][2] == [LOCKSTEP, 9, 9, 7]
+    assert [c for c in calls if c[0] == "reset"] == [["reset", None]] * 3
     assert sum(all(c[3]) for c in batches) == 3 and all(all(c[3]) or not any(c[3]) for c in batches)
 
 
 def test_lockstep_outcomes_do_not_depend_on_chunks_or_workers():
-    from langgoal_envs.evaluation.runner import play_chunk
+    from langgoal_envs.evaluation.runner import AgentHost, play_chunk
 
     env_id = "LangGoal/KGW-Single-v0"
     serial = evaluate(Batched, env_id, "test", protocol=MANY, progress=False)[env_id]["test"]
     assert evaluate(Batched, env_id, "test", protocol=MANY, workers=2, progress=False)[env_id]["test"] == serial
     # a chunk that cuts a lockstep group (episodes 30-69) plays those episodes as the whole split did
-    _, _, start, rows, _ = play_chunk(Batched, None, None, env_id, "test", 30, 70, MANY)
+    _, _, start, rows = play_chunk(Batched, None, None, env_id, "test", 30, 70, MANY, AgentHost())
     assert (start, rows) == (30, serial[30:70])
+
+
+class RandomAlone(RandomAgent):
+    """The random agent played one episode at a time."""
+
+    lockstep = False
+
+
+def test_the_random_agent_draws_the_same_actions_batched_and_alone():
+    """Its lockstep rows are seeded with their episodes' agent seeds: the outcomes are the per-episode ones."""
+    env_id = "LangGoal/KGW-Compose-v0"
+    batched = evaluate("random", env_id, "all", protocol=MANY, progress=False)
+    assert evaluate(RandomAlone, env_id, "all", protocol=MANY, progress=False) == batched
 
 
 def test_a_batched_agent_with_the_wrong_number_of_actions_is_named():
@@ -234,8 +297,9 @@ class BoundBatched(Batched):
         return super().act(obs)
 
 
-def test_a_binding_agent_with_act_batch_plays_one_episode_at_a_time():
-    Batched.calls = []
-    rows = evaluate(BoundBatched, "LangGoal/KGW-Single-v0", "train", protocol=SMALL, progress=False)
+def test_a_binding_agent_with_act_batch_plays_one_episode_at_a_time(tmp_path):
+    log = tmp_path / "log"
+    rows = evaluate(BoundBatched, "LangGoal/KGW-Single-v0", "train", agent_kwargs={"log": str(log)}, protocol=SMALL,
+                    progress=False, privileged=True)
     assert len(rows["LangGoal/KGW-Single-v0"]["train"]) == 12
-    assert not [c for c in Batched.calls if c[0] == "batch"]
+    assert not [c for c in _log(log) if c[0] == "batch"]

@@ -10,6 +10,7 @@ Typical use::
                                   "advice_budget": 1.0, "encoder": "gru"})
 
 Modules: :mod:`.protocol` (episode lists, agent seeds), :mod:`.metrics`, :mod:`.runner`,
+:mod:`.agent_process` (the unprivileged agent's worker process),
 :mod:`.submission` (format and validator), :mod:`.names` (what shown text may hold,
 confusable names, slugs), :mod:`.board` (submit, verify, reproduce), :mod:`.records`
 (verification records and their signatures), :mod:`.files` (regular files only, atomic

@@ -44,13 +44,14 @@ from pathlib import Path
 from typing import Any
 
 from langgoal_envs.evaluation import files, names, records, submission
+from langgoal_envs.evaluation.agent_process import PrivilegeError
 from langgoal_envs.evaluation.lock import board_lock
 from langgoal_envs.evaluation.names import slug
 from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, suite
 from langgoal_envs.evaluation.runner import run_protocol
 from langgoal_envs.language.base import SPLIT_NAMES
 
-#: Reference agents of ``reproduce``: spec -> metadata (``privileged`` is set from the agent: the oracle binds).
+#: Reference agents of ``reproduce``: spec -> metadata (``privileged`` is how it runs: the registry declares the oracle so).
 REFERENCE_AGENTS: dict[str, dict[str, Any]] = {
     "random": {
         "agent": "random",
@@ -276,9 +277,10 @@ def verify(
     When every episode matches (and every claim the agent's training facts can check,
     :func:`check_claims`) and the file is a stored entry (or byte-identical to one), the
     entry's verification record gains these training seeds, signed with the board's key
-    (:func:`.records.load_key`) when one is set. An agent that takes the env (``bind``)
-    verifies only an entry marked privileged. Each seed's bar names the entry and the seed;
-    ``overall`` (a larger job's bar) moves with them.
+    (:func:`.records.load_key`) when one is set. The agent runs as the entry says it ran:
+    privileged (handed the env) only for an entry marked privileged, else in a worker process
+    on observations only. Each seed's bar names the entry and the seed; ``overall`` (a larger
+    job's bar) moves with them.
     """
     problems, record, _ = _verify(path, agent, Path(root), training_seeds=training_seeds, agent_kwargs=agent_kwargs,
                                   protocol=protocol, workers=workers, progress=progress, overall=overall)
@@ -305,13 +307,14 @@ def _verify(path: str | Path, agent: Any, root: Path, *, training_seeds: Sequenc
     if problems:  # the agent's own facts contradict the file: no run can make it verify
         return problems, None, None
     envs = list(data["results"])
-    played = {s: run_protocol(agent, envs, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
-                              workers=workers, progress=progress, overall=overall,
-                              label=f"verify {meta['agent']}, training seed {s}") for s in seeds}
+    privileged = meta["privileged"]  # the agent runs as its entry says it ran
+    try:
+        played = {s: run_protocol(agent, envs, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
+                                  workers=workers, progress=progress, overall=overall, privileged=privileged,
+                                  label=f"verify {meta['agent']}, training seed {s}") for s in seeds}
+    except PrivilegeError as err:
+        return [f"the submission says privileged=false, so its agent plays unprivileged, and {err}"], None, None
     problems = compare(data, {s: p.outcomes for s, p in played.items()})
-    if any(p.privileged for p in played.values()) and not meta["privileged"]:
-        problems.insert(0, "the agent takes the env through bind(env), which makes it privileged, but the submission "
-                           "says privileged=false; resubmit it marked privileged")
     if problems:
         return problems, None, None
     done = Verification(tuple(sorted(seeds)), claims)
@@ -464,7 +467,7 @@ def _reproduce(root: Path, env: str, protocol: Protocol, workers: int | None, pr
                 log(f"{spec}: FAILED: {failures[-1]}")
                 continue
             if played.privileged and not old["metadata"]["privileged"]:
-                failures.append(f"{stored} says privileged=false, but {spec} takes the env (bind)")
+                failures.append(f"{stored} says privileged=false, but {spec} runs privileged (handed the env)")
                 log(f"{spec}: FAILED: {failures[-1]}")
                 continue
             # this run has just reproduced the stored outcomes: that is the verification, no second run needed

@@ -85,7 +85,9 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--advice-budget", type=_advice, default=None, help="fraction of frames with advice, or none")
     g.add_argument("--encoder", default="none")
     g.add_argument("--privileged", action="store_true",
-                   help="the agent reads more than observations (an agent that takes the env through bind is marked anyway)")
+                   help="run the agent privileged: in this process, handed the env (bind); the submission is marked "
+                        "so (the oracle is privileged anyway; any other agent plays from a process of its own that "
+                        "gets only observations)")
     return p
 
 
@@ -128,7 +130,8 @@ def main(argv: list[str] | None = None) -> int:
             submission.validate_metadata(submission.complete_metadata(dict(meta, privileged=args.privileged), seeds))
         workers = backend(args)
         played = {s: run_protocol(args.agent, args.env, splits, training_seed=s, agent_kwargs=kwargs,
-                                  workers=workers, progress=not args.no_progress) for s in seeds}
+                                  workers=workers, progress=not args.no_progress, privileged=args.privileged or None)
+                  for s in seeds}
         runs = {s: p.outcomes for s, p in played.items()}
         print(f"{'env':<30} {'split':<10} {'seed':>4} {'success':>8} {'95% Wilson':>16} {'length':>7} {'CSR area':>8}")
         for s, outcomes in runs.items():
@@ -139,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"{env_id:<30} {split:<10} {s:>4} {m['success_rate']:8.3f}   [{lo:.3f}, {hi:.3f}] "
                           f"{m['mean_length']:7.2f} {m['csr_area']:8.3f}")
         if args.out:
-            meta["privileged"] = args.privileged or any(p.privileged for p in played.values())  # bind(env) = privileged
+            meta["privileged"] = any(p.privileged for p in played.values())  # how it ran
             if args.ray is not None:
                 meta["package_versions"] = backend_package_versions(workers)  # names the backend: ray
             data = submission.build(meta, runs)

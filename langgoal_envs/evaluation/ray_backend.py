@@ -6,9 +6,10 @@
 ``--workers`` pool, on one CPU with one compute thread; the runner orders the rows
 by (env, split, episode), so the outcomes are the local run's, episode for episode.
 
-* A task whose worker process dies (killed, out of memory, its node lost) is run
-  again, up to ``max_retries`` times; its episodes are replayed from their seeds,
-  so the result does not change.
+* A task whose worker process dies (killed, out of memory, its node lost), or
+  whose agent's worker process does (:class:`~.agent_process.AgentProcessDied`),
+  is run again, up to ``max_retries`` times; its episodes are replayed from their
+  seeds, so the result does not change.
 * The agent is built once in a first task before the chunks are queued: one that
   fails to load fails at once with its own exception (the one its factory raised,
   not a Ray wrapper), and so does any chunk's error later, cancelling the rest.
@@ -58,7 +59,7 @@ def _play(*call: Any) -> runner.ChunkResult:
     return runner.play_chunk(*call)
 
 
-def _load(*args: Any) -> bool:
+def _load(*args: Any) -> None:
     """Task body: build the agent once (fail fast)."""
     runner._one_thread_per_worker()
     return runner.load_check(*args)
@@ -107,20 +108,25 @@ class RayCluster:
         if not calls:
             return
         ray = self.connect()
-        # SPREAD: chunks go round the nodes; by default Ray fills the driver's node first
-        options = dict(num_cpus=1, max_retries=self.max_retries, scheduling_strategy="SPREAD")
+        from langgoal_envs.evaluation.agent_process import AgentProcessDied
+
+        # SPREAD: chunks go round the nodes; by default Ray fills the driver's node first. A dead agent
+        # worker is a dead process like the task's own: retried (an agent's own error is not).
+        options = dict(num_cpus=1, max_retries=self.max_retries, retry_exceptions=[AgentProcessDied],
+                       scheduling_strategy="SPREAD")
         play, load = ray.remote(**options)(_play), ray.remote(**options)(_load)
-        agent, agent_kwargs, training_seed, env_id = calls[0][:4]
-        agent_ref = ray.put(agent)  # shipped once, not once per task
-        self._get(ray, load.remote(agent_ref, agent_kwargs, training_seed, env_id), f"loading the agent for {env_id}")
-        protocol_ref = ray.put(calls[0][7])
-        pending = {play.remote(agent_ref, *call[1:7], protocol_ref): call for call in calls}
+        first = calls[0]
+        agent_ref = ray.put(first.agent)  # shipped once, not once per task
+        self._get(ray, load.remote(agent_ref, first.agent_kwargs, first.training_seed, first.env_id, first.host),
+                  f"loading the agent for {first.env_id}")
+        protocol_ref = ray.put(first.protocol)
+        pending = {play.remote(agent_ref, *call[1:7], protocol_ref, *call[8:]): call for call in calls}
         try:
             while pending:
                 done, _ = ray.wait(list(pending), num_returns=1)
                 for ref in done:
-                    _, _, _, env, split, start, stop, _ = pending.pop(ref)
-                    yield self._get(ray, ref, f"episodes {start}:{stop} of {env} {split}")
+                    call = pending.pop(ref)
+                    yield self._get(ray, ref, f"episodes {call.start}:{call.stop} of {call.env_id} {call.split}")
         finally:
             for ref in pending:  # after an error (or an abandoned run) nothing goes on playing
                 ray.cancel(ref)

@@ -9,11 +9,19 @@ a suite is cut into chunks of :data:`CHUNK` episodes that run on a pool of
 ``workers`` processes (spawned, so torch/vizdoom state is never forked) and
 the outcomes are identical to a single-process run for any agent that is a
 function of its observations (and of the agent seed given to ``reset``).
-:func:`run_protocol` also reports whether the agent was privileged (it took
-the env through ``bind``).
-With ``workers > 1`` the agent must be a spec string or a picklable factory,
-and each worker computes on one thread (OpenMP, MKL, OpenBLAS and torch set
-to 1), so ``workers`` is the number of cores an evaluation uses.
+
+An unprivileged agent never shares a process with the env: the evaluator plays
+the env and sends the agent, in a worker process of its own
+(:mod:`.agent_process`), only observations and the agent seed, and reads back
+actions. A privileged agent is one run so (``privileged=True``, or a factory
+the registry declares privileged: the built-in oracle,
+:data:`langgoal_envs.agents.PRIVILEGED`): it is built in the evaluator's
+process and handed the env (``bind``); :func:`run_protocol` reports which it
+was, from how it ran, never from the agent. The agent must be a spec string or
+a picklable factory or object (it is sent to its worker), and each process
+computes on one thread (OpenMP, MKL, OpenBLAS and torch set to 1), so
+``workers`` is the number of cores an evaluation uses (an agent's worker and
+its evaluator take turns).
 
 An agent with ``act_batch`` (see :mod:`langgoal_envs.agents`) plays KGW episodes
 side by side: the episodes of a split are cut into lockstep groups of
@@ -43,12 +51,14 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol as TypingProtocol, runtime_checkable
+from typing import Any, NamedTuple, runtime_checkable
+from typing import Protocol as TypingProtocol
 
 import gymnasium as gym
 import numpy as np
 
-from langgoal_envs.agents import as_action, binds, make_agent, plays_lockstep, reset_agent
+from langgoal_envs.agents import as_action, declared_privileged, make_agent, plays_lockstep, reset_agent
+from langgoal_envs.evaluation.agent_process import AgentProcess
 from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, ProtocolEpisode, env_facts, family, split_list, suite
 
 #: Episodes per work unit of a parallel evaluation.
@@ -60,11 +70,33 @@ LOCKSTEP = 50
 #: ``{"seed", "instruction", "success", "length", "return"}``.
 Outcomes = dict[str, dict[str, list[dict[str, Any]]]]
 AgentSpec = "str | Callable[..., Any]"
-#: One work unit's arguments to :func:`play_chunk`:
-#: ``(agent, agent_kwargs, training_seed, env_id, split, start, stop, protocol)``.
-ChunkCall = tuple[Any, "Mapping[str, Any] | None", "int | None", str, str, int, int, "Protocol"]
-#: What :func:`play_chunk` returns: ``(env_id, split, start, rows, the agent bound the env)``.
-ChunkResult = tuple[str, str, int, list[dict[str, Any]], bool]
+#: What :func:`play_chunk` returns: ``(env_id, split, start, rows)``.
+ChunkResult = tuple[str, str, int, list[dict[str, Any]]]
+
+
+@dataclass(frozen=True)
+class AgentHost:
+    """Where a run's agent plays: privileged in the evaluator's process (handed the env), else in a worker process."""
+
+    privileged: bool = False
+
+    def start(self) -> AgentProcess:
+        """A new worker process for an unprivileged agent."""
+        return AgentProcess()
+
+
+class ChunkCall(NamedTuple):
+    """One work unit's arguments to :func:`play_chunk` (``play_chunk(*call)``)."""
+
+    agent: Any
+    agent_kwargs: Mapping[str, Any] | None
+    training_seed: int | None
+    env_id: str
+    split: str
+    start: int
+    stop: int
+    protocol: Protocol
+    host: AgentHost
 
 
 @runtime_checkable
@@ -93,7 +125,7 @@ def backend_package_versions(workers: "int | None | ChunkBackend") -> dict[str, 
 
 @dataclass(frozen=True)
 class ProtocolRun:
-    """What :func:`run_protocol` returns: the outcomes, and whether the agent took the env (``bind``)."""
+    """What :func:`run_protocol` returns: the outcomes, and whether the agent was run privileged (handed the env)."""
 
     outcomes: Outcomes
     privileged: bool
@@ -190,9 +222,10 @@ def _play_split(bot: Any, env: gym.Env, env_id: str, split: str, protocol: Proto
         side_envs = [] if side_envs is None else side_envs
         while len(side_envs) < LOCKSTEP:
             side_envs.append(gym.make(env_id))
+        seeds = protocol.agent_seeds(env_id, split)
         for group in range(start // LOCKSTEP, -(-stop // LOCKSTEP)):
             first, last = max(start, group * LOCKSTEP), min(stop, (group + 1) * LOCKSTEP)
-            rows.extend(play_lockstep(bot, side_envs, episodes[first:last], first % LOCKSTEP, steps))
+            rows.extend(play_lockstep(bot, side_envs, episodes[first:last], first % LOCKSTEP, steps, seeds[first:last]))
             if bar is not None:
                 bar.update(last - first)
         return rows
@@ -210,22 +243,31 @@ def stack_observations(observations: Sequence[Mapping[str, Any]]) -> dict[str, A
 
 
 def play_lockstep(agent: Any, envs: Sequence[gym.Env], episodes: Sequence[ProtocolEpisode], row: int,
-                  max_steps: int) -> list[dict[str, Any]]:
+                  max_steps: int, agent_seeds: Sequence[int] | None = None) -> list[dict[str, Any]]:
     """Play ``episodes`` side by side with ``agent.act_batch``, episode ``j`` in row ``row + j`` of a ``len(envs)``-row batch.
 
     Every call has ``len(envs)`` rows: rows without an episode, and those of episodes that
     have ended, repeat an observation already played and their actions are ignored, so
     each episode's rows sit at one position of one batch shape from its first step to its
-    last. ``starts`` marks the first step. The agent's ``reset()`` is called once, unseeded
-    (its rows must not depend on one another). Returns the episodes' rows, as
-    :func:`run_episode` does.
+    last. ``starts`` marks the first step. The agent's ``reset_rows`` gets each row's agent
+    seed (``agent_seeds[j]`` for episode ``j``, None for the other rows) if it has one; else
+    its ``reset()`` is called once, unseeded (its rows must not depend on one another).
+    Returns the episodes' rows, as :func:`run_episode` does.
     """
     width = len(envs)
     if row < 0 or row + len(episodes) > width:
         raise ValueError(f"{len(episodes)} episodes from row {row} do not fit a lockstep batch of {width}")
     if not episodes:
         return []
-    reset_agent(agent, None)
+    if agent_seeds is not None and len(agent_seeds) != len(episodes):
+        raise ValueError(f"{len(agent_seeds)} agent seeds for {len(episodes)} episodes")
+    if callable(getattr(agent, "reset_rows", None)):
+        row_seeds: list[int | None] = [None] * width
+        for j, seed in enumerate(agent_seeds if agent_seeds is not None else [None] * len(episodes)):
+            row_seeds[row + j] = None if seed is None else int(seed)
+        agent.reset_rows(row_seeds)
+    else:
+        reset_agent(agent, None)
     rows = list(range(row, row + len(episodes)))
     obs: list[Any] = [None] * width
     for r, ep in zip(rows, episodes):
@@ -254,28 +296,77 @@ def play_lockstep(agent: Any, envs: Sequence[gym.Env], episodes: Sequence[Protoc
     return [outcome_row(ep, success[r], length[r], total[r]) for r, ep in zip(rows, episodes)]
 
 
+class AgentMaker:
+    """Builds a run's agent for each env: in this process for a privileged run (bound to the env), else in a worker.
+
+    One worker serves every env of the run (a fresh agent for each); ``close`` ends it.
+    """
+
+    def __init__(self, host: AgentHost, process: AgentProcess | None = None) -> None:
+        self.host, self.process = host, process
+
+    def make(self, agent: Any, env: gym.Env, *, env_id: str, training_seed: int | None,
+             agent_kwargs: Mapping[str, Any] | None) -> Any:
+        """The agent for ``env``: bound to it (privileged) or a :class:`~.agent_process.RemoteAgent`."""
+        if self.host.privileged:
+            return make_agent(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
+        if self.process is None or not self.process.alive:
+            self.process = self.host.start()
+        return self.process.build(agent, env_id=env_id, observation_space=env.observation_space,
+                                  action_space=env.action_space, training_seed=training_seed, agent_kwargs=agent_kwargs)
+
+    def close(self) -> None:
+        """End the worker, if one was started."""
+        if self.process is not None:
+            self.process.close()
+            self.process = None
+
+
+#: This process's agent worker per host, kept between the chunks a pool or Ray worker plays.
+_CHUNK_WORKERS: dict[AgentHost, AgentProcess] = {}
+
+
+def _chunk_agent_maker(host: AgentHost) -> AgentMaker:
+    return AgentMaker(host, _CHUNK_WORKERS.get(host))
+
+
+def _keep_worker(maker: AgentMaker, ok: bool) -> None:
+    """After a chunk: keep its worker for the next one, or end it after an error (its state is unknown)."""
+    if maker.process is None:
+        return
+    if ok and maker.process.alive:
+        _CHUNK_WORKERS[maker.host] = maker.process
+    else:
+        _CHUNK_WORKERS.pop(maker.host, None)
+        maker.close()
+
+
 def play_chunk(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed: int | None, env_id: str, split: str,
-               start: int, stop: int, protocol: Protocol) -> ChunkResult:
+               start: int, stop: int, protocol: Protocol, host: AgentHost) -> ChunkResult:
     """A parallel evaluation's work unit: build env and agent, play episodes ``start:stop`` of one split.
 
-    Every backend (local processes, Ray tasks) runs this. Returns ``(env_id, split, start, rows,
-    bound)``, ``bound`` true if the agent took the env (``bind``).
+    Every backend (local processes, Ray tasks) runs this; an unprivileged agent plays from this
+    process's agent worker (kept for the next chunk). Returns ``(env_id, split, start, rows)``.
     """
     import langgoal_envs  # noqa: F401  (registers the envs in a spawned worker)
 
     env = gym.make(env_id)
     side_envs: list[gym.Env] = []
+    maker, ok = _chunk_agent_maker(host), False
     try:
-        bot = make_agent(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
+        bot = maker.make(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
         rows = _play_split(bot, env, env_id, split, protocol, start, stop, side_envs=side_envs)
+        ok = True
     finally:
+        _keep_worker(maker, ok)
         for e in [env, *side_envs]:
             e.close()
-    return env_id, split, start, rows, binds(bot)
+    return env_id, split, start, rows
 
 
-def load_check(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed: int | None, env_id: str) -> bool:
-    """Build ``env_id`` and the agent for it, play nothing; whether it bound the env.
+def load_check(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed: int | None, env_id: str,
+               host: AgentHost) -> None:
+    """Build ``env_id`` and the agent for it, play nothing.
 
     A backend runs this once before the chunks, so an agent that fails to load fails
     with its own error at once, not after every chunk was queued.
@@ -283,9 +374,12 @@ def load_check(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed
     import langgoal_envs  # noqa: F401  (registers the envs in a fresh worker)
 
     env = gym.make(env_id)
+    maker, ok = _chunk_agent_maker(host), False
     try:
-        return binds(make_agent(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs))
+        maker.make(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
+        ok = True
     finally:
+        _keep_worker(maker, ok)
         env.close()
 
 
@@ -316,13 +410,14 @@ def evaluate(
     protocol: Protocol = PROTOCOL,
     workers: "int | None | ChunkBackend" = 1,
     progress: bool = True,
+    privileged: bool | None = None,
 ) -> Outcomes:
     """Play ``agent`` on the protocol's episodes of ``env`` (id, suite or list) and ``splits``; the outcomes.
 
     The same as ``run_protocol(...).outcomes`` (see :func:`run_protocol`).
     """
     return run_protocol(agent, env, splits, training_seed=training_seed, agent_kwargs=agent_kwargs, protocol=protocol,
-                        workers=workers, progress=progress).outcomes
+                        workers=workers, progress=progress, privileged=privileged).outcomes
 
 
 def run_protocol(
@@ -337,6 +432,7 @@ def run_protocol(
     progress: bool = True,
     label: str | None = None,
     overall: Any = None,
+    privileged: bool | None = None,
 ) -> ProtocolRun:
     """Play ``agent`` on the protocol's episodes of ``env`` (id, suite or list) and ``splits``.
 
@@ -353,11 +449,18 @@ def run_protocol(
     counts episodes unless ``progress=False``, titled ``label`` (default
     ``evaluate AGENT``) and naming the env it is on; ``overall``, a bar of a
     larger job (``langgoal leaderboard reproduce``), is advanced with it.
-    ``privileged`` in the result is true if any agent it built took the env
-    through ``bind(env)``.
+
+    ``privileged=True`` runs the agent in this process and hands it the env
+    (``bind``); ``False`` runs it in a worker process on observations only
+    (:class:`AgentHost`); ``None`` (the default) is ``True`` only for a factory
+    the registry declares privileged (the built-in oracle). An unprivileged
+    agent that has ``bind`` is refused (a
+    :class:`~.agent_process.PrivilegeError`). The result's ``privileged`` says
+    how it ran.
     """
     env_ids = suite(env) if isinstance(env, str) else tuple(e for item in env for e in suite(item))
     split_names = split_list(splits)
+    host = AgentHost(privileged=declared_privileged(agent) if privileged is None else bool(privileged))
     backend: ChunkBackend | None = None
     if workers is None:
         # KGW episodes take microseconds: spawning workers costs more than it saves (measured).
@@ -392,29 +495,30 @@ def run_protocol(
 
         bar.update = both
     pieces: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
-    privileged = False
     try:
         if backend is None and workers == 1:
+            maker = AgentMaker(host)
             with one_compute_thread() as limit:
-                for env_id in env_ids:
-                    bar.set_postfix_str(env_id.split("/")[-1])  # shown at once: one env change per env
-                    e = gym.make(env_id)
-                    side_envs: list[gym.Env] = []
-                    try:
-                        bot = make_agent(agent, e, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
-                        limit()
-                        privileged |= binds(bot)
-                        for s in split_names:
-                            pieces[(env_id, s, 0)] = _play_split(bot, e, env_id, s, protocol, bar=bar, side_envs=side_envs)
-                    finally:
-                        for env_made in [e, *side_envs]:
-                            env_made.close()
+                try:
+                    for env_id in env_ids:
+                        bar.set_postfix_str(env_id.split("/")[-1])  # shown at once: one env change per env
+                        e = gym.make(env_id)
+                        side_envs: list[gym.Env] = []
+                        try:
+                            bot = maker.make(agent, e, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
+                            limit()
+                            for s in split_names:
+                                pieces[(env_id, s, 0)] = _play_split(bot, e, env_id, s, protocol, bar=bar, side_envs=side_envs)
+                        finally:
+                            for env_made in [e, *side_envs]:
+                                env_made.close()
+                finally:
+                    maker.close()
         else:
-            calls = [(agent, agent_kwargs, training_seed, *u, protocol) for u in units]
+            calls = [ChunkCall(agent, agent_kwargs, training_seed, *u, protocol, host) for u in units]
             results = backend.map_chunks(calls) if backend is not None else _local_chunks(calls, workers)
-            for env_id, s, start, rows, bound in results:
+            for env_id, s, start, rows in results:
                 pieces[(env_id, s, start)] = rows
-                privileged |= bound
                 bar.set_postfix_str(f"{env_id.split('/')[-1]} {s}", refresh=False)
                 bar.update(len(rows))
     finally:
@@ -422,7 +526,7 @@ def run_protocol(
     out: Outcomes = {e: {s: [] for s in split_names} for e in env_ids}
     for (env_id, s, _start), rows in sorted(pieces.items()):
         out[env_id][s].extend(rows)
-    return ProtocolRun(out, privileged)
+    return ProtocolRun(out, host.privileged)
 
 
 def evaluate_submission(
@@ -445,12 +549,12 @@ def evaluate_submission(
     :data:`langgoal_envs.evaluation.submission.METADATA_FIELDS` except
     ``training_seeds``, ``protocol_version`` and, optionally, ``date``,
     ``package_versions``, ``code_commit`` (filled in when absent).
-    ``privileged`` is set from the agent: true if it took the env
-    (``bind``); ``privileged=True`` may be claimed for an agent that reads more
-    than observations some other way, ``False`` for one that binds is an
-    error. ``learning_curves`` maps env id -> training seed -> ``[(frames,
-    success rate), ...]``. The file is validated before it is written; returns
-    the submission dict. With a backend (``workers=RayCluster(...)``) the
+    ``privileged`` says how the agent runs (see :func:`run_protocol`): ``True``
+    in this process, handed the env; ``False`` or absent in a worker process on
+    observations only (absent: privileged if the registry declares the factory
+    so, as the oracle); the submission records how it ran. ``learning_curves``
+    maps env id -> training seed -> ``[(frames, success rate), ...]``. The file
+    is validated before it is written; returns the submission dict. With a backend (``workers=RayCluster(...)``) the
     ``package_versions`` name it (``ray``); the rest of the file is the local run's.
     """
     from langgoal_envs.evaluation import submission
@@ -462,20 +566,10 @@ def evaluate_submission(
     # bad metadata (a name too long, say) fails now, not after the whole evaluation
     submission.validate_metadata(meta, protocol)
     played = {s: run_protocol(agent, env, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
-                              workers=workers, progress=progress) for s in seeds}
-    meta["privileged"] = privileged_claim(metadata.get("privileged"), any(p.privileged for p in played.values()))
+                              workers=workers, progress=progress, privileged=metadata.get("privileged"))
+              for s in seeds}
+    meta["privileged"] = any(p.privileged for p in played.values())
     runs = {s: p.outcomes for s, p in played.items()}
     data = submission.build(meta, runs, learning_curves=learning_curves, protocol=protocol)
     submission.write(out, data, protocol=protocol)
     return data
-
-
-def privileged_claim(claimed: bool | None, bound: bool) -> bool:
-    """The ``privileged`` flag of a submission: what was claimed (``None``: nothing), checked against binding.
-
-    Raises ``ValueError`` when an agent that took the env (``bound``) is claimed unprivileged.
-    """
-    if bound and claimed is False:
-        raise ValueError("the agent took the env through bind(env), which makes it privileged; metadata says "
-                         "privileged=False: drop that field (it is set from the agent) or remove bind")
-    return bool(claimed) or bound

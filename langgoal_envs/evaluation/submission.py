@@ -83,7 +83,7 @@ METADATA_FIELDS: dict[str, tuple[bool, str]] = {
     "package_versions": (True, "distribution -> version (at most 50 entries)"),
     "protocol_version": (True, "evaluation protocol version (an int)"),
     "date": (True, "evaluation date, YYYY-MM-DD"),
-    "privileged": (True, "true if the agent reads more than observations (oracles)"),
+    "privileged": (True, "true if the agent was run privileged: in the evaluator's process, handed the env (oracles)"),
     "agent_specs": (False, "the agent specs (registered names or module:factory, 1-4) that reproduce these outcomes; "
                            "verify runs only these, reproduce only the registered names among them"),
 }
