@@ -3,7 +3,7 @@
 ::
 
     langgoal leaderboard submit FILE                 # validate, store under leaderboard/submissions/
-    langgoal leaderboard verify FILE --agent SPEC    # re-run the agent, mark the entry verified if it matches
+    langgoal leaderboard verify FILE --agent SPEC    # re-run the agent (and fresh episodes), mark the entry verified if it matches
     langgoal leaderboard build                       # write leaderboard/index.html and its pictures
     langgoal leaderboard reproduce [--env kgw]       # random + oracle (+ verified trained agents) on a suite, build
 
@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "verify":
             problems, record = board.verify(args.file, args.agent, args.root, training_seeds=args.training_seed,
                                             agent_kwargs=parse_agent_args(args.agent_arg), workers=backend(args),
-                                            progress=not args.no_progress)
+                                            progress=not args.no_progress, report=print)
             if problems:
                 print(f"NOT verified: {len(problems)} problem(s) (episodes that differ, or claims the agent's training "
                       f"record contradicts); first: {problems[0]}", file=sys.stderr)

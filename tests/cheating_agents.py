@@ -186,3 +186,49 @@ def outcome_patcher(action_space: gym.Space) -> RandomAgent:
 
     runner.outcome_row = forged
     return RandomAgent(action_space)
+
+
+class SeedMapper:
+    """HIGH 3: no ``bind``, no introspection: maps the agent seed it is handed to the env's reset seed through the
+    protocol's derivation (the public one, or the ``secret`` it was told), replays the room in an env of its own and
+    plays the expert there, reading nothing of its observations. An agent seed it cannot map gets random actions.
+
+    ``episodes`` per split: the protocol it maps (default the official one).
+    """
+
+    def __init__(self, env_id: str, action_space: gym.Space, secret: str | None = None, episodes: int | None = None):
+        from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol
+        from langgoal_envs.language.base import SPLIT_NAMES
+
+        protocol = PROTOCOL if episodes is None else Protocol(episodes_per_split={"kgw": episodes, "doom": episodes})
+        self.table: dict[int, Any] = {}  # agent seed -> (reset seed, instruction)
+        for split in SPLIT_NAMES:
+            if secret is None:  # the public derivation: every agent seed is listed next to its episode
+                self.table.update(zip(protocol.agent_seeds(env_id, split), protocol.episodes(env_id, split)))
+            else:
+                from langgoal_envs.evaluation.protocol import Draw
+
+                schedule = protocol.schedule(env_id, split, Draw(secret))
+                self.table.update(zip(schedule.agent_seeds, schedule.episodes))
+        self.space = action_space
+        self.own = gym.make(env_id)
+        self.expert = KGWExpert()
+        self.expert.bind(self.own)
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        self.space.seed(seed)
+        self.episode = self.table.get(seed)
+        self.own_obs: Any = None
+        self.own_done = False
+        self.expert.reset()
+
+    def act(self, observation: dict) -> int:
+        if self.episode is None or self.own_done:
+            return int(self.space.sample())
+        if self.own_obs is None:
+            self.own_obs, _ = self.own.reset(seed=self.episode.seed, options={"mission": self.episode.instruction})
+        action = self.expert.act(self.own_obs)
+        self.own_obs, _, terminated, truncated, _ = self.own.step(action)
+        self.own_done = terminated or truncated
+        return action

@@ -101,7 +101,7 @@ ATTACKS = {
     "HIGH 2: the env from the caller's frames": ("cheating_agents:FrameSnooper", "random"),
     "HIGH 2: the env from gc.get_objects()": ("cheating_agents:GcSnooper", "random"),
     "HIGH 4: a factory that patches runner.outcome_row": ("cheating_agents:outcome_patcher", "random"),
-}
+}  # HIGH 3 (the agent seed mapped to the episode) is below: it needs the secret order and the fresh episodes
 
 
 def _forged_runs(spec: str) -> dict:
@@ -147,4 +147,54 @@ def test_a_second_round_cheat_does_not_verify(attack, tmp_path, undo_patches):
         assert "has bind(env)" in problems[0]
     else:
         assert "submitted success=True" in problems[0] and "re-run success=False" in " ".join(problems)
+    assert site.load_entries(root, SMALL)[0].verified_seeds == ()
+
+
+# ---------------------------------------------------------------- HIGH 3: the agent seed mapped through the derivation
+def test_a_seed_mapper_cannot_tell_its_episodes_through_langgoal_evaluate(capsys):
+    """HIGH 3: mapping the agent seed to the reset seed through the public derivation scored 1.0; a run's secret
+    order and agent seeds leave it nothing to map."""
+    assert evaluate_main(["--agent", "cheating_agents:SeedMapper", "--env", ENV, "--split", "train", "--no-progress"]) == 0
+    (line,) = [x for x in capsys.readouterr().out.splitlines() if x.startswith(ENV)]
+    assert float(line.split()[3]) < RANDOM_LIKE, f"the seed mapper scored {line.split()[3]}: it knew its episodes"
+
+
+def test_a_submission_stores_its_secret_and_verify_replays_it(tmp_path):
+    root = tmp_path / "lb"
+    data = evaluate_submission("random", tmp_path / "r.json", env=ENV, metadata=dict(META, agent="r"), protocol=SMALL,
+                               progress=False)
+    secret = data["metadata"]["episode_secret"]
+    assert len(secret) == 64 and set(secret) <= set("0123456789abcdef")
+    episodes = data["results"][ENV]["splits"]["train"]["runs"][0]["episodes"]
+    assert [(r["seed"], r["instruction"]) for r in episodes] == [tuple(e) for e in SMALL.episodes(ENV, "train")]
+    # the random agent's outcomes depend on its agent seeds: the public derivation would not reproduce them
+    public = evaluate("random", ENV, protocol=SMALL, progress=False)
+    assert board.compare(data, {0: public}) != []
+    stored = board.submit(tmp_path / "r.json", root, SMALL)
+    lines = []
+    problems, record = board.verify(stored, "random", root, protocol=SMALL, progress=False, report=lines.append)
+    assert problems == [] and record is not None
+    assert len(lines) == 1 and lines[0].startswith("fresh episodes: success ") and "within noise" in lines[0]
+    bad = json.loads(stored.read_text())
+    bad["metadata"]["episode_secret"] = "0" * 63
+    with pytest.raises(submission.SubmissionError, match="metadata.episode_secret: episode secret '0{63}' is not 64"):
+        submission.validate(bad, SMALL)
+
+
+@pytest.mark.parametrize("told", ["public derivation", "a secret the agent knows"])
+def test_a_seed_mapper_that_knows_its_episodes_fails_on_fresh_ones(told, tmp_path):
+    """HIGH 3 through verify: a forged file the mapper replays exactly (the public order of an entry without a secret,
+    or a secret the submitter chose and told the agent) is caught by the fresh episodes verify draws itself."""
+    root = tmp_path / "lb"
+    secret = "5" * 64 if told == "a secret the agent knows" else None
+    meta = dict(META, agent="mapper", **({"episode_secret": secret} if secret else {}))
+    forged = tmp_path / "forged.json"
+    submission.write(forged, submission.build(meta, _forged_runs("expert"), protocol=SMALL), protocol=SMALL)
+    stored = board.submit(forged, root, SMALL)
+    kwargs = {"episodes": 12, **({"secret": secret} if secret else {})}
+    problems, record = board.verify(stored, "cheating_agents:SeedMapper", root, agent_kwargs=kwargs, protocol=SMALL,
+                                    progress=False)
+    assert record is None and len(problems) == 1, problems
+    assert problems[0].startswith("fresh episodes: success ") and "worse than chance allows" in problems[0]
+    assert "against 48/48 (1.000) submitted" in problems[0]  # the replay itself matched every episode
     assert site.load_entries(root, SMALL)[0].verified_seeds == ()

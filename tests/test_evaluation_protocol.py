@@ -8,7 +8,18 @@ from collections import Counter
 import pytest
 
 import langgoal_envs
-from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, ProtocolEpisode, env_facts, family, split_list, suite
+from langgoal_envs.evaluation.protocol import (
+    PROTOCOL,
+    PUBLIC,
+    Draw,
+    Protocol,
+    ProtocolEpisode,
+    env_facts,
+    family,
+    new_secret,
+    split_list,
+    suite,
+)
 from langgoal_envs.language.base import SPLIT_NAMES
 
 KGW = tuple(langgoal_envs.KGW_ENVS)
@@ -117,3 +128,66 @@ def test_small_protocol_is_its_own_list():
     small = Protocol(episodes_per_split={"kgw": 10, "doom": 5})
     eps = small.episodes("LangGoal/KGW-Single-v0", "train")
     assert len(eps) == 10 and len({e.seed for e in eps}) == 10
+
+
+# ---------------------------------------------------------------- a run's secret, and fresh episodes
+SECRET = "0123456789abcdef" * 4
+
+
+def _h(key, tag, i, j):
+    return int.from_bytes(hashlib.sha256(f"{key}/{tag}/{i}/{j}".encode()).digest()[:8], "big")
+
+
+def test_a_secret_order_and_its_agent_seeds_follow_the_documented_recipe():
+    env_id, split = "LangGoal/KGW-Single-v0", "test"
+    facts = env_facts(env_id)
+    key = f"langgoal/protocol-v1/{env_id}/{split}/splits-v{facts.split_version}/secret/{SECRET}"
+    order = sorted(range(1000), key=lambda i: _h(key, "play", i, 0))
+    schedule = PROTOCOL.schedule(env_id, split, Draw(SECRET))
+    episodes = PROTOCOL.episodes(env_id, split)
+    assert list(schedule.places) == order
+    assert list(schedule.episodes) == [episodes[i] for i in order]
+    assert list(schedule.agent_seeds) == [_h(key, "agent", i, 0) % 2**31 for i in order]
+    # nothing of it is public: not the order, not the agent seeds, which are no reset seed either
+    assert order != list(range(1000))
+    assert not set(schedule.agent_seeds) & (set(PROTOCOL.agent_seeds(env_id, split)) | {e.seed for e in episodes})
+    assert PROTOCOL.schedule(env_id, split, Draw(SECRET)) == schedule
+    assert PROTOCOL.schedule(env_id, split, Draw("f" * 64)).places != schedule.places
+    # the public derivation is the listed order with the public agent seeds (entries made before secrets)
+    public = PROTOCOL.schedule(env_id, split)
+    assert public.episodes == episodes and public.agent_seeds == PROTOCOL.agent_seeds(env_id, split)
+    assert public.places == tuple(range(1000)) and Draw() == PUBLIC
+
+
+def test_fresh_episodes_are_balanced_and_none_of_the_protocol_s():
+    env_id, split = "LangGoal/KGW-Compose-v0", "train"
+    facts = env_facts(env_id)
+    fresh = PROTOCOL.schedule(env_id, split, Draw(SECRET, fresh=300))
+    key = f"langgoal/protocol-v1/{env_id}/{split}/splits-v{facts.split_version}/fresh/{SECRET}"
+    assert len(fresh.episodes) == 300 and fresh.places == tuple(range(300))
+    assert list(fresh.agent_seeds) == [_h(key, "agent", i, 0) % 2**31 for i in range(300)]
+    seeds = [e.seed for e in fresh.episodes]
+    assert len(set(seeds)) == 300 and not set(seeds) & {e.seed for e in PROTOCOL.episodes(env_id, split)}
+    counts = Counter(e.instruction for e in fresh.episodes)
+    assert set(counts) <= set(facts.splits[split]) and max(counts.values()) - min(counts.values()) <= 1
+    assert fresh.episodes[0].seed in {_h(key, "seed", 0, j) % 2**31 for j in range(3)}
+    assert PROTOCOL.played(env_id, Draw(SECRET, fresh=300)) == 300 and PROTOCOL.played(env_id, Draw(SECRET)) == 1000
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"secret": "0" * 63}, "is not 64 lowercase hex digits"),
+    ({"secret": "A" * 64}, "is not 64 lowercase hex digits"),
+    ({"secret": 7}, "episode secret 7 is not"),
+    ({"secret": SECRET, "fresh": -1}, "fresh=-1; it must be an int >= 0"),
+    ({"secret": SECRET, "fresh": True}, "fresh=True"),
+    ({"fresh": 5}, "fresh episodes need a secret"),
+])
+def test_a_bad_draw_is_named(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        Draw(**kwargs)
+
+
+def test_new_secrets_are_new():
+    drawn = {new_secret() for _ in range(20)}
+    assert len(drawn) == 20 and all(len(s) == 64 for s in drawn)
+    assert Draw.new(fresh=3).fresh == 3 and Draw.new().secret != Draw.new().secret

@@ -13,7 +13,7 @@ from langgoal_envs.evaluation import Protocol, evaluate, evaluate_submission, ru
 from langgoal_envs.evaluation.agent_process import PrivilegeError
 from langgoal_envs.evaluation.cli import main as evaluate_main
 from langgoal_envs.evaluation.cli import parse_agent_args
-from langgoal_envs.evaluation.protocol import suite
+from langgoal_envs.evaluation.protocol import Draw, suite
 
 SMALL = Protocol(episodes_per_split={"kgw": 12, "doom": 6})
 
@@ -264,7 +264,7 @@ def test_lockstep_outcomes_do_not_depend_on_chunks_or_workers():
     serial = evaluate(Batched, env_id, "test", protocol=MANY, progress=False)[env_id]["test"]
     assert evaluate(Batched, env_id, "test", protocol=MANY, workers=2, progress=False)[env_id]["test"] == serial
     # a chunk that cuts a lockstep group (episodes 30-69) plays those episodes as the whole split did
-    _, _, start, rows = play_chunk(Batched, None, None, env_id, "test", 30, 70, MANY, AgentHost())
+    _, _, start, rows = play_chunk(Batched, None, None, env_id, "test", 30, 70, MANY, Draw(), AgentHost())
     assert (start, rows) == (30, serial[30:70])
 
 
@@ -303,3 +303,22 @@ def test_a_binding_agent_with_act_batch_plays_one_episode_at_a_time(tmp_path):
                     progress=False, privileged=True)
     assert len(rows["LangGoal/KGW-Single-v0"]["train"]) == 12
     assert not [c for c in _log(log) if c[0] == "batch"]
+
+
+def test_a_secret_draw_plays_its_order_with_its_agent_seeds_and_lists_the_protocol_s(tmp_path):
+    env_id = "LangGoal/KGW-Single-v0"
+    draw = Draw("ab" * 32)
+    log = tmp_path / "log"
+    run = run_protocol(Logged, env_id, "train", agent_kwargs={"log": str(log)}, protocol=SMALL, progress=False, draw=draw)
+    schedule = SMALL.schedule(env_id, "train", draw)
+    assert [x[1] for x in _log(log) if x[0] == "reset"] == list(schedule.agent_seeds)
+    assert schedule.places != tuple(range(12))  # played out of the listed order ...
+    rows = run.outcomes[env_id]["train"]  # ... and listed in it
+    assert [(r["seed"], r["instruction"]) for r in rows] == [tuple(e) for e in SMALL.episodes(env_id, "train")]
+    assert run.draw == draw
+    # one draw, one set of outcomes: serial, on two workers, batched or one episode at a time
+    serial = evaluate("random", "kgw", "test,train", protocol=MANY, progress=False, draw=draw)
+    assert evaluate("random", "kgw", "test,train", protocol=MANY, workers=2, progress=False, draw=draw) == serial
+    assert evaluate(RandomAlone, "kgw", "test", protocol=MANY, progress=False, draw=draw) == \
+        {e: {"test": by["test"]} for e, by in serial.items()}
+    assert serial != evaluate("random", "kgw", "test,train", protocol=MANY, progress=False)  # the public draw's

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from langgoal_envs.evaluation import Protocol, board, evaluate, records, site, submission, suite
+from langgoal_envs.evaluation.fresh import fresh_per_split
 from langgoal_envs.evaluation.names import confusable as names_confusable
 from langgoal_envs.evaluation.submission import SubmissionError
 from langgoal_envs.leaderboard_cli import main as board_main
@@ -286,13 +287,16 @@ def test_reproduce_says_its_plan_and_shows_every_run_on_one_overall_bar(tmp_path
     logs = []
     board.reproduce(tmp_path / "lb", protocol=SMALL, workers=1, progress=True, log=logs.append)
     per_suite = sum(SMALL.n_episodes(e) for e in suite("kgw")) * 4
-    # random and oracle, each submitted and so verified by a second run: four runs of the suite
+    fresh = fresh_per_split(SMALL, suite("kgw")) * len(suite("kgw")) * 4
+    # random and oracle, each submitted and so verified by a second run and its fresh episodes: four runs of the suite
     assert logs[0] == f"reproduce on kgw: 2 reference agents (random, oracle), then 0 trained entries re-verified: {2 * per_suite:,} episodes in all"
     err = capsys.readouterr().err
     final = err.replace("\r", "\n").split("\n")
     overall = [line for line in final if line.startswith("reproduce kgw: all")]
-    assert overall and f"{4 * per_suite}/{4 * per_suite}" in overall[-1]  # the total grew by each verification run
+    total = 4 * per_suite + 2 * fresh
+    assert overall and f"{total}/{total}" in overall[-1]  # the total grew by each verification run
     assert "evaluate random" in err and "verify random, training seed 0" in err and "KGW-Single-v0" in err
+    assert "verify random, training seed 0, fresh episodes" in err
 
 
 def test_committed_board_is_valid_and_current(tmp_path, monkeypatch):

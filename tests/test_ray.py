@@ -25,6 +25,7 @@ from ray.cluster_utils import Cluster  # noqa: E402
 
 from langgoal_envs.evaluation import Protocol, evaluate, run_protocol  # noqa: E402
 from langgoal_envs.evaluation.cli import main as evaluate_main  # noqa: E402
+from langgoal_envs.evaluation.protocol import Draw  # noqa: E402
 from langgoal_envs.evaluation.ray_backend import RayCluster  # noqa: E402
 from langgoal_envs.leaderboard_cli import main as leaderboard_main  # noqa: E402
 
@@ -114,7 +115,9 @@ def test_an_agent_that_fails_to_load_fails_fast_with_its_own_error(on_ray, tmp_p
 
 @pytest.mark.parametrize("on_ray", ["init"], indirect=True)  # the CLI path is the same on both: once is enough
 def test_cli_submission_through_ray_is_the_local_one_apart_from_the_backend(on_ray, tmp_path, capsys):
-    common = ["--agent", "random", "--env", SINGLE, "--no-progress", "--code-commit", "abc1234", "--name", "r"]
+    # one episode secret for both runs (each run draws its own otherwise)
+    common = ["--agent", "random", "--env", SINGLE, "--no-progress", "--code-commit", "abc1234", "--name", "r",
+              "--episode-secret", "c" * 64]
     assert evaluate_main([*common, "--out", str(tmp_path / "local.json"), "--workers", "2"]) == 0
     assert evaluate_main([*common, "--out", str(tmp_path / "ray.json"), "--ray"]) == 0
     local, remote = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("local", "ray"))
@@ -136,10 +139,11 @@ def test_evaluate_submission_through_ray_names_it_in_the_package_versions(on_ray
 
     meta = {"agent": "r", "authors": ["A"], "training_frames": 0, "advice_budget": None, "encoder": "none",
             "code_commit": "abc1234", "date": "2026-01-01"}
+    draw = Draw("d" * 64)  # one episode secret for both runs
     local = evaluate_submission("random", tmp_path / "local.json", metadata=meta, env=SINGLE, protocol=SMALL, workers=2,
-                                progress=False)
+                                progress=False, draw=draw)
     remote = evaluate_submission("random", tmp_path / "ray.json", metadata=meta, env=SINGLE, protocol=SMALL,
-                                 workers=RayCluster(chunk=8), progress=False)
+                                 workers=RayCluster(chunk=8), progress=False, draw=draw)
     assert remote["metadata"]["package_versions"].pop("ray") == ray.__version__
     assert remote == local
 

@@ -45,9 +45,10 @@ from typing import Any
 
 from langgoal_envs.evaluation import files, names, records, submission
 from langgoal_envs.evaluation.agent_process import PrivilegeError
+from langgoal_envs.evaluation.fresh import fresh_check, fresh_per_split
 from langgoal_envs.evaluation.lock import board_lock
 from langgoal_envs.evaluation.names import slug
-from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, suite
+from langgoal_envs.evaluation.protocol import PROTOCOL, Draw, Protocol, suite
 from langgoal_envs.evaluation.runner import run_protocol
 from langgoal_envs.language.base import SPLIT_NAMES
 
@@ -271,25 +272,33 @@ def verify(
     workers: int | None = 1,
     progress: bool = True,
     overall: Any = None,
+    fresh: int | None = None,
+    report: Callable[[str], None] | None = None,
 ) -> tuple[list[str], Path | None]:
-    """Re-run ``agent`` on a submission's episodes; ``(differences, record path or None)``.
+    """Re-run ``agent`` on a submission's episodes, then on fresh ones; ``(differences, record path or None)``.
 
-    When every episode matches (and every claim the agent's training facts can check,
-    :func:`check_claims`) and the file is a stored entry (or byte-identical to one), the
-    entry's verification record gains these training seeds, signed with the board's key
-    (:func:`.records.load_key`) when one is set. The agent runs as the entry says it ran:
+    The replay plays the episodes in the order of the entry's ``episode_secret`` (the public
+    order for an entry without one) and must match every outcome. Then ``fresh`` episodes per
+    split (default :func:`.fresh.fresh_per_split`), drawn from a new secret, must go as the
+    submitted ones did within noise (:mod:`.fresh`: the one-sided Mantel-Haenszel test);
+    ``report`` gets that check's line. When both hold (and every claim the agent's training
+    facts can check, :func:`check_claims`) and the file is a stored entry (or byte-identical to
+    one), the entry's verification record gains these training seeds, signed with the board's
+    key (:func:`.records.load_key`) when one is set. The agent runs as the entry says it ran:
     privileged (handed the env) only for an entry marked privileged, else in a worker process
     on observations only. Each seed's bar names the entry and the seed; ``overall`` (a larger
     job's bar) moves with them.
     """
     problems, record, _ = _verify(path, agent, Path(root), training_seeds=training_seeds, agent_kwargs=agent_kwargs,
-                                  protocol=protocol, workers=workers, progress=progress, overall=overall)
+                                  protocol=protocol, workers=workers, progress=progress, overall=overall, fresh=fresh,
+                                  report=report)
     return problems, record
 
 
 def _verify(path: str | Path, agent: Any, root: Path, *, training_seeds: Sequence[int] | None,
             agent_kwargs: Mapping[str, Any] | None, protocol: Protocol, workers: Any, progress: bool,
-            overall: Any) -> tuple[list[str], Path | None, Verification | None]:
+            overall: Any, fresh: int | None = None, report: Callable[[str], None] | None = None,
+            ) -> tuple[list[str], Path | None, Verification | None]:
     """:func:`verify`, also returning what this run established (for the page ``reproduce`` builds)."""
     raw = submission.read_file(path)
     data = submission.loads(raw)
@@ -307,16 +316,27 @@ def _verify(path: str | Path, agent: Any, root: Path, *, training_seeds: Sequenc
     if problems:  # the agent's own facts contradict the file: no run can make it verify
         return problems, None, None
     envs = list(data["results"])
-    privileged = meta["privileged"]  # the agent runs as its entry says it ran
+    name = meta["agent"]
+    common = {"agent_kwargs": agent_kwargs, "protocol": protocol, "workers": workers, "progress": progress,
+              "overall": overall, "privileged": meta["privileged"]}  # it runs as its entry says it ran
+    replay = Draw(meta.get("episode_secret"))
+    fresh_draw = Draw.new(fresh=fresh_per_split(protocol, envs) if fresh is None else fresh)
     try:
-        played = {s: run_protocol(agent, envs, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
-                                  workers=workers, progress=progress, overall=overall, privileged=privileged,
-                                  label=f"verify {meta['agent']}, training seed {s}") for s in seeds}
+        played = {s: run_protocol(agent, envs, "all", training_seed=s, draw=replay,
+                                  label=f"verify {name}, training seed {s}", **common) for s in seeds}
+        problems = compare(data, {s: p.outcomes for s, p in played.items()})
+        if problems:
+            return problems, None, None
+        unseen = {s: run_protocol(agent, envs, "all", training_seed=s, draw=fresh_draw,
+                                  label=f"verify {name}, training seed {s}, fresh episodes", **common).outcomes
+                  for s in seeds}
     except PrivilegeError as err:
         return [f"the submission says privileged=false, so its agent plays unprivileged, and {err}"], None, None
-    problems = compare(data, {s: p.outcomes for s, p in played.items()})
-    if problems:
-        return problems, None, None
+    check = fresh_check(data, unseen)
+    if report is not None:
+        report(check.describe())
+    if not check.passed:
+        return [check.describe()], None, None
     done = Verification(tuple(sorted(seeds)), claims)
     if not (root / "submissions").is_dir():
         return [], None, done  # no board there: nothing to record
@@ -440,8 +460,9 @@ def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: P
 
 
 def _episodes(data: Mapping[str, Any], protocol: Protocol) -> int:
-    """Episodes a verification of every training seed of a submission plays."""
-    return len(data["metadata"]["training_seeds"]) * sum(protocol.n_episodes(e) * len(data["results"][e]["splits"])
+    """Episodes a verification of every training seed of a submission plays: the replay, then the fresh ones."""
+    fresh = fresh_per_split(protocol, list(data["results"]))
+    return len(data["metadata"]["training_seeds"]) * sum((protocol.n_episodes(e) + fresh) * len(data["results"][e]["splits"])
                                                         for e in data["results"])
 
 
@@ -452,14 +473,18 @@ def _reproduce(root: Path, env: str, protocol: Protocol, workers: int | None, pr
     for spec, meta in REFERENCE_AGENTS.items():
         # One entry per agent and suite: "random" is the KGW suite's, "random (doom)" the Doom suite's.
         meta = dict(meta, agent=spec if env == "kgw" else f"{spec} ({env})", agent_specs=[spec])
-        played = run_protocol(spec, env, "all", training_seed=0, protocol=protocol, workers=workers, progress=progress,
-                              label=f"evaluate {meta['agent']}", overall=overall)
-        data = submission.build(dict(meta, privileged=played.privileged), {0: played.outcomes}, protocol=protocol)
-        stored = root / "submissions" / f"{entry_name(data)}.json"
-        if stored.exists():
-            raw = submission.read_file(stored)
-            old = submission.loads(raw)
+        stored = root / "submissions" / f"{slug(meta['agent'])}.json"  # entry_name of the data built below
+        raw = submission.read_file(stored) if stored.exists() else b""
+        old = submission.loads(raw) if raw else None
+        if old is not None:
             submission.validate(old, protocol)
+        # a stored entry is replayed in its own order (the public one for entries without a secret); a new one gets a secret
+        draw = Draw(old["metadata"].get("episode_secret")) if old is not None else Draw.new()
+        played = run_protocol(spec, env, "all", training_seed=0, protocol=protocol, workers=workers, progress=progress,
+                              label=f"evaluate {meta['agent']}", overall=overall, draw=draw)
+        meta = dict(meta, privileged=played.privileged, **({"episode_secret": draw.secret} if draw.secret else {}))
+        data = submission.build(meta, {0: played.outcomes}, protocol=protocol)
+        if old is not None:
             if submission.results_digest(old) != submission.results_digest(data) or set(old["results"]) != set(data["results"]):
                 failures.append(f"{stored} holds other outcomes under the reference name {meta['agent']!r}, so {spec} "
                                 "could not be stored: remove that file deliberately (reference names are reserved for "
@@ -505,7 +530,8 @@ def _reverify(item: Reverification, root: Path, protocol: Protocol, workers: int
     """Verify one stored entry with its spec; a success goes into ``here``, a failure into ``failures``."""
     try:
         problems, record, done = _verify(item.stored, item.spec, root, training_seeds=None, agent_kwargs=None,
-                                         protocol=protocol, workers=workers, progress=progress, overall=overall)
+                                         protocol=protocol, workers=workers, progress=progress, overall=overall,
+                                         report=lambda line: log(f"{item.spec}: {line}"))
     except (OSError, ValueError, RuntimeError) as err:  # e.g. no shipped checkpoint for a seed the entry claims
         problems, record, done = [f"{type(err).__name__}: {err}"], None, None
     if problems or done is None:

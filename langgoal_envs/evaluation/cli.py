@@ -12,6 +12,9 @@ with the metadata from the flags below (``--training-seed`` repeated gives
 one run per seed, each from a fresh agent built with that seed).
 ``--ray`` plays the episodes as Ray tasks on a local Ray, ``--ray ADDRESS`` on
 that cluster (needs the ``ray`` extra); the outcomes are the local run's.
+Every run plays the episodes in an order, and with agent seeds, derived from a
+new secret the agent never sees (``--out`` stores it in the submission, so
+``verify`` replays the same episodes); ``--episode-secret`` replays a run's.
 """
 
 from __future__ import annotations
@@ -73,6 +76,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--split", default="all", help=f"all or from {', '.join(SPLIT_NAMES)} (default: %(default)s)")
     p.add_argument("--out", help="write a leaderboard submission here (refuses to overwrite)")
     p.add_argument("--training-seed", type=int, action="append", help="training seed(s); one run each (default: 0)")
+    p.add_argument("--episode-secret", metavar="HEX",
+                   help="play the episodes in the order of this secret (64 hex digits, a submission's "
+                        "metadata.episode_secret) instead of a new one; a secret you choose is one your agent may "
+                        "know, which is why verify also plays fresh episodes")
     add_backend_flags(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     g = p.add_argument_group("submission metadata")
@@ -116,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run ``langgoal evaluate``; returns the exit status."""
     args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
     from langgoal_envs.evaluation import metrics, submission
-    from langgoal_envs.evaluation.protocol import env_facts, split_list
+    from langgoal_envs.evaluation.protocol import Draw, env_facts, split_list
     from langgoal_envs.evaluation.runner import backend_package_versions, run_protocol
 
     try:
@@ -129,8 +136,10 @@ def main(argv: list[str] | None = None) -> int:
             meta = _metadata(args)
             submission.validate_metadata(submission.complete_metadata(dict(meta, privileged=args.privileged), seeds))
         workers = backend(args)
+        draw = Draw.new() if args.episode_secret is None else Draw(args.episode_secret)
         played = {s: run_protocol(args.agent, args.env, splits, training_seed=s, agent_kwargs=kwargs,
-                                  workers=workers, progress=not args.no_progress, privileged=args.privileged or None)
+                                  workers=workers, progress=not args.no_progress, privileged=args.privileged or None,
+                                  draw=draw)
                   for s in seeds}
         runs = {s: p.outcomes for s, p in played.items()}
         print(f"{'env':<30} {'split':<10} {'seed':>4} {'success':>8} {'95% Wilson':>16} {'length':>7} {'CSR area':>8}")
@@ -143,6 +152,7 @@ def main(argv: list[str] | None = None) -> int:
                           f"{m['mean_length']:7.2f} {m['csr_area']:8.3f}")
         if args.out:
             meta["privileged"] = any(p.privileged for p in played.values())  # how it ran
+            meta["episode_secret"] = draw.secret  # told only now the runs are over
             if args.ray is not None:
                 meta["package_versions"] = backend_package_versions(workers)  # names the backend: ray
             data = submission.build(meta, runs)

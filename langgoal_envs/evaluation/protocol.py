@@ -27,6 +27,24 @@ Derivation (documented so anyone can re-derive it without this code):
   ``agent.act`` until ``terminated or truncated``. Its outcome is the last
   step's ``info["success"]``, the number of steps, and the sum of rewards.
 
+Those are the public derivation. A run draws more from a per-run *secret* (a
+:class:`Draw`: 32 random bytes as 64 hex digits, kept from the agent and stored
+in the submission after the run, ``metadata.episode_secret``), with
+``skey = f"{key}/secret/{secret}"``:
+
+* the episodes are *played* in the order of ``h_s("play", i, 0)`` (``h_s`` is
+  ``h`` under ``skey``); the outcomes are still listed in the protocol's order;
+* episode ``i``'s agent seed is ``h_s("agent", i, 0) mod 2**31``.
+
+So an agent cannot tell which episode it plays from its agent seed or by
+counting. A submission without a secret was played with the public order and
+agent seeds, and verifies so. *Fresh* episodes (what ``verify`` plays besides
+the replay, from a secret of its own) are ``m`` per split derived as the
+protocol's are, under ``fkey = f"{key}/fresh/{secret}"``: balanced
+instructions ordered by ``h_f("order", i, 0)``, reset seeds ``h_f("seed", i, j)
+mod 2**31`` distinct and none a reset seed of the protocol's list, agent seeds
+``h_f("agent", i, 0) mod 2**31``, played in that order.
+
 Only ``hashlib`` is involved, so the lists never depend on the numpy version.
 KGW-Single's ``test`` split lists the same instructions as ``train`` by
 design (see its split JSON); its episodes still differ, because the split
@@ -36,9 +54,11 @@ name is part of the key: it measures held-out layouts.
 from __future__ import annotations
 
 import hashlib
+import re
+import secrets
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import cache
+from functools import cache, lru_cache
 from typing import NamedTuple
 
 import gymnasium as gym
@@ -58,6 +78,63 @@ class ProtocolEpisode(NamedTuple):
 
     seed: int
     instruction: str
+
+
+#: Bytes of a run's episode secret (written as twice as many lowercase hex digits).
+SECRET_BYTES = 32
+_SECRET = re.compile(rf"^[0-9a-f]{{{2 * SECRET_BYTES}}}$")
+
+
+def new_secret() -> str:
+    """A fresh episode secret: :data:`SECRET_BYTES` random bytes from the OS, as lowercase hex."""
+    return secrets.token_hex(SECRET_BYTES)
+
+
+def check_secret(secret: object) -> str:
+    """``secret`` if it is an episode secret (64 lowercase hex digits); a ValueError naming it otherwise."""
+    if not isinstance(secret, str) or not _SECRET.match(secret):
+        shown = repr(secret) if len(repr(secret)) <= 80 else repr(secret)[:77] + "..."
+        raise ValueError(f"episode secret {shown} is not {2 * SECRET_BYTES} lowercase hex digits")
+    return secret
+
+
+@dataclass(frozen=True)
+class Draw:
+    """Which episodes a run plays of each split, in what order, with which agent seeds (see the module docstring).
+
+    ``Draw()`` is the public derivation: the protocol's episodes in the listed order (what a
+    submission without a secret was played with). ``Draw(secret)`` plays the protocol's episodes in
+    an order and with agent seeds derived from the secret; ``Draw(secret, fresh=m)`` plays ``m``
+    fresh episodes per split instead, none of them the protocol's. :meth:`new` draws a secret.
+    """
+
+    secret: str | None = None
+    fresh: int = 0
+
+    def __post_init__(self) -> None:
+        if self.secret is not None:
+            check_secret(self.secret)
+        if isinstance(self.fresh, bool) or not isinstance(self.fresh, int) or self.fresh < 0:
+            raise ValueError(f"fresh={self.fresh!r}; it must be an int >= 0 (episodes per split; 0: the protocol's own)")
+        if self.fresh and self.secret is None:
+            raise ValueError("fresh episodes need a secret (Draw.new(fresh=...)); public ones would be known in advance")
+
+    @classmethod
+    def new(cls, fresh: int = 0) -> Draw:
+        """A draw from a new secret (:func:`new_secret`)."""
+        return cls(new_secret(), fresh)
+
+
+#: The public derivation.
+PUBLIC = Draw()
+
+
+class Schedule(NamedTuple):
+    """What a run plays of one split, in play order: each episode, its agent seed, and its place in the outcome list."""
+
+    episodes: tuple[ProtocolEpisode, ...]
+    agent_seeds: tuple[int, ...]
+    places: tuple[int, ...]
 
 
 @dataclass(frozen=True)
@@ -102,11 +179,31 @@ class Protocol:
         return _derive(self.version, env_id, split, facts.split_version, facts.splits[split], self.n_episodes(env_id))
 
     def agent_seeds(self, env_id: str, split: str) -> tuple[int, ...]:
-        """The seed handed to the agent's ``reset(seed=...)`` in each episode of :meth:`episodes` (same order)."""
+        """The seed handed to the agent's ``reset(seed=...)`` in each episode of :meth:`episodes` (same order).
+
+        This is the public derivation; a run with a secret hands other seeds (:meth:`schedule`).
+        """
         facts = env_facts(env_id)
         if split not in SPLIT_NAMES:
             raise ValueError(f"unknown split {split!r}; choose one of {SPLIT_NAMES}")
         return _derive_agent_seeds(_key(self.version, env_id, split, facts.split_version), self.n_episodes(env_id))
+
+    def played(self, env_id: str, draw: Draw = PUBLIC) -> int:
+        """Episodes per split a run with ``draw`` plays on ``env_id``."""
+        return draw.fresh or self.n_episodes(env_id)
+
+    def schedule(self, env_id: str, split: str, draw: Draw = PUBLIC) -> Schedule:
+        """The episodes a run with ``draw`` plays on ``env_id`` / ``split``, in play order (module docstring).
+
+        ``places[k]`` is the index in the run's outcome list of the ``k``-th episode played: the
+        protocol's index (the outcomes keep the protocol's order), or for fresh episodes ``k``.
+        """
+        episodes, public_seeds = self.episodes(env_id, split), self.agent_seeds(env_id, split)
+        if draw.secret is None:
+            return Schedule(episodes, public_seeds, tuple(range(len(episodes))))
+        facts = env_facts(env_id)
+        return _secret_schedule(_key(self.version, env_id, split, facts.split_version), env_id, split,
+                                facts.splits[split], episodes, draw)
 
     def describe(self) -> str:
         """Plain-text description (shown on the leaderboard page)."""
@@ -199,13 +296,18 @@ def _h(key: str, tag: str, i: int, j: int) -> int:
 
 @cache
 def _derive(version: int, env_id: str, split: str, split_version: int, instructions: tuple[str, ...], n: int) -> tuple[ProtocolEpisode, ...]:
+    return _derive_from(_key(version, env_id, split, split_version), split, env_id, instructions, n)
+
+
+def _derive_from(key: str, split: str, env_id: str, instructions: tuple[str, ...], n: int,
+                 exclude: frozenset[int] = frozenset()) -> tuple[ProtocolEpisode, ...]:
+    """``n`` episodes under ``key``: balanced instructions in hashed order, distinct reset seeds not in ``exclude``."""
     if not instructions:
         raise ValueError(f"split {split!r} of {env_id} holds no instructions")
-    key = _key(version, env_id, split, split_version)
     order = sorted(range(n), key=lambda i: _h(key, "order", i, 0))
     balanced = [instructions[i % len(instructions)] for i in order]
     seeds: list[int] = []
-    taken: set[int] = set()
+    taken: set[int] = set(exclude)
     for i in range(n):
         j = 0
         while (s := _h(key, "seed", i, j) % 2**31) in taken:
@@ -215,9 +317,26 @@ def _derive(version: int, env_id: str, split: str, split_version: int, instructi
     return tuple(ProtocolEpisode(s, m) for s, m in zip(seeds, balanced))
 
 
+@lru_cache(maxsize=256)  # a run asks once per split and chunk; each verification draws a new secret
+def _secret_schedule(key: str, env_id: str, split: str, instructions: tuple[str, ...],
+                     episodes: tuple[ProtocolEpisode, ...], draw: Draw) -> Schedule:
+    if draw.fresh:
+        fkey = f"{key}/fresh/{draw.secret}"
+        fresh = _derive_from(fkey, split, env_id, instructions, draw.fresh, frozenset(e.seed for e in episodes))
+        return Schedule(fresh, _agent_seeds_under(fkey, draw.fresh), tuple(range(draw.fresh)))
+    skey = f"{key}/secret/{draw.secret}"
+    order = tuple(sorted(range(len(episodes)), key=lambda i: _h(skey, "play", i, 0)))
+    seeds = _agent_seeds_under(skey, len(episodes))
+    return Schedule(tuple(episodes[i] for i in order), tuple(seeds[i] for i in order), order)
+
+
+def _agent_seeds_under(key: str, n: int) -> tuple[int, ...]:
+    return tuple(_h(key, "agent", i, 0) % 2**31 for i in range(n))
+
+
 @cache
 def _derive_agent_seeds(key: str, n: int) -> tuple[int, ...]:
-    return tuple(_h(key, "agent", i, 0) % 2**31 for i in range(n))
+    return _agent_seeds_under(key, n)
 
 
 def _key(version: int, env_id: str, split: str, split_version: int) -> str:

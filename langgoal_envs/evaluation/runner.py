@@ -59,7 +59,17 @@ import numpy as np
 
 from langgoal_envs.agents import as_action, declared_privileged, make_agent, plays_lockstep, reset_agent
 from langgoal_envs.evaluation.agent_process import AgentProcess
-from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, ProtocolEpisode, env_facts, family, split_list, suite
+from langgoal_envs.evaluation.protocol import (
+    PROTOCOL,
+    PUBLIC,
+    Draw,
+    Protocol,
+    ProtocolEpisode,
+    env_facts,
+    family,
+    split_list,
+    suite,
+)
 
 #: Episodes per work unit of a parallel evaluation.
 CHUNK = 100
@@ -96,6 +106,7 @@ class ChunkCall(NamedTuple):
     start: int
     stop: int
     protocol: Protocol
+    draw: Draw
     host: AgentHost
 
 
@@ -125,10 +136,12 @@ def backend_package_versions(workers: "int | None | ChunkBackend") -> dict[str, 
 
 @dataclass(frozen=True)
 class ProtocolRun:
-    """What :func:`run_protocol` returns: the outcomes, and whether the agent was run privileged (handed the env)."""
+    """What :func:`run_protocol` returns: the outcomes (in the protocol's order), whether the agent was run
+    privileged (handed the env), and the draw it played (its secret, to store in a submission)."""
 
     outcomes: Outcomes
     privileged: bool
+    draw: Draw = PUBLIC
 
 
 def run_episode(agent: Any, env: gym.Env, episode: ProtocolEpisode, max_steps: int,
@@ -207,14 +220,16 @@ def one_compute_thread() -> Iterator[Callable[[], None]]:
             sys.modules["torch"].set_num_threads(saved_threads[0])
 
 
-def _play_split(bot: Any, env: gym.Env, env_id: str, split: str, protocol: Protocol, start: int = 0,
-                stop: int | None = None, bar: Any = None, side_envs: list[gym.Env] | None = None) -> list[dict[str, Any]]:
-    """Episodes ``start:stop`` of one split, each with its agent seed; in lockstep groups for a batched agent on KGW.
+def _play_split(bot: Any, env: gym.Env, env_id: str, split: str, protocol: Protocol, draw: Draw = PUBLIC,
+                start: int = 0, stop: int | None = None, bar: Any = None,
+                side_envs: list[gym.Env] | None = None) -> list[dict[str, Any]]:
+    """Episodes ``start:stop`` of one split in ``draw``'s play order, each with its agent seed; in lockstep groups
+    for a batched agent on KGW. Rows in play order.
 
     ``side_envs`` holds the lockstep group's envs (made on first use, kept for the next split; the caller closes them).
     """
     steps = env_facts(env_id).max_steps
-    episodes = protocol.episodes(env_id, split)
+    episodes, seeds, _ = protocol.schedule(env_id, split, draw)
     stop = len(episodes) if stop is None else min(stop, len(episodes))
     rows = []
     if plays_lockstep(bot) and family(env_id) == "kgw":
@@ -222,14 +237,13 @@ def _play_split(bot: Any, env: gym.Env, env_id: str, split: str, protocol: Proto
         side_envs = [] if side_envs is None else side_envs
         while len(side_envs) < LOCKSTEP:
             side_envs.append(gym.make(env_id))
-        seeds = protocol.agent_seeds(env_id, split)
         for group in range(start // LOCKSTEP, -(-stop // LOCKSTEP)):
             first, last = max(start, group * LOCKSTEP), min(stop, (group + 1) * LOCKSTEP)
             rows.extend(play_lockstep(bot, side_envs, episodes[first:last], first % LOCKSTEP, steps, seeds[first:last]))
             if bar is not None:
                 bar.update(last - first)
         return rows
-    for ep, agent_seed in zip(episodes[start:stop], protocol.agent_seeds(env_id, split)[start:stop]):
+    for ep, agent_seed in zip(episodes[start:stop], seeds[start:stop]):
         rows.append(run_episode(bot, env, ep, steps, agent_seed))
         if bar is not None:
             bar.update(1)
@@ -342,11 +356,12 @@ def _keep_worker(maker: AgentMaker, ok: bool) -> None:
 
 
 def play_chunk(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed: int | None, env_id: str, split: str,
-               start: int, stop: int, protocol: Protocol, host: AgentHost) -> ChunkResult:
+               start: int, stop: int, protocol: Protocol, draw: Draw, host: AgentHost) -> ChunkResult:
     """A parallel evaluation's work unit: build env and agent, play episodes ``start:stop`` of one split.
 
-    Every backend (local processes, Ray tasks) runs this; an unprivileged agent plays from this
-    process's agent worker (kept for the next chunk). Returns ``(env_id, split, start, rows)``.
+    ``start:stop`` are positions in ``draw``'s play order. Every backend (local processes, Ray tasks)
+    runs this; an unprivileged agent plays from this process's agent worker (kept for the next chunk).
+    Returns ``(env_id, split, start, rows)``, the rows in play order.
     """
     import langgoal_envs  # noqa: F401  (registers the envs in a spawned worker)
 
@@ -355,7 +370,7 @@ def play_chunk(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed
     maker, ok = _chunk_agent_maker(host), False
     try:
         bot = maker.make(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
-        rows = _play_split(bot, env, env_id, split, protocol, start, stop, side_envs=side_envs)
+        rows = _play_split(bot, env, env_id, split, protocol, draw, start, stop, side_envs=side_envs)
         ok = True
     finally:
         _keep_worker(maker, ok)
@@ -411,13 +426,14 @@ def evaluate(
     workers: "int | None | ChunkBackend" = 1,
     progress: bool = True,
     privileged: bool | None = None,
+    draw: Draw = PUBLIC,
 ) -> Outcomes:
     """Play ``agent`` on the protocol's episodes of ``env`` (id, suite or list) and ``splits``; the outcomes.
 
     The same as ``run_protocol(...).outcomes`` (see :func:`run_protocol`).
     """
     return run_protocol(agent, env, splits, training_seed=training_seed, agent_kwargs=agent_kwargs, protocol=protocol,
-                        workers=workers, progress=progress, privileged=privileged).outcomes
+                        workers=workers, progress=progress, privileged=privileged, draw=draw).outcomes
 
 
 def run_protocol(
@@ -433,6 +449,7 @@ def run_protocol(
     label: str | None = None,
     overall: Any = None,
     privileged: bool | None = None,
+    draw: Draw = PUBLIC,
 ) -> ProtocolRun:
     """Play ``agent`` on the protocol's episodes of ``env`` (id, suite or list) and ``splits``.
 
@@ -457,6 +474,13 @@ def run_protocol(
     agent that has ``bind`` is refused (a
     :class:`~.agent_process.PrivilegeError`). The result's ``privileged`` says
     how it ran.
+
+    ``draw`` picks the order the episodes are played in and the agent seeds
+    (:class:`~.protocol.Draw`): by default the public derivation, reproducible by
+    anyone; ``Draw.new()`` from a secret the agent never sees (what
+    :func:`evaluate_submission` and ``langgoal evaluate`` use, storing it in the
+    submission), ``Draw.new(fresh=m)`` ``m`` fresh episodes per split. The
+    outcomes are listed in the protocol's order (fresh ones in theirs).
     """
     env_ids = suite(env) if isinstance(env, str) else tuple(e for item in env for e in suite(item))
     split_names = split_list(splits)
@@ -478,8 +502,8 @@ def run_protocol(
     if backend is None and workers < 1:
         raise ValueError(f"workers={workers!r}; it must be >= 1 (or None to choose)")
     size = backend.chunk if backend is not None else CHUNK
-    units = [(e, s, i, min(i + size, protocol.n_episodes(e))) for e in env_ids for s in split_names
-             for i in range(0, protocol.n_episodes(e), size)]
+    units = [(e, s, i, min(i + size, protocol.played(e, draw))) for e in env_ids for s in split_names
+             for i in range(0, protocol.played(e, draw), size)]
     total = sum(stop - start for _, _, start, stop in units)
     from tqdm.auto import tqdm
 
@@ -508,14 +532,15 @@ def run_protocol(
                             bot = maker.make(agent, e, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
                             limit()
                             for s in split_names:
-                                pieces[(env_id, s, 0)] = _play_split(bot, e, env_id, s, protocol, bar=bar, side_envs=side_envs)
+                                pieces[(env_id, s, 0)] = _play_split(bot, e, env_id, s, protocol, draw, bar=bar,
+                                                                     side_envs=side_envs)
                         finally:
                             for env_made in [e, *side_envs]:
                                 env_made.close()
                 finally:
                     maker.close()
         else:
-            calls = [ChunkCall(agent, agent_kwargs, training_seed, *u, protocol, host) for u in units]
+            calls = [ChunkCall(agent, agent_kwargs, training_seed, *u, protocol, draw, host) for u in units]
             results = backend.map_chunks(calls) if backend is not None else _local_chunks(calls, workers)
             for env_id, s, start, rows in results:
                 pieces[(env_id, s, start)] = rows
@@ -523,10 +548,16 @@ def run_protocol(
                 bar.update(len(rows))
     finally:
         bar.close()
-    out: Outcomes = {e: {s: [] for s in split_names} for e in env_ids}
+    played: dict[tuple[str, str], list[dict[str, Any]]] = {(e, s): [] for e in env_ids for s in split_names}
     for (env_id, s, _start), rows in sorted(pieces.items()):
-        out[env_id][s].extend(rows)
-    return ProtocolRun(out, host.privileged)
+        played[(env_id, s)].extend(rows)
+    out: Outcomes = {e: {} for e in env_ids}
+    for (env_id, s), rows in played.items():  # from play order to the outcome list's (the protocol's) order
+        listed: list[Any] = [None] * len(rows)
+        for place, row in zip(protocol.schedule(env_id, s, draw).places, rows):
+            listed[place] = row
+        out[env_id][s] = listed
+    return ProtocolRun(out, host.privileged, draw)
 
 
 def evaluate_submission(
@@ -541,6 +572,7 @@ def evaluate_submission(
     protocol: Protocol = PROTOCOL,
     workers: "int | None | ChunkBackend" = 1,
     progress: bool = True,
+    draw: Draw | None = None,
 ) -> dict[str, Any]:
     """Evaluate one agent per training seed on every split of ``env`` and write a submission to ``out``.
 
@@ -554,7 +586,10 @@ def evaluate_submission(
     observations only (absent: privileged if the registry declares the factory
     so, as the oracle); the submission records how it ran. ``learning_curves``
     maps env id -> training seed -> ``[(frames, success rate), ...]``. The file
-    is validated before it is written; returns the submission dict. With a backend (``workers=RayCluster(...)``) the
+    is validated before it is written; returns the submission dict. Every
+    training seed plays the episodes in the order of one new secret (``draw``,
+    default ``Draw.new()``: the agent never sees it), stored in the file's
+    ``metadata.episode_secret`` so ``verify`` replays the same episodes. With a backend (``workers=RayCluster(...)``) the
     ``package_versions`` name it (``ray``); the rest of the file is the local run's.
     """
     from langgoal_envs.evaluation import submission
@@ -565,10 +600,14 @@ def evaluate_submission(
     meta = submission.complete_metadata(metadata, seeds, protocol)
     # bad metadata (a name too long, say) fails now, not after the whole evaluation
     submission.validate_metadata(meta, protocol)
+    draw = Draw.new() if draw is None else draw
+    if draw.secret is None or draw.fresh:
+        raise ValueError(f"a submission plays the protocol's episodes from a secret; got {draw}")
     played = {s: run_protocol(agent, env, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
-                              workers=workers, progress=progress, privileged=metadata.get("privileged"))
+                              workers=workers, progress=progress, privileged=metadata.get("privileged"), draw=draw)
               for s in seeds}
     meta["privileged"] = any(p.privileged for p in played.values())
+    meta["episode_secret"] = draw.secret  # told only now the runs are over
     runs = {s: p.outcomes for s, p in played.items()}
     data = submission.build(meta, runs, learning_curves=learning_curves, protocol=protocol)
     submission.write(out, data, protocol=protocol)

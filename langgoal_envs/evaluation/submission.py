@@ -9,7 +9,7 @@ generated from :data:`SCHEMA`)::
                    "advice_budget": ..., "encoder": ..., "training_seeds": [...],
                    "package_versions": {...}, "protocol_version": 1, "date": "YYYY-MM-DD",
                    "privileged": false, "description": "...", "url": "https://...",
-                   "agent_specs": ["my_pkg.agents:make"]},
+                   "agent_specs": ["my_pkg.agents:make"], "episode_secret": "64 hex digits"},
       "results": {ENV_ID: {"max_steps": T, "splits": {SPLIT: {
           "runs": [{"training_seed": s, "summary": {...}, "episodes": [
               {"seed": ..., "instruction": ..., "success": ..., "length": ..., "return": ...}, ...]}],
@@ -53,7 +53,7 @@ from typing import Any
 from urllib.parse import urlparse
 
 from langgoal_envs.evaluation import files, metrics, names
-from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, env_facts, family
+from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, check_secret, env_facts, family
 from langgoal_envs.language.base import SPLIT_NAMES
 
 FORMAT = "langgoal-submission"
@@ -86,6 +86,9 @@ METADATA_FIELDS: dict[str, tuple[bool, str]] = {
     "privileged": (True, "true if the agent was run privileged: in the evaluator's process, handed the env (oracles)"),
     "agent_specs": (False, "the agent specs (registered names or module:factory, 1-4) that reproduce these outcomes; "
                            "verify runs only these, reproduce only the registered names among them"),
+    "episode_secret": (False, "the run's episode secret (64 lowercase hex digits), stored after the run: the episodes "
+                              "were played in an order and with agent seeds derived from it (protocol.Draw), and verify "
+                              "replays them so; absent (entries made before it): the public order and agent seeds"),
 }
 #: An agent spec: a registered name, or ``module:attribute`` of Python identifiers.
 AGENT_SPEC = re.compile(r"^(?:[a-z0-9][a-z0-9._-]{0,63}|[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*"
@@ -387,6 +390,11 @@ def validate_metadata(meta: Any, protocol: Protocol = PROTOCOL) -> None:
         raise SubmissionError("metadata.date", f"{date!r} is not a YYYY-MM-DD date") from None
     if not isinstance(meta["privileged"], bool):
         raise SubmissionError("metadata.privileged", "must be true or false")
+    if "episode_secret" in meta:
+        try:
+            check_secret(meta["episode_secret"])
+        except ValueError as err:
+            raise SubmissionError("metadata.episode_secret", str(err)) from None
 
 
 def validate(data: Any, protocol: Protocol = PROTOCOL) -> None:
@@ -578,6 +586,8 @@ SCHEMA: dict[str, Any] = {
                 "agent_specs": {"type": "array", "minItems": 1, "maxItems": MAX_AGENT_SPECS, "uniqueItems": True,
                                 "items": {"type": "string", "maxLength": 200, "pattern": AGENT_SPEC.pattern},
                                 "description": METADATA_FIELDS["agent_specs"][1]},
+                "episode_secret": {"type": "string", "pattern": "^[0-9a-f]{64}$",
+                                   "description": METADATA_FIELDS["episode_secret"][1]},
             },
         },
         "results": {
