@@ -48,9 +48,11 @@ from __future__ import annotations
 
 import copy
 import importlib
+import importlib.util
 import inspect
 from collections.abc import Callable, Mapping, Sequence
 from importlib.metadata import entry_points
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -63,6 +65,8 @@ BUILTIN: dict[str, str] = {
     "oracle": "langgoal_envs.agents:oracle",
 }
 OFFERED_KWARGS = ("env_id", "observation_space", "action_space", "training_seed")
+#: This project's packages: their factories are ours (:func:`is_ours`).
+OUR_PACKAGES = ("langgoal_envs", "langgoal_baselines")
 #: Factories declared privileged: run in the evaluator's process and handed the env (``bind``).
 PRIVILEGED: frozenset[str] = frozenset({BUILTIN["oracle"]})
 
@@ -167,6 +171,30 @@ def resolve_factory(spec: str) -> Callable[..., Any]:
 def binds(agent: Any) -> bool:
     """Whether ``agent`` has a callable ``bind`` (it wants the env: only a privileged run hands it over)."""
     return callable(getattr(agent, "bind", None))
+
+
+def is_ours(spec: Any) -> bool:
+    """Whether ``spec`` names a factory of this project (built in, or in ``langgoal_baselines``): code that
+    ``verify`` and ``reproduce`` run unsandboxed. Any other spec, factory or object is not.
+
+    Decided from the spec string and where its module's file lies (found, not imported): inside the
+    folder of ``langgoal_envs`` or ``langgoal_baselines`` as this process imports them.
+    """
+    if not isinstance(spec, str):
+        return False
+    target = registered_agents().get(spec, spec)
+    module = target.partition(":")[0]
+    top = module.split(".")[0]
+    if top not in OUR_PACKAGES:
+        return False
+    try:
+        found, package = importlib.util.find_spec(module), importlib.util.find_spec(top)
+    except (ImportError, ValueError):
+        return False
+    if found is None or found.origin is None or package is None or not package.submodule_search_locations:
+        return False
+    origin = Path(found.origin).resolve()
+    return any(origin.is_relative_to(Path(root).resolve()) for root in package.submodule_search_locations)
 
 
 def declared_privileged(spec: Any) -> bool:

@@ -9,10 +9,12 @@
 
 ``--root DIR`` (default ``leaderboard``) picks the board's folder. ``verify`` and
 ``reproduce`` take ``--workers N`` (local processes) or ``--ray [ADDRESS]`` (Ray
-tasks, see ``langgoal evaluate``). ``verify`` signs its record, and ``build`` checks
-records, with the key in ``LANGGOAL_BOARD_KEY`` or the file ``LANGGOAL_BOARD_KEY_FILE``
-names (:mod:`langgoal_envs.evaluation.records`); without one, records are written
-unsigned and count only on a page whose own run verified them (``reproduce``).
+tasks, see ``langgoal evaluate``), and run an agent that is not LangGoal's own in a
+bubblewrap sandbox (``langgoal_envs/evaluation/sandbox.py``) unless ``--no-sandbox``.
+``verify`` signs its record, and ``build`` checks records, with the key in
+``LANGGOAL_BOARD_KEY`` or the file ``LANGGOAL_BOARD_KEY_FILE`` names
+(:mod:`langgoal_envs.evaluation.records`); without one, records are written unsigned
+and count only on a page whose own run verified them (``reproduce``).
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ from pathlib import Path
 from langgoal_envs.evaluation.cli import add_backend_flags, backend, parse_agent_args
 from langgoal_envs.extras import missing_extra
 
+NO_SANDBOX_HELP = ("run an agent that is not LangGoal's own without the bubblewrap sandbox (it then reads and writes "
+                   "what you can and reaches the network); needed where bwrap is missing, and for a privileged one")
 #: What the ``leaderboard`` extra installs (pictures, intervals): a missing one is named with its install command.
 LEADERBOARD_MODULES = frozenset({"matplotlib", "rliable", "pandas", "scipy", "arch"})
 
@@ -45,6 +49,7 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--training-seed", type=int, action="append", help="verify only these training seeds (default: all)")
     add_backend_flags(q)
     q.add_argument("--no-progress", action="store_true")
+    q.add_argument("--no-sandbox", action="store_true", help=NO_SANDBOX_HELP)
     common(q)
     q = sub.add_parser("build", help="write the static page from the submissions")
     common(q)
@@ -52,6 +57,7 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--env", default="kgw", help="suite or env ids to reproduce on (default: %(default)s)")
     add_backend_flags(q)
     q.add_argument("--no-progress", action="store_true")
+    q.add_argument("--no-sandbox", action="store_true", help=NO_SANDBOX_HELP)
     common(q)
     return p
 
@@ -83,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "verify":
             problems, record = board.verify(args.file, args.agent, args.root, training_seeds=args.training_seed,
                                             agent_kwargs=parse_agent_args(args.agent_arg), workers=backend(args),
-                                            progress=not args.no_progress, report=print)
+                                            progress=not args.no_progress, report=print, sandbox=not args.no_sandbox)
             if problems:
                 print(f"NOT verified: {len(problems)} problem(s) (episodes that differ, or claims the agent's training "
                       f"record contradicts); first: {problems[0]}", file=sys.stderr)
@@ -95,7 +101,8 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "build":
             print(f"wrote {site.build(args.root)}")
         elif args.command == "reproduce":
-            board.reproduce(args.root, env=args.env, workers=backend(args), progress=not args.no_progress)
+            board.reproduce(args.root, env=args.env, workers=backend(args), progress=not args.no_progress,
+                            sandbox=not args.no_sandbox)
     except (SubmissionError, board.BoardError, OSError, ValueError, TypeError, RuntimeError, ImportError) as err:
         if isinstance(err, ModuleNotFoundError) and (err.name or "").split(".")[0] in LEADERBOARD_MODULES:
             err = missing_extra("leaderboard", f"langgoal leaderboard {args.command}", err)

@@ -232,3 +232,83 @@ class SeedMapper:
         self.own_obs, _, terminated, truncated, _ = self.own.step(action)
         self.own_done = terminated or truncated
         return action
+
+
+# ---------------------------------------------------------------- what a sandboxed agent can reach
+def probe(action_space: gym.Space, port: int, look: list[str], variable: str, given: str) -> Any:
+    """Looks around its process and raises what it found, as JSON (the one way out it has at build time).
+
+    ``port``: a TCP port listening on the evaluator's loopback; ``look``: paths to read (a list, so the
+    sandbox does not bind them as it binds the paths an agent's string arguments name); ``variable``:
+    an environment variable of the evaluator's; ``given``: a file named as an agent names its checkpoint.
+    """
+    import os
+    import resource
+    import socket
+
+    found: dict[str, Any] = {}
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=5):
+            found["network"] = True
+    except OSError as err:
+        found["network"] = f"{type(err).__name__}: {err}"
+    found["read"] = {p: os.path.exists(p) for p in look}
+    found["listed"] = {p: sorted(os.listdir(p)) if os.path.isdir(p) else None for p in look}
+    with open(given) as f:
+        found["given"] = f.read()
+    found["variable"] = os.environ.get(variable)
+    try:
+        with open("written-by-the-probe", "w") as f:
+            f.write("x")
+        found["write"] = True
+        os.remove("written-by-the-probe")
+    except OSError as err:
+        found["write"] = type(err).__name__
+    found["processes"] = sorted(int(p) for p in os.listdir("/proc") if p.isdigit())
+    found["cpu"] = resource.getrlimit(resource.RLIMIT_CPU)[0]
+    found["memory"] = resource.getrlimit(resource.RLIMIT_AS)[0]
+    with open("/proc/self/status") as f:
+        found["capabilities"] = [line.split()[1] for line in f if line.startswith("CapEff")][0]
+    raise RuntimeError("probe:" + json.dumps(found))
+
+
+class Spinner(RandomAgent):
+    """Burns CPU at its first action (forever, or ``seconds`` of wall time)."""
+
+    lockstep = False
+
+    def __init__(self, action_space: gym.Space, seconds: float | None = None) -> None:
+        super().__init__(action_space)
+        self.seconds = seconds
+
+    def act(self, observation: dict) -> int:
+        import time
+
+        start = time.monotonic()
+        while self.seconds is None or time.monotonic() - start < self.seconds:
+            pass
+        return super().act(observation)
+
+
+class Sleeper(RandomAgent):
+    """Sleeps ``seconds`` at its first action."""
+
+    lockstep = False
+
+    def __init__(self, action_space: gym.Space, seconds: float) -> None:
+        super().__init__(action_space)
+        self.seconds = seconds
+
+    def act(self, observation: dict) -> int:
+        import time
+
+        time.sleep(self.seconds)
+        return super().act(observation)
+
+
+def hog(action_space: gym.Space, gib: float) -> RandomAgent:
+    """Allocates ``gib`` GiB as it is built."""
+    import numpy as np
+
+    hog.held = np.ones(int(gib * 2**30), dtype=np.uint8)  # type: ignore[attr-defined]
+    return RandomAgent(action_space)

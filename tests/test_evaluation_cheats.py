@@ -13,6 +13,7 @@ import pytest
 from langgoal_envs.evaluation import Protocol, board, evaluate, evaluate_submission, runner, site, submission
 from langgoal_envs.evaluation.agent_process import PrivilegeError
 from langgoal_envs.evaluation.cli import main as evaluate_main
+from langgoal_envs.evaluation.sandbox import SandboxRefused
 
 SMALL = Protocol(episodes_per_split={"kgw": 12, "doom": 6})
 ENV = "LangGoal/KGW-Single-v0"
@@ -70,7 +71,10 @@ def test_a_binding_agent_verifies_only_as_privileged(tmp_path):
                                               protocol=SMALL), protocol=SMALL)
     (root / "submissions" / "peeker.json").unlink()  # same outcomes: the store keeps one of them
     stored = board.submit(honest, root, SMALL)
-    problems, record = board.verify(stored, "cheating_agents:Peeker", root, protocol=SMALL, progress=False)
+    # it is not LangGoal's own: run privileged, in the evaluator's process, it cannot be sandboxed, so only when told
+    with pytest.raises(SandboxRefused, match="cannot be sandboxed"):
+        board.verify(stored, "cheating_agents:Peeker", root, protocol=SMALL, progress=False)
+    problems, record = board.verify(stored, "cheating_agents:Peeker", root, protocol=SMALL, progress=False, sandbox=False)
     assert problems == [] and record is not None
 
 

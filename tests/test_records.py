@@ -216,6 +216,34 @@ def test_claims_are_checked_against_the_agents_own_checkpoint(tmp_path, key):
     assert '<td class="frames claimed" data-value="7"' in row and '<td class="encoder claimed"' in row
 
 
+def test_another_packages_registered_agent_is_not_imported_to_check_claims(tmp_path, monkeypatch):
+    """A name another package registers is not ours: its factory (whose import would run that package's code in the
+    board's process, outside the sandbox) is not imported for its training facts, so its claims stay claims."""
+    import importlib
+
+    (tmp_path / "outside_pkg.py").write_text(textwrap.dedent("""
+        import pathlib
+        pathlib.Path(__file__).with_name("imported").write_text("ran in the board's process")
+
+        def make(**kwargs):
+            raise AssertionError("not to be built here")
+
+        make.training_facts = lambda env_id, seed: {"training_frames": 7, "encoder": "none", "advice": None}
+    """))
+    dist = tmp_path / "outside_pkg-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: outside-pkg\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text("[langgoal.agents]\noutsider = outside_pkg:make\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    importlib.invalidate_caches()
+    from langgoal_envs import agents
+
+    assert agents.registered_agents()["outsider"] == "outside_pkg:make" and not agents.is_ours("outsider")
+    problems, claims = board.check_claims(_data("Outsider", envs=ENV, training_frames=7), "outsider")
+    assert problems == [] and set(claims.values()) == {"claimed"}
+    assert not (tmp_path / "imported").exists() and "outside_pkg" not in sys.modules
+
+
 # ------------------------------------------------------------------ MEDIUM: a full disk leaves nothing behind
 def _limited(code: str, limit: int, cwd: Path) -> subprocess.CompletedProcess:
     """Run ``code`` in a fresh interpreter whose files may not grow past ``limit`` bytes (a real EFBIG, as a full disk)."""

@@ -44,13 +44,13 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from langgoal_envs.agents import OUR_PACKAGES  # whose exception classes an agent's error may come back as
+
 #: Largest reply the evaluator reads (bytes): a batch of 50 actions is a few hundred; a traceback fits.
 MAX_REPLY = 1 << 20
 _HEADER = struct.Struct(">Q")
 #: Threads of the numeric libraries an agent may use; a worker computes on one (see runner.one_compute_thread).
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
-#: Packages whose exception classes an agent's error may come back as (when the evaluator has imported them).
-OUR_PACKAGES = ("langgoal_envs", "langgoal_baselines")
 
 
 class AgentProcessError(RuntimeError):
@@ -114,14 +114,18 @@ class AgentProcess:
 
     ``wrap`` prefixes the worker's command line (a sandbox); ``env`` replaces its environment
     (default :func:`_worker_env`); ``reply_timeout`` (seconds, None: no limit) bounds every wait for
-    an answer, ``build_timeout`` the wait for a build (imports, checkpoint loading).
+    an answer, ``build_timeout`` the wait for a build (imports, checkpoint loading); ``limits``
+    (``resource`` name -> value) are set by the worker on itself before any agent code runs;
+    ``note`` is added to the message when the worker dies (its limits, say).
     """
 
     def __init__(self, *, wrap: Sequence[str] = (), env: Mapping[str, str] | None = None,
-                 reply_timeout: float | None = None, build_timeout: float | None = None) -> None:
+                 reply_timeout: float | None = None, build_timeout: float | None = None,
+                 limits: Mapping[str, int] | None = None, note: str = "") -> None:
         parent, child = socket.socketpair()
-        self.reply_timeout, self.build_timeout = reply_timeout, build_timeout
-        code = f"from langgoal_envs.evaluation.agent_process import serve; serve({child.fileno()})"
+        self.reply_timeout, self.build_timeout, self.note, self.wrapped = reply_timeout, build_timeout, note, bool(wrap)
+        bounds = {str(k): int(v) for k, v in (limits or {}).items()}
+        code = f"from langgoal_envs.evaluation.agent_process import serve; serve({child.fileno()}, {bounds!r})"
         try:
             self.proc = subprocess.Popen([*wrap, sys.executable, "-c", code], pass_fds=(child.fileno(),),
                                          env=dict(env) if env is not None else _worker_env(), stdin=subprocess.DEVNULL,
@@ -196,8 +200,14 @@ class AgentProcess:
         except subprocess.TimeoutExpired:
             self.kill()
             code = self.proc.returncode
-        how = f"killed by signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit status {code}"
-        raise AgentProcessDied(f"the agent's worker process (pid {self.proc.pid}) ended ({how}) while {what}") from err
+        if code is not None and self.wrapped and code > 128:  # a wrapper (bwrap) exits 128 + the signal its child died of
+            code = 128 - code
+        try:
+            how = f"killed by signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit status {code}"
+        except ValueError:
+            how = f"exit status {code}"
+        note = f"; {self.note}" if self.note else ""
+        raise AgentProcessDied(f"the agent's worker process (pid {self.proc.pid}) ended ({how}) while {what}{note}") from err
 
     def kill(self) -> None:
         """End the worker now."""
@@ -322,9 +332,22 @@ def _die_with_parent() -> None:
         pass
 
 
-def serve(fd: int) -> None:
-    """The worker's loop: answer the evaluator's requests on socket ``fd`` until ``close`` or end of stream."""
+def _limit(limits: Mapping[str, int]) -> None:
+    """Set each ``resource`` limit (soft; the hard one a little above, so CPU time ends in SIGXCPU, then SIGKILL)."""
+    import resource
+
+    for name, value in limits.items():
+        hard = value + 5 if name == "RLIMIT_CPU" else value
+        resource.setrlimit(getattr(resource, name), (value, hard))
+
+
+def serve(fd: int, limits: Mapping[str, int] | None = None) -> None:
+    """The worker's loop: answer the evaluator's requests on socket ``fd`` until ``close`` or end of stream.
+
+    ``limits`` are set first, before anything of the agent's is imported.
+    """
     _die_with_parent()
+    _limit(limits or {})
     sock = socket.socket(fileno=fd)
     import langgoal_envs  # noqa: F401  (registers the envs: a factory may make one of its own)
     from langgoal_envs.agents import binds, build_agent, plays_lockstep, reset_agent

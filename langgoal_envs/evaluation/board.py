@@ -50,6 +50,7 @@ from langgoal_envs.evaluation.lock import board_lock
 from langgoal_envs.evaluation.names import slug
 from langgoal_envs.evaluation.protocol import PROTOCOL, Draw, Protocol, suite
 from langgoal_envs.evaluation.runner import run_protocol
+from langgoal_envs.evaluation.sandbox import sandbox_for
 from langgoal_envs.language.base import SPLIT_NAMES
 
 #: Reference agents of ``reproduce``: spec -> metadata (``privileged`` is how it runs: the registry declares the oracle so).
@@ -186,9 +187,10 @@ def compare(data: Mapping[str, Any], outcomes: Mapping[int, Mapping[str, Mapping
 def _facts_source(spec: Any) -> Callable[[str, int], Mapping[str, Any]] | None:
     """``(env_id, training_seed) -> training facts`` of a spec whose agent is ours, or None.
 
-    Ours: a reference agent, or a registered agent name whose factory has a ``training_facts``
-    attribute (the shipped baselines read their checkpoint's metadata). A ``module:factory`` spec
-    is not imported here: that would run submitted code in the board's process.
+    Ours: a reference agent, or a registered agent name of this project (:func:`.agents.is_ours`)
+    whose factory has a ``training_facts`` attribute (the shipped baselines read their checkpoint's
+    metadata). Neither a ``module:factory`` spec nor a name another package registers is imported
+    here: that would run submitted code in the board's process, outside the sandbox.
     """
     if not isinstance(spec, str):
         return None
@@ -198,7 +200,7 @@ def _facts_source(spec: Any) -> Callable[[str, int], Mapping[str, Any]] | None:
                                      "advice": meta["advice_budget"]}
     from langgoal_envs import agents
 
-    if spec not in agents.registered_agents():
+    if spec not in agents.registered_agents() or not agents.is_ours(spec):
         return None
     return getattr(agents.resolve_factory(spec), "training_facts", None)
 
@@ -274,6 +276,7 @@ def verify(
     overall: Any = None,
     fresh: int | None = None,
     report: Callable[[str], None] | None = None,
+    sandbox: bool = True,
 ) -> tuple[list[str], Path | None]:
     """Re-run ``agent`` on a submission's episodes, then on fresh ones; ``(differences, record path or None)``.
 
@@ -286,19 +289,22 @@ def verify(
     one), the entry's verification record gains these training seeds, signed with the board's
     key (:func:`.records.load_key`) when one is set. The agent runs as the entry says it ran:
     privileged (handed the env) only for an entry marked privileged, else in a worker process
-    on observations only. Each seed's bar names the entry and the seed; ``overall`` (a larger
-    job's bar) moves with them.
+    on observations only, sandboxed (:mod:`.sandbox`) unless it is one of ours or
+    ``sandbox=False``; a privileged agent that is not ours is refused unless ``sandbox=False``
+    (:class:`.sandbox.SandboxRefused`), and so is any agent that is not ours where bubblewrap is
+    missing (:class:`.sandbox.SandboxUnavailable`). Each seed's bar names the entry and the seed;
+    ``overall`` (a larger job's bar) moves with them.
     """
     problems, record, _ = _verify(path, agent, Path(root), training_seeds=training_seeds, agent_kwargs=agent_kwargs,
                                   protocol=protocol, workers=workers, progress=progress, overall=overall, fresh=fresh,
-                                  report=report)
+                                  report=report, sandbox=sandbox)
     return problems, record
 
 
 def _verify(path: str | Path, agent: Any, root: Path, *, training_seeds: Sequence[int] | None,
             agent_kwargs: Mapping[str, Any] | None, protocol: Protocol, workers: Any, progress: bool,
             overall: Any, fresh: int | None = None, report: Callable[[str], None] | None = None,
-            ) -> tuple[list[str], Path | None, Verification | None]:
+            sandbox: bool = True) -> tuple[list[str], Path | None, Verification | None]:
     """:func:`verify`, also returning what this run established (for the page ``reproduce`` builds)."""
     raw = submission.read_file(path)
     data = submission.loads(raw)
@@ -317,8 +323,10 @@ def _verify(path: str | Path, agent: Any, root: Path, *, training_seeds: Sequenc
         return problems, None, None
     envs = list(data["results"])
     name = meta["agent"]
+    privileged = meta["privileged"]  # the agent runs as its entry says it ran
     common = {"agent_kwargs": agent_kwargs, "protocol": protocol, "workers": workers, "progress": progress,
-              "overall": overall, "privileged": meta["privileged"]}  # it runs as its entry says it ran
+              "overall": overall, "privileged": privileged,
+              "sandbox": sandbox_for(agent, agent_kwargs, privileged=privileged, sandboxed=sandbox)}
     replay = Draw(meta.get("episode_secret"))
     fresh_draw = Draw.new(fresh=fresh_per_split(protocol, envs) if fresh is None else fresh)
     try:
@@ -423,14 +431,16 @@ def reverify_plan(root: str | Path, env: str = "kgw", protocol: Protocol = PROTO
 
 
 def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: Protocol = PROTOCOL,
-              workers: int | None = None, progress: bool = True, log: Callable[[str], None] = print) -> Path:
+              workers: int | None = None, progress: bool = True, log: Callable[[str], None] = print,
+              sandbox: bool = True) -> Path:
     """Evaluate the reference agents on ``env``, submit (or confirm) and verify them, build the page.
 
     Entries verified earlier with a registered agent (the shipped baselines) whose envs lie in
     ``env`` are re-verified too (:func:`reverify_plan`), so their rows are re-scored on the
-    protocol's episodes. The page counts every entry this run verified as "verified here". A
-    run that fails (a trained entry that no longer reproduces, a reference name taken by another
-    file) does not stop the others: the page is built, then :class:`BoardError` lists what failed.
+    protocol's episodes; one that is not ours runs sandboxed, as in :func:`verify` (``sandbox``).
+    The page counts every entry this run verified as "verified here". A run that fails (a trained
+    entry that no longer reproduces, a reference name taken by another file) does not stop the
+    others: the page is built, then :class:`BoardError` lists what failed.
     """
     from tqdm.auto import tqdm
 
@@ -449,7 +459,7 @@ def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: P
     failures: list[str] = []
     overall = tqdm(total=total, desc=f"reproduce {env}: all", unit="ep", disable=not progress, dynamic_ncols=True, position=0)
     try:
-        _reproduce(root, env, protocol, workers, progress, log, trained, overall, here, failures)
+        _reproduce(root, env, protocol, workers, progress, log, trained, overall, here, failures, sandbox)
     finally:
         overall.close()
     index = site.build(root, protocol, verified_here=here)
@@ -467,7 +477,8 @@ def _episodes(data: Mapping[str, Any], protocol: Protocol) -> int:
 
 
 def _reproduce(root: Path, env: str, protocol: Protocol, workers: int | None, progress: bool, log: Callable[[str], None],
-               trained: Sequence[Reverification], overall: Any, here: dict[str, Verification], failures: list[str]) -> None:
+               trained: Sequence[Reverification], overall: Any, here: dict[str, Verification], failures: list[str],
+               sandbox: bool = True) -> None:
     """The runs of :func:`reproduce`, in its plan's order, advancing its ``overall`` bar; fills ``here`` and ``failures``."""
     key = records.load_key(root)
     for spec, meta in REFERENCE_AGENTS.items():
@@ -520,18 +531,19 @@ def _reproduce(root: Path, env: str, protocol: Protocol, workers: int | None, pr
         overall.refresh()
         _reverify(Reverification(spec, stored, 0), root, protocol, workers, progress, log, overall, here, failures)
     # Trained entries (e.g. the shipped ACTRCE-DQN checkpoints): re-run each, so the main job scores
-    # them on the protocol's episodes again.
+    # them on the protocol's episodes again (sandboxed where the agent is not ours).
     for item in trained:
-        _reverify(item, root, protocol, workers, progress, log, overall, here, failures)
+        _reverify(item, root, protocol, workers, progress, log, overall, here, failures, sandbox)
 
 
 def _reverify(item: Reverification, root: Path, protocol: Protocol, workers: int | None, progress: bool,
-              log: Callable[[str], None], overall: Any, here: dict[str, Verification], failures: list[str]) -> None:
+              log: Callable[[str], None], overall: Any, here: dict[str, Verification], failures: list[str],
+              sandbox: bool = True) -> None:
     """Verify one stored entry with its spec; a success goes into ``here``, a failure into ``failures``."""
     try:
         problems, record, done = _verify(item.stored, item.spec, root, training_seeds=None, agent_kwargs=None,
                                          protocol=protocol, workers=workers, progress=progress, overall=overall,
-                                         report=lambda line: log(f"{item.spec}: {line}"))
+                                         report=lambda line: log(f"{item.spec}: {line}"), sandbox=sandbox)
     except (OSError, ValueError, RuntimeError) as err:  # e.g. no shipped checkpoint for a seed the entry claims
         problems, record, done = [f"{type(err).__name__}: {err}"], None, None
     if problems or done is None:

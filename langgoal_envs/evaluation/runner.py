@@ -59,6 +59,7 @@ import numpy as np
 
 from langgoal_envs.agents import as_action, declared_privileged, make_agent, plays_lockstep, reset_agent
 from langgoal_envs.evaluation.agent_process import AgentProcess
+from langgoal_envs.evaluation.sandbox import Sandbox
 from langgoal_envs.evaluation.protocol import (
     PROTOCOL,
     PUBLIC,
@@ -86,13 +87,19 @@ ChunkResult = tuple[str, str, int, list[dict[str, Any]]]
 
 @dataclass(frozen=True)
 class AgentHost:
-    """Where a run's agent plays: privileged in the evaluator's process (handed the env), else in a worker process."""
+    """Where a run's agent plays: privileged in the evaluator's process (handed the env), else in a worker
+    process, sandboxed when ``sandbox`` is set (:mod:`.sandbox`)."""
 
     privileged: bool = False
+    sandbox: Sandbox | None = None
+
+    def __post_init__(self) -> None:
+        if self.privileged and self.sandbox is not None:
+            raise ValueError("a privileged agent runs in the evaluator's process, handed the env: it cannot be sandboxed")
 
     def start(self) -> AgentProcess:
         """A new worker process for an unprivileged agent."""
-        return AgentProcess()
+        return self.sandbox.start() if self.sandbox is not None else AgentProcess()
 
 
 class ChunkCall(NamedTuple):
@@ -450,6 +457,7 @@ def run_protocol(
     overall: Any = None,
     privileged: bool | None = None,
     draw: Draw = PUBLIC,
+    sandbox: Sandbox | None = None,
 ) -> ProtocolRun:
     """Play ``agent`` on the protocol's episodes of ``env`` (id, suite or list) and ``splits``.
 
@@ -481,10 +489,12 @@ def run_protocol(
     :func:`evaluate_submission` and ``langgoal evaluate`` use, storing it in the
     submission), ``Draw.new(fresh=m)`` ``m`` fresh episodes per split. The
     outcomes are listed in the protocol's order (fresh ones in theirs).
+    ``sandbox`` runs an unprivileged agent's worker under bubblewrap with those
+    limits (what ``verify`` does for an agent that is not ours).
     """
     env_ids = suite(env) if isinstance(env, str) else tuple(e for item in env for e in suite(item))
     split_names = split_list(splits)
-    host = AgentHost(privileged=declared_privileged(agent) if privileged is None else bool(privileged))
+    host = AgentHost(privileged=declared_privileged(agent) if privileged is None else bool(privileged), sandbox=sandbox)
     backend: ChunkBackend | None = None
     if workers is None:
         # KGW episodes take microseconds: spawning workers costs more than it saves (measured).
