@@ -322,3 +322,20 @@ def test_a_secret_draw_plays_its_order_with_its_agent_seeds_and_lists_the_protoc
     assert evaluate(RandomAlone, "kgw", "test", protocol=MANY, progress=False, draw=draw) == \
         {e: {"test": by["test"]} for e, by in serial.items()}
     assert serial != evaluate("random", "kgw", "test,train", protocol=MANY, progress=False)  # the public draw's
+
+
+def test_runs_reuse_an_idle_worker_and_end_it_after_an_error(tmp_path):
+    """Python and the agent's imports start once per process, not once per run; an error ends the worker."""
+    env_id, log = "LangGoal/KGW-Single-v0", tmp_path / "log"
+
+    def worker_pids():
+        run_protocol(Logged, env_id, "train", agent_kwargs={"log": str(log)}, protocol=SMALL, progress=False)
+        return [x[1] for x in _log(log) if x[0] == "build"]
+
+    worker_pids()
+    first, again = worker_pids()
+    assert first == again
+    with pytest.raises(ValueError, match="the agent cannot load"):
+        evaluate("ray_agents:broken", env_id, "train", agent_kwargs={"log": str(tmp_path / "loads")}, protocol=SMALL,
+                 progress=False)
+    assert worker_pids()[-1] != first

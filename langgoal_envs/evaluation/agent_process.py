@@ -1,8 +1,9 @@
 """The agent's worker process: an unprivileged agent plays from another process than the env's.
 
 The evaluator (:mod:`.runner`) keeps the env, the episode list and the outcome rows in
-its own process and starts one worker (``python -c ...serve(FD)``) per run; the worker
-builds the agent from its spec and answers, over a socket, only these requests:
+its own process and starts a worker (``python -c ...serve(FD)``, kept idle for its next
+run); the worker builds the agent from its spec and answers, over a socket, only these
+requests:
 
 * ``build``: the spec, the env id, the observation and action spaces, the training seed
   and the user's keyword arguments (what :func:`langgoal_envs.agents.build_agent` offers

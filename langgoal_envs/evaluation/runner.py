@@ -42,11 +42,13 @@ on a cluster, ``langgoal evaluate --ray``). It plays every chunk with
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import multiprocessing
 import operator
 import os
 import sys
+from collections import OrderedDict
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -317,14 +319,61 @@ def play_lockstep(agent: Any, envs: Sequence[gym.Env], episodes: Sequence[Protoc
     return [outcome_row(ep, success[r], length[r], total[r]) for r, ep in zip(rows, episodes)]
 
 
+#: Idle agent workers a process keeps for its next run or chunk (each waits on its socket, holding its imports).
+KEPT_WORKERS = 2
+
+
+class _IdleWorkers:
+    """This process's idle agent workers, by where they would run (host, working folder, ``sys.path``,
+    environment): the next run or chunk with the same takes one, so Python starts and torch is imported
+    once per process, not once per run (a verification is two runs per training seed). Agents are built
+    afresh in it for every env; at most :data:`KEPT_WORKERS` are kept, the least recently used ended."""
+
+    def __init__(self) -> None:
+        self.idle: OrderedDict[tuple, AgentProcess] = OrderedDict()
+        atexit.register(self.close)
+
+    @staticmethod
+    def _key(host: AgentHost) -> tuple:
+        return host, os.getcwd(), tuple(sys.path), frozenset(os.environ.items())
+
+    def take(self, host: AgentHost) -> AgentProcess | None:
+        """An idle live worker for ``host`` here, or None."""
+        process = self.idle.pop(self._key(host), None)
+        if process is not None and not process.alive:
+            process.close()
+            return None
+        return process
+
+    def give(self, host: AgentHost, process: AgentProcess, ok: bool) -> None:
+        """Keep ``process`` for the next run (``ok``), or end it (after an error its state is unknown)."""
+        if not ok or not process.alive:
+            process.close()
+            return
+        key = self._key(host)
+        if key in self.idle:  # one of the same kind is kept already
+            self.idle.pop(key).close()
+        self.idle[key] = process
+        while len(self.idle) > KEPT_WORKERS:
+            self.idle.popitem(last=False)[1].close()
+
+    def close(self) -> None:
+        """End every idle worker."""
+        while self.idle:
+            self.idle.popitem()[1].close()
+
+
+_IDLE = _IdleWorkers()
+
+
 class AgentMaker:
     """Builds a run's agent for each env: in this process for a privileged run (bound to the env), else in a worker.
 
-    One worker serves every env of the run (a fresh agent for each); ``close`` ends it.
+    One worker serves every env of the run (a fresh agent for each); :meth:`release` hands it back.
     """
 
-    def __init__(self, host: AgentHost, process: AgentProcess | None = None) -> None:
-        self.host, self.process = host, process
+    def __init__(self, host: AgentHost) -> None:
+        self.host, self.process = host, None
 
     def make(self, agent: Any, env: gym.Env, *, env_id: str, training_seed: int | None,
              agent_kwargs: Mapping[str, Any] | None) -> Any:
@@ -332,34 +381,17 @@ class AgentMaker:
         if self.host.privileged:
             return make_agent(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
         if self.process is None or not self.process.alive:
-            self.process = self.host.start()
+            if self.process is not None:
+                self.process.close()
+            self.process = _IDLE.take(self.host) or self.host.start()
         return self.process.build(agent, env_id=env_id, observation_space=env.observation_space,
                                   action_space=env.action_space, training_seed=training_seed, agent_kwargs=agent_kwargs)
 
-    def close(self) -> None:
-        """End the worker, if one was started."""
+    def release(self, ok: bool) -> None:
+        """Hand the worker back for the next run (``ok``: the run ended well), or end it."""
         if self.process is not None:
-            self.process.close()
+            _IDLE.give(self.host, self.process, ok)
             self.process = None
-
-
-#: This process's agent worker per host, kept between the chunks a pool or Ray worker plays.
-_CHUNK_WORKERS: dict[AgentHost, AgentProcess] = {}
-
-
-def _chunk_agent_maker(host: AgentHost) -> AgentMaker:
-    return AgentMaker(host, _CHUNK_WORKERS.get(host))
-
-
-def _keep_worker(maker: AgentMaker, ok: bool) -> None:
-    """After a chunk: keep its worker for the next one, or end it after an error (its state is unknown)."""
-    if maker.process is None:
-        return
-    if ok and maker.process.alive:
-        _CHUNK_WORKERS[maker.host] = maker.process
-    else:
-        _CHUNK_WORKERS.pop(maker.host, None)
-        maker.close()
 
 
 def play_chunk(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed: int | None, env_id: str, split: str,
@@ -374,13 +406,13 @@ def play_chunk(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed
 
     env = gym.make(env_id)
     side_envs: list[gym.Env] = []
-    maker, ok = _chunk_agent_maker(host), False
+    maker, ok = AgentMaker(host), False
     try:
         bot = maker.make(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
         rows = _play_split(bot, env, env_id, split, protocol, draw, start, stop, side_envs=side_envs)
         ok = True
     finally:
-        _keep_worker(maker, ok)
+        maker.release(ok)
         for e in [env, *side_envs]:
             e.close()
     return env_id, split, start, rows
@@ -396,12 +428,12 @@ def load_check(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed
     import langgoal_envs  # noqa: F401  (registers the envs in a fresh worker)
 
     env = gym.make(env_id)
-    maker, ok = _chunk_agent_maker(host), False
+    maker, ok = AgentMaker(host), False
     try:
         maker.make(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
         ok = True
     finally:
-        _keep_worker(maker, ok)
+        maker.release(ok)
         env.close()
 
 
@@ -531,7 +563,7 @@ def run_protocol(
     pieces: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
     try:
         if backend is None and workers == 1:
-            maker = AgentMaker(host)
+            maker, ok = AgentMaker(host), False
             with one_compute_thread() as limit:
                 try:
                     for env_id in env_ids:
@@ -547,8 +579,9 @@ def run_protocol(
                         finally:
                             for env_made in [e, *side_envs]:
                                 env_made.close()
+                    ok = True
                 finally:
-                    maker.close()
+                    maker.release(ok)
         else:
             calls = [ChunkCall(agent, agent_kwargs, training_seed, *u, protocol, draw, host) for u in units]
             results = backend.map_chunks(calls) if backend is not None else _local_chunks(calls, workers)

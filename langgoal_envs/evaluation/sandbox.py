@@ -61,7 +61,8 @@ class SandboxRefused(RuntimeError):
 class Sandbox:
     """Limits of a sandboxed agent worker (see the module docstring); :meth:`start` starts one.
 
-    ``cpu_seconds``: CPU time of the worker over its life (one per run, or per pool process);
+    ``cpu_seconds``: CPU time of the worker over its life (it serves the runs of its process with the
+    same sandbox: a verification's replay and fresh runs);
     ``memory_bytes``: its address space; ``file_bytes``: any file it writes; ``reply_timeout`` /
     ``build_timeout``: wall seconds for an answer / for building the agent; ``paths``: files or
     folders it reads besides code (a checkpoint), bound read-only.
