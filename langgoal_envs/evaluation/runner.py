@@ -61,7 +61,6 @@ import numpy as np
 
 from langgoal_envs.agents import as_action, declared_privileged, make_agent, plays_lockstep, reset_agent
 from langgoal_envs.evaluation.agent_process import AgentProcess
-from langgoal_envs.evaluation.sandbox import Sandbox
 from langgoal_envs.evaluation.protocol import (
     PROTOCOL,
     PUBLIC,
@@ -73,6 +72,7 @@ from langgoal_envs.evaluation.protocol import (
     split_list,
     suite,
 )
+from langgoal_envs.evaluation.sandbox import Sandbox
 
 #: Episodes per work unit of a parallel evaluation.
 CHUNK = 100
