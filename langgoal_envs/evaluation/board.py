@@ -28,7 +28,10 @@ declared ``agent_specs`` when it declares any). ``reproduce`` runs the reference
 agents and, for entries verified before, a *registered* agent name that the
 submission declares (or, for entries from before the field, that its record
 names): never a ``module:factory`` read from a file, so a record naming
-``sys:exit`` is skipped and said so.
+``sys:exit`` is skipped and said so. Either runs an unprivileged agent in a worker process of
+its own (:mod:`.agent_process`), one that is not ours under bubblewrap (:mod:`.sandbox`); ``verify``
+(and so each re-verification of ``reproduce``) replays an entry in the order of its ``episode_secret``,
+then plays fresh episodes (:mod:`.fresh`).
 """
 
 from __future__ import annotations
