@@ -28,7 +28,10 @@ declared ``agent_specs`` when it declares any). ``reproduce`` runs the reference
 agents and, for entries verified before, a *registered* agent name that the
 submission declares (or, for entries from before the field, that its record
 names): never a ``module:factory`` read from a file, so a record naming
-``sys:exit`` is skipped and said so.
+``sys:exit`` is skipped and said so. Either runs an unprivileged agent in a worker process of
+its own (:mod:`.agent_process`), one that is not ours under bubblewrap (:mod:`.sandbox`); ``verify``
+(and so each re-verification of ``reproduce``) replays an entry in the order of its ``episode_secret``,
+then plays fresh episodes (:mod:`.fresh`).
 """
 
 from __future__ import annotations
@@ -44,13 +47,16 @@ from pathlib import Path
 from typing import Any
 
 from langgoal_envs.evaluation import files, names, records, submission
+from langgoal_envs.evaluation.agent_process import PrivilegeError
+from langgoal_envs.evaluation.fresh import fresh_check, fresh_per_split
 from langgoal_envs.evaluation.lock import board_lock
 from langgoal_envs.evaluation.names import slug
-from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, suite
+from langgoal_envs.evaluation.protocol import PROTOCOL, Draw, Protocol, suite
 from langgoal_envs.evaluation.runner import run_protocol
+from langgoal_envs.evaluation.sandbox import sandbox_for
 from langgoal_envs.language.base import SPLIT_NAMES
 
-#: Reference agents of ``reproduce``: spec -> metadata (``privileged`` is set from the agent: the oracle binds).
+#: Reference agents of ``reproduce``: spec -> metadata (``privileged`` is how it runs: the registry declares the oracle so).
 REFERENCE_AGENTS: dict[str, dict[str, Any]] = {
     "random": {
         "agent": "random",
@@ -184,9 +190,10 @@ def compare(data: Mapping[str, Any], outcomes: Mapping[int, Mapping[str, Mapping
 def _facts_source(spec: Any) -> Callable[[str, int], Mapping[str, Any]] | None:
     """``(env_id, training_seed) -> training facts`` of a spec whose agent is ours, or None.
 
-    Ours: a reference agent, or a registered agent name whose factory has a ``training_facts``
-    attribute (the shipped baselines read their checkpoint's metadata). A ``module:factory`` spec
-    is not imported here: that would run submitted code in the board's process.
+    Ours: a reference agent, or a registered agent name of this project (:func:`.agents.is_ours`)
+    whose factory has a ``training_facts`` attribute (the shipped baselines read their checkpoint's
+    metadata). Neither a ``module:factory`` spec nor a name another package registers is imported
+    here: that would run submitted code in the board's process, outside the sandbox.
     """
     if not isinstance(spec, str):
         return None
@@ -196,7 +203,7 @@ def _facts_source(spec: Any) -> Callable[[str, int], Mapping[str, Any]] | None:
                                      "advice": meta["advice_budget"]}
     from langgoal_envs import agents
 
-    if spec not in agents.registered_agents():
+    if spec not in agents.registered_agents() or not agents.is_ours(spec):
         return None
     return getattr(agents.resolve_factory(spec), "training_facts", None)
 
@@ -270,24 +277,37 @@ def verify(
     workers: int | None = 1,
     progress: bool = True,
     overall: Any = None,
+    fresh: int | None = None,
+    report: Callable[[str], None] | None = None,
+    sandbox: bool = True,
 ) -> tuple[list[str], Path | None]:
-    """Re-run ``agent`` on a submission's episodes; ``(differences, record path or None)``.
+    """Re-run ``agent`` on a submission's episodes, then on fresh ones; ``(differences, record path or None)``.
 
-    When every episode matches (and every claim the agent's training facts can check,
-    :func:`check_claims`) and the file is a stored entry (or byte-identical to one), the
-    entry's verification record gains these training seeds, signed with the board's key
-    (:func:`.records.load_key`) when one is set. An agent that takes the env (``bind``)
-    verifies only an entry marked privileged. Each seed's bar names the entry and the seed;
+    The replay plays the episodes in the order of the entry's ``episode_secret`` (the public
+    order for an entry without one) and must match every outcome. Then ``fresh`` episodes per
+    split (default :func:`.fresh.fresh_per_split`), drawn from a new secret, must go as the
+    submitted ones did within noise (:mod:`.fresh`: the one-sided Mantel-Haenszel test);
+    ``report`` gets that check's line. When both hold (and every claim the agent's training
+    facts can check, :func:`check_claims`) and the file is a stored entry (or byte-identical to
+    one), the entry's verification record gains these training seeds, signed with the board's
+    key (:func:`.records.load_key`) when one is set. The agent runs as the entry says it ran:
+    privileged (handed the env) only for an entry marked privileged, else in a worker process
+    on observations only, sandboxed (:mod:`.sandbox`) unless it is one of ours or
+    ``sandbox=False``; a privileged agent that is not ours is refused unless ``sandbox=False``
+    (:class:`.sandbox.SandboxRefused`), and so is any agent that is not ours where bubblewrap is
+    missing (:class:`.sandbox.SandboxUnavailable`). Each seed's bar names the entry and the seed;
     ``overall`` (a larger job's bar) moves with them.
     """
     problems, record, _ = _verify(path, agent, Path(root), training_seeds=training_seeds, agent_kwargs=agent_kwargs,
-                                  protocol=protocol, workers=workers, progress=progress, overall=overall)
+                                  protocol=protocol, workers=workers, progress=progress, overall=overall, fresh=fresh,
+                                  report=report, sandbox=sandbox)
     return problems, record
 
 
 def _verify(path: str | Path, agent: Any, root: Path, *, training_seeds: Sequence[int] | None,
             agent_kwargs: Mapping[str, Any] | None, protocol: Protocol, workers: Any, progress: bool,
-            overall: Any) -> tuple[list[str], Path | None, Verification | None]:
+            overall: Any, fresh: int | None = None, report: Callable[[str], None] | None = None,
+            sandbox: bool = True) -> tuple[list[str], Path | None, Verification | None]:
     """:func:`verify`, also returning what this run established (for the page ``reproduce`` builds)."""
     raw = submission.read_file(path)
     data = submission.loads(raw)
@@ -305,15 +325,29 @@ def _verify(path: str | Path, agent: Any, root: Path, *, training_seeds: Sequenc
     if problems:  # the agent's own facts contradict the file: no run can make it verify
         return problems, None, None
     envs = list(data["results"])
-    played = {s: run_protocol(agent, envs, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
-                              workers=workers, progress=progress, overall=overall,
-                              label=f"verify {meta['agent']}, training seed {s}") for s in seeds}
-    problems = compare(data, {s: p.outcomes for s, p in played.items()})
-    if any(p.privileged for p in played.values()) and not meta["privileged"]:
-        problems.insert(0, "the agent takes the env through bind(env), which makes it privileged, but the submission "
-                           "says privileged=false; resubmit it marked privileged")
-    if problems:
-        return problems, None, None
+    name = meta["agent"]
+    privileged = meta["privileged"]  # the agent runs as its entry says it ran
+    common = {"agent_kwargs": agent_kwargs, "protocol": protocol, "workers": workers, "progress": progress,
+              "overall": overall, "privileged": privileged,
+              "sandbox": sandbox_for(agent, agent_kwargs, privileged=privileged, sandboxed=sandbox)}
+    replay = Draw(meta.get("episode_secret"))
+    fresh_draw = Draw.new(fresh=fresh_per_split(protocol, envs) if fresh is None else fresh)
+    try:
+        played = {s: run_protocol(agent, envs, "all", training_seed=s, draw=replay,
+                                  label=f"verify {name}, training seed {s}", **common) for s in seeds}
+        problems = compare(data, {s: p.outcomes for s, p in played.items()})
+        if problems:
+            return problems, None, None
+        unseen = {s: run_protocol(agent, envs, "all", training_seed=s, draw=fresh_draw,
+                                  label=f"verify {name}, training seed {s}, fresh episodes", **common).outcomes
+                  for s in seeds}
+    except PrivilegeError as err:
+        return [f"the submission says privileged=false, so its agent plays unprivileged, and {err}"], None, None
+    check = fresh_check(data, unseen)
+    if report is not None:
+        report(check.describe())
+    if not check.passed:
+        return [check.describe()], None, None
     done = Verification(tuple(sorted(seeds)), claims)
     if not (root / "submissions").is_dir():
         return [], None, done  # no board there: nothing to record
@@ -400,14 +434,16 @@ def reverify_plan(root: str | Path, env: str = "kgw", protocol: Protocol = PROTO
 
 
 def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: Protocol = PROTOCOL,
-              workers: int | None = None, progress: bool = True, log: Callable[[str], None] = print) -> Path:
+              workers: int | None = None, progress: bool = True, log: Callable[[str], None] = print,
+              sandbox: bool = True) -> Path:
     """Evaluate the reference agents on ``env``, submit (or confirm) and verify them, build the page.
 
     Entries verified earlier with a registered agent (the shipped baselines) whose envs lie in
     ``env`` are re-verified too (:func:`reverify_plan`), so their rows are re-scored on the
-    protocol's episodes. The page counts every entry this run verified as "verified here". A
-    run that fails (a trained entry that no longer reproduces, a reference name taken by another
-    file) does not stop the others: the page is built, then :class:`BoardError` lists what failed.
+    protocol's episodes; one that is not ours runs sandboxed, as in :func:`verify` (``sandbox``).
+    The page counts every entry this run verified as "verified here". A run that fails (a trained
+    entry that no longer reproduces, a reference name taken by another file) does not stop the
+    others: the page is built, then :class:`BoardError` lists what failed.
     """
     from tqdm.auto import tqdm
 
@@ -426,7 +462,7 @@ def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: P
     failures: list[str] = []
     overall = tqdm(total=total, desc=f"reproduce {env}: all", unit="ep", disable=not progress, dynamic_ncols=True, position=0)
     try:
-        _reproduce(root, env, protocol, workers, progress, log, trained, overall, here, failures)
+        _reproduce(root, env, protocol, workers, progress, log, trained, overall, here, failures, sandbox)
     finally:
         overall.close()
     index = site.build(root, protocol, verified_here=here)
@@ -437,26 +473,32 @@ def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: P
 
 
 def _episodes(data: Mapping[str, Any], protocol: Protocol) -> int:
-    """Episodes a verification of every training seed of a submission plays."""
-    return len(data["metadata"]["training_seeds"]) * sum(protocol.n_episodes(e) * len(data["results"][e]["splits"])
+    """Episodes a verification of every training seed of a submission plays: the replay, then the fresh ones."""
+    fresh = fresh_per_split(protocol, list(data["results"]))
+    return len(data["metadata"]["training_seeds"]) * sum((protocol.n_episodes(e) + fresh) * len(data["results"][e]["splits"])
                                                         for e in data["results"])
 
 
 def _reproduce(root: Path, env: str, protocol: Protocol, workers: int | None, progress: bool, log: Callable[[str], None],
-               trained: Sequence[Reverification], overall: Any, here: dict[str, Verification], failures: list[str]) -> None:
+               trained: Sequence[Reverification], overall: Any, here: dict[str, Verification], failures: list[str],
+               sandbox: bool = True) -> None:
     """The runs of :func:`reproduce`, in its plan's order, advancing its ``overall`` bar; fills ``here`` and ``failures``."""
     key = records.load_key(root)
     for spec, meta in REFERENCE_AGENTS.items():
         # One entry per agent and suite: "random" is the KGW suite's, "random (doom)" the Doom suite's.
         meta = dict(meta, agent=spec if env == "kgw" else f"{spec} ({env})", agent_specs=[spec])
-        played = run_protocol(spec, env, "all", training_seed=0, protocol=protocol, workers=workers, progress=progress,
-                              label=f"evaluate {meta['agent']}", overall=overall)
-        data = submission.build(dict(meta, privileged=played.privileged), {0: played.outcomes}, protocol=protocol)
-        stored = root / "submissions" / f"{entry_name(data)}.json"
-        if stored.exists():
-            raw = submission.read_file(stored)
-            old = submission.loads(raw)
+        stored = root / "submissions" / f"{slug(meta['agent'])}.json"  # entry_name of the data built below
+        raw = submission.read_file(stored) if stored.exists() else b""
+        old = submission.loads(raw) if raw else None
+        if old is not None:
             submission.validate(old, protocol)
+        # a stored entry is replayed in its own order (the public one for entries without a secret); a new one gets a secret
+        draw = Draw(old["metadata"].get("episode_secret")) if old is not None else Draw.new()
+        played = run_protocol(spec, env, "all", training_seed=0, protocol=protocol, workers=workers, progress=progress,
+                              label=f"evaluate {meta['agent']}", overall=overall, draw=draw)
+        meta = dict(meta, privileged=played.privileged, **({"episode_secret": draw.secret} if draw.secret else {}))
+        data = submission.build(meta, {0: played.outcomes}, protocol=protocol)
+        if old is not None:
             if submission.results_digest(old) != submission.results_digest(data) or set(old["results"]) != set(data["results"]):
                 failures.append(f"{stored} holds other outcomes under the reference name {meta['agent']!r}, so {spec} "
                                 "could not be stored: remove that file deliberately (reference names are reserved for "
@@ -464,7 +506,7 @@ def _reproduce(root: Path, env: str, protocol: Protocol, workers: int | None, pr
                 log(f"{spec}: FAILED: {failures[-1]}")
                 continue
             if played.privileged and not old["metadata"]["privileged"]:
-                failures.append(f"{stored} says privileged=false, but {spec} takes the env (bind)")
+                failures.append(f"{stored} says privileged=false, but {spec} runs privileged (handed the env)")
                 log(f"{spec}: FAILED: {failures[-1]}")
                 continue
             # this run has just reproduced the stored outcomes: that is the verification, no second run needed
@@ -492,17 +534,19 @@ def _reproduce(root: Path, env: str, protocol: Protocol, workers: int | None, pr
         overall.refresh()
         _reverify(Reverification(spec, stored, 0), root, protocol, workers, progress, log, overall, here, failures)
     # Trained entries (e.g. the shipped ACTRCE-DQN checkpoints): re-run each, so the main job scores
-    # them on the protocol's episodes again.
+    # them on the protocol's episodes again (sandboxed where the agent is not ours).
     for item in trained:
-        _reverify(item, root, protocol, workers, progress, log, overall, here, failures)
+        _reverify(item, root, protocol, workers, progress, log, overall, here, failures, sandbox)
 
 
 def _reverify(item: Reverification, root: Path, protocol: Protocol, workers: int | None, progress: bool,
-              log: Callable[[str], None], overall: Any, here: dict[str, Verification], failures: list[str]) -> None:
+              log: Callable[[str], None], overall: Any, here: dict[str, Verification], failures: list[str],
+              sandbox: bool = True) -> None:
     """Verify one stored entry with its spec; a success goes into ``here``, a failure into ``failures``."""
     try:
         problems, record, done = _verify(item.stored, item.spec, root, training_seeds=None, agent_kwargs=None,
-                                         protocol=protocol, workers=workers, progress=progress, overall=overall)
+                                         protocol=protocol, workers=workers, progress=progress, overall=overall,
+                                         report=lambda line: log(f"{item.spec}: {line}"), sandbox=sandbox)
     except (OSError, ValueError, RuntimeError) as err:  # e.g. no shipped checkpoint for a seed the entry claims
         problems, record, done = [f"{type(err).__name__}: {err}"], None, None
     if problems or done is None:

@@ -9,11 +9,19 @@ a suite is cut into chunks of :data:`CHUNK` episodes that run on a pool of
 ``workers`` processes (spawned, so torch/vizdoom state is never forked) and
 the outcomes are identical to a single-process run for any agent that is a
 function of its observations (and of the agent seed given to ``reset``).
-:func:`run_protocol` also reports whether the agent was privileged (it took
-the env through ``bind``).
-With ``workers > 1`` the agent must be a spec string or a picklable factory,
-and each worker computes on one thread (OpenMP, MKL, OpenBLAS and torch set
-to 1), so ``workers`` is the number of cores an evaluation uses.
+
+An unprivileged agent never shares a process with the env: the evaluator plays
+the env and sends the agent, in a worker process of its own
+(:mod:`.agent_process`), only observations and the agent seed, and reads back
+actions. A privileged agent is one run so (``privileged=True``, or a factory
+the registry declares privileged: the built-in oracle,
+:data:`langgoal_envs.agents.PRIVILEGED`): it is built in the evaluator's
+process and handed the env (``bind``); :func:`run_protocol` reports which it
+was, from how it ran, never from the agent. The agent must be a spec string or
+a picklable factory or object (it is sent to its worker), and each process
+computes on one thread (OpenMP, MKL, OpenBLAS and torch set to 1), so
+``workers`` is the number of cores an evaluation uses (an agent's worker and
+its evaluator take turns).
 
 An agent with ``act_batch`` (see :mod:`langgoal_envs.agents`) plays KGW episodes
 side by side: the episodes of a split are cut into lockstep groups of
@@ -34,22 +42,37 @@ on a cluster, ``langgoal evaluate --ray``). It plays every chunk with
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import multiprocessing
 import operator
 import os
 import sys
+from collections import OrderedDict
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol as TypingProtocol, runtime_checkable
+from typing import Any, NamedTuple, runtime_checkable
+from typing import Protocol as TypingProtocol
 
 import gymnasium as gym
 import numpy as np
 
-from langgoal_envs.agents import as_action, binds, make_agent, plays_lockstep, reset_agent
-from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, ProtocolEpisode, env_facts, family, split_list, suite
+from langgoal_envs.agents import as_action, declared_privileged, make_agent, plays_lockstep, reset_agent
+from langgoal_envs.evaluation.agent_process import AgentProcess
+from langgoal_envs.evaluation.protocol import (
+    PROTOCOL,
+    PUBLIC,
+    Draw,
+    Protocol,
+    ProtocolEpisode,
+    env_facts,
+    family,
+    split_list,
+    suite,
+)
+from langgoal_envs.evaluation.sandbox import Sandbox
 
 #: Episodes per work unit of a parallel evaluation.
 CHUNK = 100
@@ -60,11 +83,40 @@ LOCKSTEP = 50
 #: ``{"seed", "instruction", "success", "length", "return"}``.
 Outcomes = dict[str, dict[str, list[dict[str, Any]]]]
 AgentSpec = "str | Callable[..., Any]"
-#: One work unit's arguments to :func:`play_chunk`:
-#: ``(agent, agent_kwargs, training_seed, env_id, split, start, stop, protocol)``.
-ChunkCall = tuple[Any, "Mapping[str, Any] | None", "int | None", str, str, int, int, "Protocol"]
-#: What :func:`play_chunk` returns: ``(env_id, split, start, rows, the agent bound the env)``.
-ChunkResult = tuple[str, str, int, list[dict[str, Any]], bool]
+#: What :func:`play_chunk` returns: ``(env_id, split, start, rows)``.
+ChunkResult = tuple[str, str, int, list[dict[str, Any]]]
+
+
+@dataclass(frozen=True)
+class AgentHost:
+    """Where a run's agent plays: privileged in the evaluator's process (handed the env), else in a worker
+    process, sandboxed when ``sandbox`` is set (:mod:`.sandbox`)."""
+
+    privileged: bool = False
+    sandbox: Sandbox | None = None
+
+    def __post_init__(self) -> None:
+        if self.privileged and self.sandbox is not None:
+            raise ValueError("a privileged agent runs in the evaluator's process, handed the env: it cannot be sandboxed")
+
+    def start(self) -> AgentProcess:
+        """A new worker process for an unprivileged agent."""
+        return self.sandbox.start() if self.sandbox is not None else AgentProcess()
+
+
+class ChunkCall(NamedTuple):
+    """One work unit's arguments to :func:`play_chunk` (``play_chunk(*call)``)."""
+
+    agent: Any
+    agent_kwargs: Mapping[str, Any] | None
+    training_seed: int | None
+    env_id: str
+    split: str
+    start: int
+    stop: int
+    protocol: Protocol
+    draw: Draw
+    host: AgentHost
 
 
 @runtime_checkable
@@ -93,10 +145,12 @@ def backend_package_versions(workers: "int | None | ChunkBackend") -> dict[str, 
 
 @dataclass(frozen=True)
 class ProtocolRun:
-    """What :func:`run_protocol` returns: the outcomes, and whether the agent took the env (``bind``)."""
+    """What :func:`run_protocol` returns: the outcomes (in the protocol's order), whether the agent was run
+    privileged (handed the env), and the draw it played (its secret, to store in a submission)."""
 
     outcomes: Outcomes
     privileged: bool
+    draw: Draw = PUBLIC
 
 
 def run_episode(agent: Any, env: gym.Env, episode: ProtocolEpisode, max_steps: int,
@@ -175,14 +229,16 @@ def one_compute_thread() -> Iterator[Callable[[], None]]:
             sys.modules["torch"].set_num_threads(saved_threads[0])
 
 
-def _play_split(bot: Any, env: gym.Env, env_id: str, split: str, protocol: Protocol, start: int = 0,
-                stop: int | None = None, bar: Any = None, side_envs: list[gym.Env] | None = None) -> list[dict[str, Any]]:
-    """Episodes ``start:stop`` of one split, each with its agent seed; in lockstep groups for a batched agent on KGW.
+def _play_split(bot: Any, env: gym.Env, env_id: str, split: str, protocol: Protocol, draw: Draw = PUBLIC,
+                start: int = 0, stop: int | None = None, bar: Any = None,
+                side_envs: list[gym.Env] | None = None) -> list[dict[str, Any]]:
+    """Episodes ``start:stop`` of one split in ``draw``'s play order, each with its agent seed; in lockstep groups
+    for a batched agent on KGW. Rows in play order.
 
     ``side_envs`` holds the lockstep group's envs (made on first use, kept for the next split; the caller closes them).
     """
     steps = env_facts(env_id).max_steps
-    episodes = protocol.episodes(env_id, split)
+    episodes, seeds, _ = protocol.schedule(env_id, split, draw)
     stop = len(episodes) if stop is None else min(stop, len(episodes))
     rows = []
     if plays_lockstep(bot) and family(env_id) == "kgw":
@@ -192,11 +248,11 @@ def _play_split(bot: Any, env: gym.Env, env_id: str, split: str, protocol: Proto
             side_envs.append(gym.make(env_id))
         for group in range(start // LOCKSTEP, -(-stop // LOCKSTEP)):
             first, last = max(start, group * LOCKSTEP), min(stop, (group + 1) * LOCKSTEP)
-            rows.extend(play_lockstep(bot, side_envs, episodes[first:last], first % LOCKSTEP, steps))
+            rows.extend(play_lockstep(bot, side_envs, episodes[first:last], first % LOCKSTEP, steps, seeds[first:last]))
             if bar is not None:
                 bar.update(last - first)
         return rows
-    for ep, agent_seed in zip(episodes[start:stop], protocol.agent_seeds(env_id, split)[start:stop]):
+    for ep, agent_seed in zip(episodes[start:stop], seeds[start:stop]):
         rows.append(run_episode(bot, env, ep, steps, agent_seed))
         if bar is not None:
             bar.update(1)
@@ -210,22 +266,31 @@ def stack_observations(observations: Sequence[Mapping[str, Any]]) -> dict[str, A
 
 
 def play_lockstep(agent: Any, envs: Sequence[gym.Env], episodes: Sequence[ProtocolEpisode], row: int,
-                  max_steps: int) -> list[dict[str, Any]]:
+                  max_steps: int, agent_seeds: Sequence[int] | None = None) -> list[dict[str, Any]]:
     """Play ``episodes`` side by side with ``agent.act_batch``, episode ``j`` in row ``row + j`` of a ``len(envs)``-row batch.
 
     Every call has ``len(envs)`` rows: rows without an episode, and those of episodes that
     have ended, repeat an observation already played and their actions are ignored, so
     each episode's rows sit at one position of one batch shape from its first step to its
-    last. ``starts`` marks the first step. The agent's ``reset()`` is called once, unseeded
-    (its rows must not depend on one another). Returns the episodes' rows, as
-    :func:`run_episode` does.
+    last. ``starts`` marks the first step. The agent's ``reset_rows`` gets each row's agent
+    seed (``agent_seeds[j]`` for episode ``j``, None for the other rows) if it has one; else
+    its ``reset()`` is called once, unseeded (its rows must not depend on one another).
+    Returns the episodes' rows, as :func:`run_episode` does.
     """
     width = len(envs)
     if row < 0 or row + len(episodes) > width:
         raise ValueError(f"{len(episodes)} episodes from row {row} do not fit a lockstep batch of {width}")
     if not episodes:
         return []
-    reset_agent(agent, None)
+    if agent_seeds is not None and len(agent_seeds) != len(episodes):
+        raise ValueError(f"{len(agent_seeds)} agent seeds for {len(episodes)} episodes")
+    if callable(getattr(agent, "reset_rows", None)):
+        row_seeds: list[int | None] = [None] * width
+        for j, seed in enumerate(agent_seeds if agent_seeds is not None else [None] * len(episodes)):
+            row_seeds[row + j] = None if seed is None else int(seed)
+        agent.reset_rows(row_seeds)
+    else:
+        reset_agent(agent, None)
     rows = list(range(row, row + len(episodes)))
     obs: list[Any] = [None] * width
     for r, ep in zip(rows, episodes):
@@ -254,28 +319,108 @@ def play_lockstep(agent: Any, envs: Sequence[gym.Env], episodes: Sequence[Protoc
     return [outcome_row(ep, success[r], length[r], total[r]) for r, ep in zip(rows, episodes)]
 
 
+#: Idle agent workers a process keeps for its next run or chunk (each waits on its socket, holding its imports).
+KEPT_WORKERS = 2
+
+
+class _IdleWorkers:
+    """This process's idle agent workers, by where they would run (host, working folder, ``sys.path``,
+    environment): the next run or chunk with the same takes one, so Python starts and torch is imported
+    once per process, not once per run (a verification is two runs per training seed). Agents are built
+    afresh in it for every env; at most :data:`KEPT_WORKERS` are kept, the least recently used ended."""
+
+    def __init__(self) -> None:
+        self.idle: OrderedDict[tuple, AgentProcess] = OrderedDict()
+        atexit.register(self.close)
+
+    @staticmethod
+    def _key(host: AgentHost) -> tuple:
+        return host, os.getcwd(), tuple(sys.path), frozenset(os.environ.items())
+
+    def take(self, host: AgentHost) -> AgentProcess | None:
+        """An idle live worker for ``host`` here, or None."""
+        process = self.idle.pop(self._key(host), None)
+        if process is not None and not process.alive:
+            process.close()
+            return None
+        return process
+
+    def give(self, host: AgentHost, process: AgentProcess, ok: bool) -> None:
+        """Keep ``process`` for the next run (``ok``), or end it (after an error its state is unknown)."""
+        if not ok or not process.alive:
+            process.close()
+            return
+        key = self._key(host)
+        if key in self.idle:  # one of the same kind is kept already
+            self.idle.pop(key).close()
+        self.idle[key] = process
+        while len(self.idle) > KEPT_WORKERS:
+            self.idle.popitem(last=False)[1].close()
+
+    def close(self) -> None:
+        """End every idle worker."""
+        while self.idle:
+            self.idle.popitem()[1].close()
+
+
+_IDLE = _IdleWorkers()
+
+
+class AgentMaker:
+    """Builds a run's agent for each env: in this process for a privileged run (bound to the env), else in a worker.
+
+    One worker serves every env of the run (a fresh agent for each); :meth:`release` hands it back.
+    """
+
+    def __init__(self, host: AgentHost) -> None:
+        self.host, self.process = host, None
+
+    def make(self, agent: Any, env: gym.Env, *, env_id: str, training_seed: int | None,
+             agent_kwargs: Mapping[str, Any] | None) -> Any:
+        """The agent for ``env``: bound to it (privileged) or a :class:`~.agent_process.RemoteAgent`."""
+        if self.host.privileged:
+            return make_agent(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
+        if self.process is None or not self.process.alive:
+            if self.process is not None:
+                self.process.close()
+            self.process = _IDLE.take(self.host) or self.host.start()
+        return self.process.build(agent, env_id=env_id, observation_space=env.observation_space,
+                                  action_space=env.action_space, training_seed=training_seed, agent_kwargs=agent_kwargs)
+
+    def release(self, ok: bool) -> None:
+        """Hand the worker back for the next run (``ok``: the run ended well), or end it."""
+        if self.process is not None:
+            _IDLE.give(self.host, self.process, ok)
+            self.process = None
+
+
 def play_chunk(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed: int | None, env_id: str, split: str,
-               start: int, stop: int, protocol: Protocol) -> ChunkResult:
+               start: int, stop: int, protocol: Protocol, draw: Draw, host: AgentHost) -> ChunkResult:
     """A parallel evaluation's work unit: build env and agent, play episodes ``start:stop`` of one split.
 
-    Every backend (local processes, Ray tasks) runs this. Returns ``(env_id, split, start, rows,
-    bound)``, ``bound`` true if the agent took the env (``bind``).
+    ``start:stop`` are positions in ``draw``'s play order. Every backend (local processes, Ray tasks)
+    runs this; an unprivileged agent plays from this process's agent worker (kept for the next chunk).
+    Returns ``(env_id, split, start, rows)``, the rows in play order.
     """
     import langgoal_envs  # noqa: F401  (registers the envs in a spawned worker)
 
     env = gym.make(env_id)
     side_envs: list[gym.Env] = []
+    maker, ok = AgentMaker(host), False
     try:
-        bot = make_agent(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
-        rows = _play_split(bot, env, env_id, split, protocol, start, stop, side_envs=side_envs)
+        bot = maker.make(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
+        rows = _play_split(bot, env, env_id, split, protocol, draw, start, stop, side_envs=side_envs)
+        ok = True
     finally:
+        maker.release(ok)
         for e in [env, *side_envs]:
             e.close()
-    return env_id, split, start, rows, binds(bot)
+    return env_id, split, start, rows
 
 
-def load_check(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed: int | None, env_id: str) -> bool:
-    """Build ``env_id`` and the agent for it, play nothing; whether it bound the env.
+def load_check(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed: int | None, env_id: str,
+               host: AgentHost) -> None:
+    """Build ``env_id`` and the agent for it, play nothing.
 
     A backend runs this once before the chunks, so an agent that fails to load fails
     with its own error at once, not after every chunk was queued.
@@ -283,9 +428,12 @@ def load_check(agent: Any, agent_kwargs: Mapping[str, Any] | None, training_seed
     import langgoal_envs  # noqa: F401  (registers the envs in a fresh worker)
 
     env = gym.make(env_id)
+    maker, ok = AgentMaker(host), False
     try:
-        return binds(make_agent(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs))
+        maker.make(agent, env, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
+        ok = True
     finally:
+        maker.release(ok)
         env.close()
 
 
@@ -316,13 +464,15 @@ def evaluate(
     protocol: Protocol = PROTOCOL,
     workers: "int | None | ChunkBackend" = 1,
     progress: bool = True,
+    privileged: bool | None = None,
+    draw: Draw = PUBLIC,
 ) -> Outcomes:
     """Play ``agent`` on the protocol's episodes of ``env`` (id, suite or list) and ``splits``; the outcomes.
 
     The same as ``run_protocol(...).outcomes`` (see :func:`run_protocol`).
     """
     return run_protocol(agent, env, splits, training_seed=training_seed, agent_kwargs=agent_kwargs, protocol=protocol,
-                        workers=workers, progress=progress).outcomes
+                        workers=workers, progress=progress, privileged=privileged, draw=draw).outcomes
 
 
 def run_protocol(
@@ -337,6 +487,9 @@ def run_protocol(
     progress: bool = True,
     label: str | None = None,
     overall: Any = None,
+    privileged: bool | None = None,
+    draw: Draw = PUBLIC,
+    sandbox: Sandbox | None = None,
 ) -> ProtocolRun:
     """Play ``agent`` on the protocol's episodes of ``env`` (id, suite or list) and ``splits``.
 
@@ -353,11 +506,27 @@ def run_protocol(
     counts episodes unless ``progress=False``, titled ``label`` (default
     ``evaluate AGENT``) and naming the env it is on; ``overall``, a bar of a
     larger job (``langgoal leaderboard reproduce``), is advanced with it.
-    ``privileged`` in the result is true if any agent it built took the env
-    through ``bind(env)``.
+
+    ``privileged=True`` runs the agent in this process and hands it the env
+    (``bind``); ``False`` runs it in a worker process on observations only
+    (:class:`AgentHost`); ``None`` (the default) is ``True`` only for a factory
+    the registry declares privileged (the built-in oracle). An unprivileged
+    agent that has ``bind`` is refused (a
+    :class:`~.agent_process.PrivilegeError`). The result's ``privileged`` says
+    how it ran.
+
+    ``draw`` picks the order the episodes are played in and the agent seeds
+    (:class:`~.protocol.Draw`): by default the public derivation, reproducible by
+    anyone; ``Draw.new()`` from a secret the agent never sees (what
+    :func:`evaluate_submission` and ``langgoal evaluate`` use, storing it in the
+    submission), ``Draw.new(fresh=m)`` ``m`` fresh episodes per split. The
+    outcomes are listed in the protocol's order (fresh ones in theirs).
+    ``sandbox`` runs an unprivileged agent's worker under bubblewrap with those
+    limits (what ``verify`` does for an agent that is not ours).
     """
     env_ids = suite(env) if isinstance(env, str) else tuple(e for item in env for e in suite(item))
     split_names = split_list(splits)
+    host = AgentHost(privileged=declared_privileged(agent) if privileged is None else bool(privileged), sandbox=sandbox)
     backend: ChunkBackend | None = None
     if workers is None:
         # KGW episodes take microseconds: spawning workers costs more than it saves (measured).
@@ -375,8 +544,8 @@ def run_protocol(
     if backend is None and workers < 1:
         raise ValueError(f"workers={workers!r}; it must be >= 1 (or None to choose)")
     size = backend.chunk if backend is not None else CHUNK
-    units = [(e, s, i, min(i + size, protocol.n_episodes(e))) for e in env_ids for s in split_names
-             for i in range(0, protocol.n_episodes(e), size)]
+    units = [(e, s, i, min(i + size, protocol.played(e, draw))) for e in env_ids for s in split_names
+             for i in range(0, protocol.played(e, draw), size)]
     total = sum(stop - start for _, _, start, stop in units)
     from tqdm.auto import tqdm
 
@@ -392,37 +561,46 @@ def run_protocol(
 
         bar.update = both
     pieces: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
-    privileged = False
     try:
         if backend is None and workers == 1:
+            maker, ok = AgentMaker(host), False
             with one_compute_thread() as limit:
-                for env_id in env_ids:
-                    bar.set_postfix_str(env_id.split("/")[-1])  # shown at once: one env change per env
-                    e = gym.make(env_id)
-                    side_envs: list[gym.Env] = []
-                    try:
-                        bot = make_agent(agent, e, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
-                        limit()
-                        privileged |= binds(bot)
-                        for s in split_names:
-                            pieces[(env_id, s, 0)] = _play_split(bot, e, env_id, s, protocol, bar=bar, side_envs=side_envs)
-                    finally:
-                        for env_made in [e, *side_envs]:
-                            env_made.close()
+                try:
+                    for env_id in env_ids:
+                        bar.set_postfix_str(env_id.split("/")[-1])  # shown at once: one env change per env
+                        e = gym.make(env_id)
+                        side_envs: list[gym.Env] = []
+                        try:
+                            bot = maker.make(agent, e, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
+                            limit()
+                            for s in split_names:
+                                pieces[(env_id, s, 0)] = _play_split(bot, e, env_id, s, protocol, draw, bar=bar,
+                                                                     side_envs=side_envs)
+                        finally:
+                            for env_made in [e, *side_envs]:
+                                env_made.close()
+                    ok = True
+                finally:
+                    maker.release(ok)
         else:
-            calls = [(agent, agent_kwargs, training_seed, *u, protocol) for u in units]
+            calls = [ChunkCall(agent, agent_kwargs, training_seed, *u, protocol, draw, host) for u in units]
             results = backend.map_chunks(calls) if backend is not None else _local_chunks(calls, workers)
-            for env_id, s, start, rows, bound in results:
+            for env_id, s, start, rows in results:
                 pieces[(env_id, s, start)] = rows
-                privileged |= bound
                 bar.set_postfix_str(f"{env_id.split('/')[-1]} {s}", refresh=False)
                 bar.update(len(rows))
     finally:
         bar.close()
-    out: Outcomes = {e: {s: [] for s in split_names} for e in env_ids}
+    played: dict[tuple[str, str], list[dict[str, Any]]] = {(e, s): [] for e in env_ids for s in split_names}
     for (env_id, s, _start), rows in sorted(pieces.items()):
-        out[env_id][s].extend(rows)
-    return ProtocolRun(out, privileged)
+        played[(env_id, s)].extend(rows)
+    out: Outcomes = {e: {} for e in env_ids}
+    for (env_id, s), rows in played.items():  # from play order to the outcome list's (the protocol's) order
+        listed: list[Any] = [None] * len(rows)
+        for place, row in zip(protocol.schedule(env_id, s, draw).places, rows):
+            listed[place] = row
+        out[env_id][s] = listed
+    return ProtocolRun(out, host.privileged, draw)
 
 
 def evaluate_submission(
@@ -437,6 +615,7 @@ def evaluate_submission(
     protocol: Protocol = PROTOCOL,
     workers: "int | None | ChunkBackend" = 1,
     progress: bool = True,
+    draw: Draw | None = None,
 ) -> dict[str, Any]:
     """Evaluate one agent per training seed on every split of ``env`` and write a submission to ``out``.
 
@@ -445,12 +624,15 @@ def evaluate_submission(
     :data:`langgoal_envs.evaluation.submission.METADATA_FIELDS` except
     ``training_seeds``, ``protocol_version`` and, optionally, ``date``,
     ``package_versions``, ``code_commit`` (filled in when absent).
-    ``privileged`` is set from the agent: true if it took the env
-    (``bind``); ``privileged=True`` may be claimed for an agent that reads more
-    than observations some other way, ``False`` for one that binds is an
-    error. ``learning_curves`` maps env id -> training seed -> ``[(frames,
-    success rate), ...]``. The file is validated before it is written; returns
-    the submission dict. With a backend (``workers=RayCluster(...)``) the
+    ``privileged`` says how the agent runs (see :func:`run_protocol`): ``True``
+    in this process, handed the env; ``False`` or absent in a worker process on
+    observations only (absent: privileged if the registry declares the factory
+    so, as the oracle); the submission records how it ran. ``learning_curves``
+    maps env id -> training seed -> ``[(frames, success rate), ...]``. The file
+    is validated before it is written; returns the submission dict. Every
+    training seed plays the episodes in the order of one new secret (``draw``,
+    default ``Draw.new()``: the agent never sees it), stored in the file's
+    ``metadata.episode_secret`` so ``verify`` replays the same episodes. With a backend (``workers=RayCluster(...)``) the
     ``package_versions`` name it (``ray``); the rest of the file is the local run's.
     """
     from langgoal_envs.evaluation import submission
@@ -461,21 +643,15 @@ def evaluate_submission(
     meta = submission.complete_metadata(metadata, seeds, protocol)
     # bad metadata (a name too long, say) fails now, not after the whole evaluation
     submission.validate_metadata(meta, protocol)
+    draw = Draw.new() if draw is None else draw
+    if draw.secret is None or draw.fresh:
+        raise ValueError(f"a submission plays the protocol's episodes from a secret; got {draw}")
     played = {s: run_protocol(agent, env, "all", training_seed=s, agent_kwargs=agent_kwargs, protocol=protocol,
-                              workers=workers, progress=progress) for s in seeds}
-    meta["privileged"] = privileged_claim(metadata.get("privileged"), any(p.privileged for p in played.values()))
+                              workers=workers, progress=progress, privileged=metadata.get("privileged"), draw=draw)
+              for s in seeds}
+    meta["privileged"] = any(p.privileged for p in played.values())
+    meta["episode_secret"] = draw.secret  # told only now the runs are over
     runs = {s: p.outcomes for s, p in played.items()}
     data = submission.build(meta, runs, learning_curves=learning_curves, protocol=protocol)
     submission.write(out, data, protocol=protocol)
     return data
-
-
-def privileged_claim(claimed: bool | None, bound: bool) -> bool:
-    """The ``privileged`` flag of a submission: what was claimed (``None``: nothing), checked against binding.
-
-    Raises ``ValueError`` when an agent that took the env (``bound``) is claimed unprivileged.
-    """
-    if bound and claimed is False:
-        raise ValueError("the agent took the env through bind(env), which makes it privileged; metadata says "
-                         "privileged=False: drop that field (it is set from the agent) or remove bind")
-    return bool(claimed) or bound
