@@ -32,7 +32,11 @@ An agent is any object with ``act(observation) -> action``. Optional:
   ``lockstep = False`` and is played one episode at a time, as is a privileged
   agent with ``bind`` (:func:`plays_lockstep`).
 
-An agent spec is a registered name or ``"package.module:factory"``. A factory
+An agent spec is a registered name, ``"package.module:factory"`` or
+``"path/to/file.py:factory"``. A module is looked for where Python looks, and
+then in the current folder (so ``myagent:make`` works from the folder that
+holds ``myagent.py``, as ``python -m`` would find it); a file is loaded as a
+module of its own, with its folder searched for its own imports. A factory
 is a callable returning an agent (a class works). It is called with the
 keyword arguments it declares among ``env_id``, ``observation_space``,
 ``action_space``, ``training_seed`` (all of them if it takes ``**kwargs``),
@@ -47,9 +51,12 @@ packages (e.g. the baselines) add agents without this package importing them.
 from __future__ import annotations
 
 import copy
+import hashlib
 import importlib
 import importlib.util
 import inspect
+import os
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -146,26 +153,70 @@ def registered_agents() -> dict[str, str]:
 
 
 def resolve_factory(spec: str) -> Callable[..., Any]:
-    """The factory of a spec: a registered name or ``"module:attribute"``."""
+    """The factory of a spec: a registered name, ``"module:attribute"`` or ``"path/to/file.py:attribute"``."""
     if not isinstance(spec, str) or not spec:
         raise ValueError(f"agent spec {spec!r} must be a non-empty string")
     registry = registered_agents()
     target = registry.get(spec, spec)
     if ":" not in target:
-        raise ValueError(f"unknown agent {spec!r}; use a registered name ({', '.join(sorted(registry))}) or 'module:factory'")
-    module_name, _, attr = target.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as err:
-        raise ValueError(f"agent spec {spec!r}: cannot import module {module_name!r}: {err}") from err
+        raise ValueError(f"unknown agent {spec!r}; use a registered name ({', '.join(sorted(registry))}), "
+                         "'module:factory' or 'path/to/file.py:factory'")
+    # rpartition: a file path may itself hold a colon (C:\\...); an attribute never does.
+    where, _, attr = target.rpartition(":")
+    module = _import_file(spec, where) if _names_a_file(where) else _import_module(spec, where)
     obj: Any = module
     for part in attr.split("."):
         if not hasattr(obj, part):
-            raise ValueError(f"agent spec {spec!r}: module {module_name!r} has no attribute {attr!r}")
+            raise ValueError(f"agent spec {spec!r}: {where!r} has no attribute {attr!r}")
         obj = getattr(obj, part)
     if not callable(obj):
         raise ValueError(f"agent spec {spec!r}: {target} is not callable (it must return an agent)")
     return obj
+
+
+def _names_a_file(where: str) -> bool:
+    return where.endswith(".py") or "/" in where or os.sep in where
+
+
+def _import_module(spec: str, module_name: str) -> Any:
+    """Import ``module_name`` from Python's path, else from the current folder (appended, never shadowing)."""
+    try:
+        return importlib.import_module(module_name)
+    except ModuleNotFoundError as err:
+        top = module_name.split(".")[0]
+        cwd = os.getcwd()
+        if err.name != top or cwd in sys.path or not (Path(cwd, top).is_dir() or Path(cwd, f"{top}.py").is_file()):
+            raise ValueError(f"agent spec {spec!r}: cannot import module {module_name!r}: {err}. A module of your own "
+                             f"is found from the folder that holds it (here: {cwd}), or give its file: "
+                             f"'path/to/{top}.py:factory'") from err
+        sys.path.append(cwd)
+        try:
+            return importlib.import_module(module_name)
+        except ImportError as err2:
+            raise ValueError(f"agent spec {spec!r}: cannot import module {module_name!r} from {cwd}: {err2}") from err2
+    except ImportError as err:
+        raise ValueError(f"agent spec {spec!r}: cannot import module {module_name!r}: {err}") from err
+
+
+def _import_file(spec: str, file: str) -> Any:
+    """Load ``file`` (a ``.py`` file) as a module named after its resolved path, once per process."""
+    path = Path(file).expanduser().resolve()
+    if path.suffix != ".py" or not path.is_file():
+        raise ValueError(f"agent spec {spec!r}: {file!r} is not a .py file (resolved: {path})")
+    name = "langgoal_agent_file_" + hashlib.sha256(str(path).encode()).hexdigest()[:16]
+    if name in sys.modules:
+        return sys.modules[name]
+    loader_spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(loader_spec)
+    if str(path.parent) not in sys.path:
+        sys.path.append(str(path.parent))  # the file's own imports of its neighbours
+    sys.modules[name] = module
+    try:
+        loader_spec.loader.exec_module(module)
+    except Exception as err:
+        del sys.modules[name]
+        raise ValueError(f"agent spec {spec!r}: loading {path} failed: {type(err).__name__}: {err}") from err
+    return module
 
 
 def binds(agent: Any) -> bool:

@@ -20,6 +20,7 @@ and count only on a page whose own run verified them (``reproduce``).
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from pathlib import Path
 
@@ -44,7 +45,7 @@ def _parser() -> argparse.ArgumentParser:
     common(q)
     q = sub.add_parser("verify", help="re-run an agent on a submission's episodes; mark it verified if all match")
     q.add_argument("file")
-    q.add_argument("--agent", required=True, help="registered name or module:factory")
+    q.add_argument("--agent", required=True, help="registered name, module:factory or path/to/file.py:factory")
     q.add_argument("--agent-arg", action="append", default=[], metavar="KEY=VALUE", help="keyword for the factory (JSON value or string)")
     q.add_argument("--training-seed", type=int, action="append", help="verify only these training seeds (default: all)")
     add_backend_flags(q)
@@ -85,7 +86,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "submit":
             path = board.submit(args.file, args.root)
-            print(f"stored {path}; run `langgoal leaderboard build` to update the page")
+            root = "" if args.root == "leaderboard" else f" --root {shlex.quote(args.root)}"
+            print(f"stored {path}; run `langgoal leaderboard build{root}` to update the page")
         elif args.command == "verify":
             problems, record = board.verify(args.file, args.agent, args.root, training_seeds=args.training_seed,
                                             agent_kwargs=parse_agent_args(args.agent_arg), workers=backend(args),

@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import importlib
+import os
+import re
+import subprocess
+import sys
 from collections import deque
 
 import gymnasium as gym
@@ -43,6 +47,73 @@ def test_spec_errors():
     env = gym.make("LangGoal/KGW-Single-v0")
     with pytest.raises(TypeError, match="act\\(observation\\)"):
         agents.make_agent(lambda: object(), env, env_id="LangGoal/KGW-Single-v0")
+
+
+AGENT_FILE = """
+import numpy as np
+from {helper} import FIRST_ACTION
+
+class Agent:
+    def __init__(self, action_space):
+        self.action_space = action_space
+    def act(self, observation):
+        return FIRST_ACTION
+
+def make(action_space):
+    return Agent(action_space)
+"""
+
+
+def _write_agent(folder, module, helper):
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{helper}.py").write_text("FIRST_ACTION = 0\n")
+    (folder / f"{module}.py").write_text(AGENT_FILE.format(helper=helper))
+
+
+def test_a_module_of_ones_own_is_found_from_its_folder(tmp_path, monkeypatch):
+    _write_agent(tmp_path, "lg_cwd_agent", "lg_cwd_helper")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(tmp_path))])
+    factory = agents.resolve_factory("lg_cwd_agent:make")
+    assert factory.__module__ == "lg_cwd_agent"
+    # the folder is searched after Python's own path: a local json.py does not shadow the standard library
+    (tmp_path / "json.py").write_text("raise SystemExit('shadowed')\n")
+    import json
+    assert agents.resolve_factory("json:dumps") is json.dumps
+
+
+def test_a_file_spec_loads_the_file_and_its_neighbours(tmp_path):
+    _write_agent(tmp_path / "sub dir", "lg_file_agent", "lg_file_helper")
+    spec = f"{tmp_path / 'sub dir' / 'lg_file_agent.py'}:make"
+    factory = agents.resolve_factory(spec)
+    env = gym.make("LangGoal/KGW-Single-v0")
+    agent = agents.make_agent(spec, env, env_id="LangGoal/KGW-Single-v0")
+    assert agent.act(env.reset(seed=0)[0]) == 0
+    assert agents.resolve_factory(spec) is factory  # loaded once per process
+    with pytest.raises(ValueError, match=r"is not a \.py file \(resolved: .*missing\.py\)"):
+        agents.resolve_factory(f"{tmp_path}/missing.py:make")
+    (tmp_path / "broken.py").write_text("1/0\n")
+    with pytest.raises(ValueError, match=r"loading .*broken\.py failed: ZeroDivisionError"):
+        agents.resolve_factory(f"{tmp_path}/broken.py:make")
+
+
+def test_a_module_found_nowhere_names_both_ways_to_give_it(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ValueError, match=r"cannot import module 'lg_nowhere'.*from the folder that holds it .*"
+                                         r"'path/to/lg_nowhere\.py:factory'"):
+        agents.resolve_factory("lg_nowhere:make")
+
+
+def test_langgoal_evaluate_takes_an_agent_from_the_current_folder(tmp_path):
+    # As the issue found it: `langgoal evaluate --agent myagent:MyAgent` from the folder holding myagent.py.
+    # -P: the current folder is not put on the path, as for the `langgoal` console script.
+    _write_agent(tmp_path, "lg_cli_agent", "lg_cli_helper")
+    done = subprocess.run([sys.executable, "-P", "-m", "langgoal_envs.cli", "evaluate", "--agent", "lg_cli_agent:make",
+                           "--env", "LangGoal/KGW-Single-v0", "--split", "test", "--no-progress"],
+                          cwd=tmp_path, env={**os.environ, "SDL_VIDEODRIVER": "dummy"}, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert re.search(r"LangGoal/KGW-Single-v0 +test +0 +0\.\d{3}", done.stdout), done.stdout
 
 
 def test_factory_gets_only_what_it_declares():

@@ -172,7 +172,7 @@ def test_evaluate_submission_checks_metadata_before_playing(tmp_path):
     assert Recorder.log == [] and not (tmp_path / "r.json").exists()
 
 
-def test_cli_table_and_submission(tmp_path, capsys):
+def test_cli_table_and_submission(tmp_path, capsys, monkeypatch):
     assert evaluate_main(["--agent", "oracle", "--env", "LangGoal/KGW-Single-v0", "--split", "train", "--no-progress"]) == 0
     out = capsys.readouterr().out
     assert "LangGoal/KGW-Single-v0" in out and "1.000" in out
@@ -181,9 +181,12 @@ def test_cli_table_and_submission(tmp_path, capsys):
     target = tmp_path / "r.json"
     args = ["--agent", "random", "--env", "LangGoal/KGW-Single-v0", "--out", str(target), "--no-progress", "--workers", "1",
             "--name", "my random", "--authors", "A", "B", "--advice-budget", "0.1", "--encoder", "gru"]
+    monkeypatch.chdir(tmp_path)  # not a git checkout: code_commit is "unknown", and the run says so
     assert evaluate_main(args) == 0
+    assert "code_commit is 'unknown'" in capsys.readouterr().err
     data = json.loads(target.read_text())
     assert data["metadata"]["agent"] == "my random" and data["metadata"]["advice_budget"] == 0.1
+    assert data["metadata"]["code_commit"] == "unknown"
     assert len(data["results"]["LangGoal/KGW-Single-v0"]["splits"]["test"]["runs"][0]["episodes"]) == 1000
     submission.validate(data)
     assert evaluate_main(args) == 1  # never overwrites

@@ -225,6 +225,7 @@ def test_cli_submit_verify_build(tmp_path, capsys, official, signing_key):
     f = tmp_path / "uniform.json"
     submission.write(f, dict(official, metadata=dict(official["metadata"], agent="uniform")))
     assert board_main(["submit", str(f), "--root", str(root)]) == 0
+    assert f"run `langgoal leaderboard build --root {root}`" in capsys.readouterr().out  # the hint builds this board
     assert board_main(["submit", str(f), "--root", str(root)]) == 1
     assert "already exists" in capsys.readouterr().err
     assert board_main(["verify", str(root / "submissions" / "uniform.json"), "--agent", "random", "--root", str(root),

@@ -70,7 +70,8 @@ def _advice(text: str) -> float | None:
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="langgoal evaluate", description=__doc__.split("\n\n")[0])
-    p.add_argument("--agent", required=True, help="registered name (random, oracle, ...) or module:factory")
+    p.add_argument("--agent", required=True, help="registered name (random, oracle, ...), module:factory (found from the current folder too) "
+                   "or path/to/file.py:factory")
     p.add_argument("--agent-arg", action="append", default=[], metavar="KEY=VALUE", help="keyword for the factory (JSON value or string)")
     p.add_argument("--env", default="kgw", help="env id, suite (kgw, doom, all) or comma list (default: %(default)s)")
     p.add_argument("--split", default="all", help=f"all or from {', '.join(SPLIT_NAMES)} (default: %(default)s)")
@@ -157,6 +158,9 @@ def main(argv: list[str] | None = None) -> int:
                 meta["package_versions"] = backend_package_versions(workers)  # names the backend: ray
             data = submission.build(meta, runs)
             print(f"wrote {submission.write(args.out, data)}")
+            if data["metadata"]["code_commit"] == "unknown":
+                print("note: code_commit is 'unknown': the current folder is not a git checkout (or git is missing); "
+                      "pass --code-commit HASH to name the code that trained the agent", file=sys.stderr)
     except (ValueError, TypeError, RuntimeError, OSError, ImportError) as err:
         print(f"langgoal evaluate: {err}", file=sys.stderr)
         return 1
