@@ -178,6 +178,17 @@ def _names_a_file(where: str) -> bool:
     return where.endswith(".py") or "/" in where or os.sep in where
 
 
+def spec_file(spec: Any) -> Path | None:
+    """The resolved ``.py`` file a ``"path/to/file.py:factory"`` spec names (None for any other spec).
+
+    The sandbox binds its folder read-only, so a sandboxed worker can load it.
+    """
+    if not isinstance(spec, str) or ":" not in spec:
+        return None
+    where = spec.rpartition(":")[0]
+    return Path(where).expanduser().resolve() if _names_a_file(where) else None
+
+
 def _import_module(spec: str, module_name: str) -> Any:
     """Import ``module_name`` from Python's path, else from the current folder (appended, never shadowing)."""
     try:
@@ -200,7 +211,7 @@ def _import_module(spec: str, module_name: str) -> Any:
 
 def _import_file(spec: str, file: str) -> Any:
     """Load ``file`` (a ``.py`` file) as a module named after its resolved path, once per process."""
-    path = Path(file).expanduser().resolve()
+    path = spec_file(f"{file}:_")
     if path.suffix != ".py" or not path.is_file():
         raise ValueError(f"agent spec {spec!r}: {file!r} is not a .py file (resolved: {path})")
     name = "langgoal_agent_file_" + hashlib.sha256(str(path).encode()).hexdigest()[:16]

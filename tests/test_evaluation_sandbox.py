@@ -122,3 +122,17 @@ def test_without_bwrap_verify_refuses_an_outside_agent_unless_told_otherwise(tmp
         assert board.verify(stored, "random", root, progress=False)[0] == []  # ours needs no bwrap
     finally:
         sandbox_module._bwrap_works.cache_clear()
+
+
+def test_a_file_spec_outside_the_working_folder_verifies_in_the_sandbox(tmp_path):
+    # The sandbox binds the spec's file folder read-only (and nothing else of it): the worker loads it there.
+    stored, root = _stored_entry(tmp_path)
+    folder = tmp_path / "my agents"
+    folder.mkdir()
+    (folder / "lg_box_helper.py").write_text("from langgoal_envs.agents import RandomAgent\n")
+    (folder / "lg_box_agent.py").write_text("from lg_box_helper import RandomAgent\n\n"
+                                            "def make(action_space):\n    return RandomAgent(action_space)\n")
+    spec = f"{folder / 'lg_box_agent.py'}:make"
+    assert str(folder) in sandbox_for(spec, None, privileged=False).paths
+    problems, record = board.verify(stored, spec, root, protocol=SMALL, progress=False)
+    assert problems == [] and record is not None

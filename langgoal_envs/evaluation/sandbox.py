@@ -9,9 +9,10 @@ bubblewrap (``bwrap``, ``apt-get install bubblewrap``):
   (no terminal to inject into) and ``--die-with-parent``;
 * a file system of read-only binds of what Python and the agent need (the system's ``/usr`` and
   libraries, a few files of ``/etc``, the interpreter and virtual environment, every ``sys.path``
-  folder, the working folder, and the paths the agent's keyword arguments name), its own ``/dev``,
-  ``/proc`` and an empty tmpfs ``/tmp`` as home; nothing else of the machine (home folders, keys) is
-  there, and nothing it writes outlives it;
+  folder, the working folder, the folder of a ``path/to/file.py:factory`` spec's file, and the
+  paths the agent's keyword arguments name), its own ``/dev``, ``/proc`` and an empty tmpfs
+  ``/tmp`` as home; nothing else of the machine (home folders, keys) is there, and nothing it
+  writes outlives it;
 * an environment of its own (``PATH``, ``PYTHONPATH``, ``HOME=/tmp``, locale, one compute thread):
   none of the evaluator's variables (tokens, keys) is passed on;
 * resource limits the worker sets on itself before any agent code runs (``resource.setrlimit``,
@@ -166,7 +167,7 @@ def sandbox_for(agent: Any, agent_kwargs: Mapping[str, Any] | None, *, privilege
     A privileged agent that is not ours is refused (:class:`SandboxRefused`): it runs in the
     evaluator's process, handed the env, where no sandbox can hold it. Bubblewrap is checked now.
     """
-    from langgoal_envs.agents import is_ours
+    from langgoal_envs.agents import is_ours, spec_file
 
     if not sandboxed or is_ours(agent):
         return None
@@ -177,7 +178,8 @@ def sandbox_for(agent: Any, agent_kwargs: Mapping[str, Any] | None, *, privilege
             "evaluator's process, handed the env, so it cannot be sandboxed; verify it with --no-sandbox "
             "(sandbox=False) only if you trust its code")
     require_bwrap()
-    return Sandbox(paths=named_paths(agent_kwargs))
+    file = spec_file(agent)  # a path/to/file.py:factory spec: its folder (the file and its own imports)
+    return Sandbox(paths=named_paths(agent_kwargs) + ((str(file.parent),) if file else ()))
 
 
 def named_paths(agent_kwargs: Mapping[str, Any] | None) -> tuple[str, ...]:
