@@ -5,6 +5,7 @@
     langgoal leaderboard submit FILE                 # validate, store under leaderboard/submissions/
     langgoal leaderboard verify FILE --agent SPEC    # re-run the agent (and fresh episodes), mark the entry verified if it matches
     langgoal leaderboard build                       # write leaderboard/index.html and its pictures
+    langgoal leaderboard review FILE... [--agent SPEC] [--comment report.md]   # a pull request's check
     langgoal leaderboard reproduce [--env kgw]       # random + oracle (+ verified trained agents) on a suite, build
 
 ``--root DIR`` (default ``leaderboard``) picks the board's folder. ``verify`` and
@@ -20,6 +21,7 @@ and count only on a page whose own run verified them (``reproduce``).
 from __future__ import annotations
 
 import argparse
+import os
 import shlex
 import sys
 from pathlib import Path
@@ -53,6 +55,17 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--no-sandbox", action="store_true", help=NO_SANDBOX_HELP)
     common(q)
     q = sub.add_parser("build", help="write the static page from the submissions")
+    common(q)
+    q = sub.add_parser("review", help="what a pull request gets: validate and store, verify (sandboxed), build, "
+                                      "write a Markdown report; exit 0 only if every file verified")
+    q.add_argument("files", nargs="+", metavar="FILE")
+    q.add_argument("--agent", help="spec for every file (default: <root>/agents/<entry>/agent.py:make, else the "
+                                   "entry's one registered agent_specs name)")
+    q.add_argument("--agent-arg", action="append", default=[], metavar="KEY=VALUE", help="keyword for the factory (JSON value or string)")
+    q.add_argument("--comment", metavar="PATH", help="write the Markdown report here too (refuses to overwrite)")
+    add_backend_flags(q)
+    q.add_argument("--no-progress", action="store_true")
+    q.add_argument("--no-sandbox", action="store_true", help=NO_SANDBOX_HELP)
     common(q)
     q = sub.add_parser("reproduce", help="evaluate random and oracle on the KGW suite, submit and verify them, re-verify trained entries, build")
     q.add_argument("--env", default="kgw", help="suite or env ids to reproduce on (default: %(default)s)")
@@ -102,6 +115,19 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"verified: every episode matches; record {record} ({_signed(record, args.root)})")
         elif args.command == "build":
             print(f"wrote {site.build(args.root)}")
+        elif args.command == "review":
+            from langgoal_envs.evaluation import files, review
+
+            if args.comment and os.path.lexists(args.comment):  # said before the run, not after it
+                raise ValueError(f"--comment {args.comment} exists; review never overwrites it")
+            results, page = review.review(args.files, args.root, agent=args.agent,
+                                          agent_kwargs=parse_agent_args(args.agent_arg), workers=backend(args),
+                                          progress=not args.no_progress, sandbox=not args.no_sandbox)
+            report = review.comment(results, page)
+            print(report, end="")
+            if args.comment:
+                files.atomic_write(args.comment, report.encode(), replace=False)
+            return 0 if all(r.verified for r in results) else 1
         elif args.command == "reproduce":
             board.reproduce(args.root, env=args.env, workers=backend(args), progress=not args.no_progress,
                             sandbox=not args.no_sandbox)
