@@ -47,6 +47,22 @@ for _ids, _entry, _vector_entry in FAMILIES.values():
             register(id=_env_id, entry_point=_entry, vector_entry_point=_vector_entry, kwargs=dict(_kwargs))
 
 
+def family(env_id: str) -> str:
+    """The family (``"kgw"`` or ``"doom"``) of a registered LangGoal env id: the family whose env makes it.
+
+    Read from the id's registered entry point, so an id registered elsewhere with a LangGoal env
+    (``register("MyRoom-v0", entry_point="langgoal_envs.doom.env:DoomRoomEnv", ...)``) has its
+    family too. The one place a family is decided: the protocol, the agents and the baselines ask here.
+    """
+    spec = registry.get(env_id) if isinstance(env_id, str) else None
+    entry = spec.entry_point if spec is not None and isinstance(spec.entry_point, str) else ""
+    for name, (_ids, env_entry, _vector_entry) in FAMILIES.items():
+        if entry == env_entry or entry.startswith(env_entry.partition(":")[0].rpartition(".")[0] + "."):
+            return name
+    why = f"its entry point is {spec.entry_point!r}" if spec is not None else "it is not registered"
+    raise ValueError(f"env id {env_id!r} is not a LangGoal env ({why}); known: {', '.join(env_ids())}")
+
+
 def env_ids() -> tuple[str, ...]:
     """All LangGoal env ids registered with Gymnasium."""
     return tuple(k for k in registry if k.startswith("LangGoal/"))

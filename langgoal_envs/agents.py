@@ -119,7 +119,7 @@ class RandomAgent:
 
 def oracle(env_id: str) -> Any:
     """The env family's expert: KGW -> :class:`~langgoal_envs.kgw.expert.KGWExpert`, Doom -> ``langgoal_envs.doom.expert``."""
-    from langgoal_envs.evaluation.protocol import family
+    from langgoal_envs import family
 
     fam = family(env_id)
     if fam == "kgw":

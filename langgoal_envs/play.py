@@ -141,7 +141,7 @@ def play(env_id: str, mission: str | None = None, seed: int | None = None, fps: 
     """
     import pygame
 
-    from langgoal_envs.evaluation.protocol import family
+    from langgoal_envs import family
 
     open_display()  # fail at once on a headless machine, before an engine starts
     env = gym.make(env_id, render_mode="rgb_array")

@@ -115,7 +115,7 @@ def _singleton_attributes(text: str) -> dict[str, frozenset[str]]:
 
 def analysed_instructions(env_id: str, language: Any) -> list[str]:
     """The instructions analysed: KGW's whole goal space; the Doom rooms' single-target instructions (the paper's 70)."""
-    from langgoal_envs.evaluation.protocol import family
+    from langgoal_envs import family
 
     if family(env_id) == "kgw":
         return list(language.goal_space)

@@ -50,24 +50,19 @@ DOOM_TARGET_SYNC_UPDATES = 500
 
 # ------------------------------------------------------------------ env families
 def env_family(env_id: str) -> str:
-    """``"doom"`` or ``"kgw"``: the LangGoal family of a registered env id, by its entry point's package.
+    """``"doom"`` or ``"kgw"``: the LangGoal family of a registered env id (:func:`langgoal_envs.family`).
 
     Raises ValueError naming ``env_id`` when it is not registered or not a LangGoal env.
     """
     import gymnasium as gym
 
-    import langgoal_envs  # noqa: F401  (registers the envs)
+    import langgoal_envs  # registers the envs
 
     try:
-        spec = gym.spec(env_id)
+        gym.spec(env_id)
     except gym.error.Error as e:
         raise ValueError(f"env_id={env_id!r} is not a registered env ({e})") from None
-    entry = spec.entry_point if isinstance(spec.entry_point, str) else ""
-    for family in ("doom", "kgw"):
-        if entry.startswith(f"langgoal_envs.{family}"):
-            return family
-    raise ValueError(f"env_id={env_id!r} is neither a KrazyGrid nor a ViZDoom LangGoal env "
-                     f"(entry point {spec.entry_point!r})")
+    return langgoal_envs.family(env_id)
 
 
 def preset_name(env_id: str) -> str:

@@ -36,7 +36,7 @@ def canonical_forms(env_id: str) -> Callable[[str], str]:
     from gymnasium.envs.registration import load_env_creator
 
     import langgoal_envs  # noqa: F401  (registers the envs)
-    from langgoal_envs.evaluation.protocol import family
+    from langgoal_envs import family
 
     spec = gym.spec(env_id)
     variant = spec.kwargs.get("variant", inspect.signature(load_env_creator(spec.entry_point)).parameters["variant"].default)

@@ -22,7 +22,8 @@ import re
 from collections.abc import Iterable, Sequence
 from urllib.parse import urlparse
 
-from langgoal_envs.evaluation.protocol import family, suite
+from langgoal_envs import family
+from langgoal_envs.evaluation.protocol import suite
 
 #: Forges whose repository URLs are ``https://HOST/OWNER/REPO``, and the path of a commit under a repository.
 FORGES: dict[str, str] = {

@@ -60,7 +60,7 @@ from functools import cache
 from importlib import resources
 
 from langgoal_envs.evaluation import display
-from langgoal_envs.evaluation.protocol import family
+from langgoal_envs import family
 
 #: Longest slug (characters) before it is cut and a hash appended.
 MAX_SLUG = 64

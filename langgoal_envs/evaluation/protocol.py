@@ -64,12 +64,13 @@ from typing import NamedTuple
 import gymnasium as gym
 
 import langgoal_envs
+from langgoal_envs import family
 from langgoal_envs.language.base import SPLIT_NAMES
 
 #: The protocol version this package implements.
 PROTOCOL_VERSION = 1
-#: Name of every env family and the prefix of its env ids.
-FAMILIES: dict[str, str] = {"kgw": "LangGoal/KGW-", "doom": "LangGoal/Doom-"}
+#: Name of every env family (:data:`langgoal_envs.FAMILIES` holds their envs; :func:`langgoal_envs.family` tells an id's).
+FAMILIES: tuple[str, ...] = tuple(langgoal_envs.FAMILIES)
 SUITES: tuple[str, ...] = ("kgw", "doom", "all")
 
 
@@ -235,14 +236,6 @@ class EnvFacts(NamedTuple):
     max_steps: int
 
 
-def family(env_id: str) -> str:
-    """The family (``"kgw"`` or ``"doom"``) of a LangGoal env id."""
-    for fam, prefix in FAMILIES.items():
-        if isinstance(env_id, str) and env_id.startswith(prefix):
-            return fam
-    raise ValueError(f"env id {env_id!r} is not a LangGoal env; known: {', '.join(langgoal_envs.env_ids())}")
-
-
 @cache
 def env_facts(env_id: str) -> EnvFacts:
     """Splits, split version and step limit T of ``env_id`` (read once from a made env)."""
@@ -267,7 +260,7 @@ def suite(name: str) -> tuple[str, ...]:
     if name == "kgw":
         return tuple(langgoal_envs.KGW_ENVS)
     if name == "doom":
-        return tuple(e for e in registered if e.startswith(FAMILIES["doom"]))
+        return tuple(langgoal_envs.DOOM_ENVS)
     if name == "all":
         return suite("kgw") + suite("doom")
     out: list[str] = []

@@ -92,7 +92,8 @@ from langgoal_envs.evaluation import breakdown, curves, display, metrics, paper,
 from langgoal_envs.evaluation.lock import board_lock
 from langgoal_envs.evaluation.names import slug  # noqa: F401  (entries and env sections are named by it)
 from langgoal_envs.evaluation.picture_cache import PictureCache
-from langgoal_envs.evaluation.protocol import FAMILIES, PROTOCOL, Protocol, env_facts, family
+from langgoal_envs import family
+from langgoal_envs.evaluation.protocol import FAMILIES, PROTOCOL, Protocol, env_facts
 from langgoal_envs.evaluation.suite_agents import SuiteAgent, suite_agents
 from langgoal_envs.language.base import SPLIT_NAMES
 

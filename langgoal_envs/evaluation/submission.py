@@ -53,7 +53,8 @@ from typing import Any
 from urllib.parse import urlparse
 
 from langgoal_envs.evaluation import files, metrics, names
-from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, check_secret, env_facts, family
+from langgoal_envs import family
+from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol, check_secret, env_facts
 from langgoal_envs.language.base import SPLIT_NAMES
 
 FORMAT = "langgoal-submission"
