@@ -149,6 +149,22 @@ def test_a_doom_net_shrinks_once_and_takes_shrunk_frames_as_they_are():
     assert whole.shrink(full) is full and played_obs(whole, {"image": full}) == {"image": full}
 
 
+@pytest.mark.parametrize("kh, kw", [(2, 2), (3, 2), (2, 5), (5, 5), (13, 13)])
+def test_the_block_shrink_is_the_pooled_shrink_bit_for_bit(kh, kw):
+    """Where the sizes divide, shrink adds strided views instead of pooling: the same uint8 frames, bit for bit
+    (so shipped agents and verified entries act as before), ties at .5 included (round half to even)."""
+    import torch.nn.functional as F
+
+    from langgoal_baselines.networks import shrink_by_blocks
+
+    torch.manual_seed(kh * 100 + kw)
+    frames = torch.randint(0, 256, (4, 2, 13 * kh, 7 * kw, 3), dtype=torch.uint8)
+    frames[0, 0] = (torch.arange(13 * kh * 7 * kw * 3) % 2).view(13 * kh, 7 * kw, 3).to(torch.uint8)  # ties
+    flat = frames.reshape(-1, 13 * kh, 7 * kw, 3)
+    pooled = F.interpolate(flat.permute(0, 3, 1, 2).float(), size=(13, 7), mode="area").round_().to(torch.uint8)
+    assert torch.equal(shrink_by_blocks(frames, kh, kw), pooled.permute(0, 2, 3, 1).reshape(4, 2, 13, 7, 3))
+
+
 def test_a_buffer_without_next_observations_serves_sequences_only():
     from langgoal_baselines.buffer import ReplayBuffer
 

@@ -86,6 +86,20 @@ def _image(x: torch.Tensor) -> torch.Tensor:
     return x.permute(0, 3, 1, 2).float()
 
 
+def shrink_by_blocks(image: torch.Tensor, kh: int, kw: int) -> torch.Tensor:
+    """Channels-last uint8 frames area-averaged over ``kh x kw`` blocks, rounded to uint8.
+
+    Bit for bit what ``F.interpolate(mode="area")`` then ``round`` gives where the sizes divide (the
+    block sums are exact integers, divided once), about 3x faster: it adds strided views instead of
+    pooling a float copy (Doom's 168x300 frames to the default 84x150: 3.3 against 9-11 ms for 16
+    frames, one thread; tests/test_doom_dqn.py holds it to the pooled result).
+    """
+    wide = torch.int16 if kh * kw * 255 < 2**15 else torch.int32
+    x = image.to(wide)
+    total = sum(x[..., i::kh, j::kw, :] for i in range(kh) for j in range(kw))
+    return (total.float() / (kh * kw)).round_().to(torch.uint8)
+
+
 HEADS: tuple[str, ...] = ("q", "actor-critic")
 
 
@@ -283,6 +297,9 @@ class DoomNet(nn.Module):
         if self.frame is None or tuple(image.shape[-3:-1]) == self.frame:
             return image
         lead = image.shape[:-3]
+        (h, w), (fh, fw) = image.shape[-3:-1], self.frame
+        if image.dtype == torch.uint8 and h % fh == 0 and w % fw == 0:
+            return shrink_by_blocks(image, h // fh, w // fw)
         x = F.interpolate(_image(image.reshape(-1, *image.shape[-3:])), size=self.frame, mode="area")
         return x.round_().to(torch.uint8).permute(0, 2, 3, 1).reshape(*lead, *self.frame, 3)
 
