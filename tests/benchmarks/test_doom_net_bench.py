@@ -5,6 +5,7 @@ Run ``pytest tests/benchmarks/test_doom_net_bench.py --benchmark-enable`` and co
 * ``unroll``: the fused unroll (``DoomNet.unroll``: ``torch.lstm`` between episode starts) against the
   reference, one ``LSTMCell`` call per frame; both train on the same 32-frame sequence with two episode
   starts, one thread.
+* ``shrink``: acting's frame shrink to the default 84x150, block sums against area pooling (equal outputs).
 * ``convs``: the conv stack's training step plus a target forward on 32 frames, float32 against bfloat16
   autocast (float32 weights and optimizer), the lever issue 15 asked to measure.
 
@@ -103,3 +104,23 @@ def test_conv_stack_step(benchmark, dtype):
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=False):
             reference = convs(x)
     assert out.shape == reference.shape and torch.allclose(out, reference, rtol=0.05, atol=0.05)
+
+
+@pytest.mark.benchmark(group="shrink")
+@pytest.mark.parametrize("how", ["blocks", "pooled"])
+def test_shrink_to_the_default_frame(benchmark, how):
+    """Acting's frame shrink, 16 full frames (168x300) to the default 84x150: strided block sums against area pooling."""
+    import torch.nn.functional as F
+
+    from langgoal_baselines.networks import shrink_by_blocks
+
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    frames = torch.randint(0, 256, (16, 168, 300, 3), dtype=torch.uint8)
+
+    def pooled() -> torch.Tensor:
+        x = F.interpolate(frames.permute(0, 3, 1, 2).float(), size=(84, 150), mode="area")
+        return x.round_().to(torch.uint8).permute(0, 2, 3, 1)
+
+    out = benchmark(lambda: shrink_by_blocks(frames, 2, 2)) if how == "blocks" else benchmark(pooled)
+    assert torch.equal(out.contiguous(), pooled().contiguous())
