@@ -727,6 +727,22 @@ def test_one_s_own_run_is_submitted_under_its_own_name_and_a_bad_one_is_refused_
         assert not (tmp_path / "r").exists()
 
 
+def test_a_generated_entry_name_the_board_refuses_is_said_before_training(tmp_path, capsys):
+    """Flags that make the generated entry name longer than 64 characters are refused before any frame is played."""
+    from langgoal_baselines import cli
+    from langgoal_baselines.submit import planned_entry_name
+
+    argv = ["--env", "LangGoal/KGW-Single-6Lava-v0", "--algo", "actrce-minus", "--advice-fraction", "0.01",
+            "--train-every", "3", "--frames", "100", "--run-dir", str(tmp_path / "r")]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert ("entry would be named 'ACTRCE-minus DQN (gru, KGW-Single-6Lava-v0, advice 0.01, update every 3)', which has "
+            "72 characters; allowed 1-64; give it a --name") in err
+    assert not (tmp_path / "r").exists()
+    # the planned name is the one a submission of such a run carries (a short one, from a finished run)
+    assert planned_entry_name(cli.run_config(cli.parser("dqn").parse_args(["--env", SINGLE]))) == "DQN (gru, KGW-Single-v0)"
+
+
 def test_relabel_and_store_writes_the_played_copy_then_one_copy_per_advice():
     """ACTRCE's step on one real episode: the played copy under its mission, each advice copy under the advice with
     the env's rewards for it; ``stored_copies="advice"`` leaves the played copy out."""

@@ -114,6 +114,14 @@ def main(argv: list[str] | None = None) -> int:
 
         check_entry_label(args.name, args.authors)  # before training, not after it
         cfg = run_config(args)  # a bad value (--frames -1, --frame 8x): the Config's message, without a traceback
+        if args.name is None and not args.no_submission:  # the generated name, too, is checked before training
+            from langgoal_baselines.submit import entry_name_problem, planned_entry_name
+
+            planned = planned_entry_name(cfg)
+            problem = entry_name_problem(planned)
+            if problem:
+                raise ValueError(f"this run's entry would be named {planned!r}, which {problem}; give it a --name "
+                                 "(or train with --no-submission)")
     except ValueError as e:
         print(f"langgoal-train: error: {e}", file=sys.stderr)
         return 2

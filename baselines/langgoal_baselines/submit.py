@@ -83,6 +83,13 @@ def pretraining(config: dict[str, Any]) -> dict[str, Any] | None:
 OUR_AUTHORS = ("LangGoal baselines",)
 
 
+def entry_name_problem(name: str) -> str | None:
+    """What the leaderboard refuses in an entry name (1-64 characters, the page's name rules), or None."""
+    from langgoal_envs.evaluation import names
+
+    return f"has {len(name)} characters; allowed 1-64" if not 1 <= len(name) <= 64 else names.name_problem(name)
+
+
 def check_entry_label(name: str | None, authors: Sequence[str] | None) -> None:
     """Refuse, before any training or evaluation, an entry name or author list the leaderboard would refuse.
 
@@ -93,7 +100,7 @@ def check_entry_label(name: str | None, authors: Sequence[str] | None) -> None:
     from langgoal_envs.evaluation import names
 
     if name is not None:
-        problem = (f"has {len(name)} characters; allowed 1-64" if not 1 <= len(name) <= 64 else names.name_problem(name))
+        problem = entry_name_problem(name)
         if problem:
             raise ValueError(f"--name {name!r} {problem}")
     if authors is not None:
@@ -103,6 +110,14 @@ def check_entry_label(name: str | None, authors: Sequence[str] | None) -> None:
             problem = f"has {len(a)} characters; allowed 1-100" if not 1 <= len(a) <= 100 else names.text_problem(a)
             if problem:
                 raise ValueError(f"--authors {a!r} {problem}")
+
+
+def planned_entry_name(cfg: Any) -> str:
+    """The entry name a run of ``cfg`` is submitted under when no ``--name`` is given (what :func:`entry_metadata` makes)."""
+    from dataclasses import asdict
+
+    config = json.loads(json.dumps(asdict(cfg)))  # as config.json holds it, which the submission reads
+    return entry_metadata(saved_config(config), changed_settings(config), pretraining(config), [0], [cfg.seed])["agent"]
 
 
 def one_agent(configs: Sequence[dict[str, Any]]) -> tuple[Any, dict[str, Any]]:
