@@ -222,3 +222,26 @@ def test_activity_command_writes_its_numbers(tmp_path, capsys):
     data = json.loads(out.read_text())
     assert data["frames"] == 4 and data["layers"][0]["layer"] == "convs.0"
     assert "action scores' spread across frames" in capsys.readouterr().out
+
+
+def test_behaviour_counts_what_the_agent_did(tmp_path, capsys):
+    """langgoal-analyze behaviour: the counts add up to the episodes played, and a second run never overwrites."""
+    from langgoal_baselines.analysis import main
+    from langgoal_baselines.behaviour import behaviour
+
+    from langgoal_envs.agents import RandomAgent
+
+    env = gym.make("LangGoal/KGW-Single-v0")
+    result = behaviour(RandomAgent(env.action_space), "LangGoal/KGW-Single-v0", episodes=6, seed=3)
+    assert set(result["action_share"]) == {"up", "down", "left", "right"}
+    assert abs(sum(result["action_share"].values()) - 1) < 1e-9
+    assert sum(result["action_counts"].values()) == round(result["mean_length"] * 6)
+    assert result["objects_reached"] is None  # a KGW info has no "reached"
+    out = tmp_path / "behaviour.json"
+    assert main(["behaviour", "--agent", "actrce-dqn", "--env", "LangGoal/KGW-Single-v0", "--episodes", "5",
+                 "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["episodes"] == 5 and "actions: up " in capsys.readouterr().out
+    for argv, says in ((["--out", str(out)], "exists; behaviour never overwrites it"), (["--episodes", "0"], "must be >= 1")):
+        with pytest.raises(SystemExit):
+            main(["behaviour", "--agent", "actrce-dqn", "--env", "LangGoal/KGW-Single-v0", *argv])
+        assert says in capsys.readouterr().err

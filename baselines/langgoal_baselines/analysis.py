@@ -478,8 +478,8 @@ def load_analysed_agent(spec: str, env_id: str, training_seed: int) -> Any:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``langgoal-analyze embeddings --agent SPEC --env ID --out DIR [...]`` or ``langgoal-analyze activity --agent SPEC --env ID``."""
-    parser = argparse.ArgumentParser(prog="langgoal-analyze", description="What an agent's goal encoder learned; whether its net is alive.")
+    """``langgoal-analyze embeddings --agent SPEC --env ID --out DIR [...]``, ``... activity`` or ``... behaviour --agent SPEC --env ID``."""
+    parser = argparse.ArgumentParser(prog="langgoal-analyze", description="What an agent's goal encoder learned; whether its net is alive; what it does.")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("embeddings", help="correlation-distance matrix, t-SNE map and their numbers",
                        description=__doc__.split("\n\n")[0])
@@ -502,6 +502,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     a.add_argument("--training-seed", type=int, default=0, help="which seed's agent (a spec; default 0)")
     a.add_argument("--frames", type=int, default=20, help="reset frames (seeds 0..N-1) to look at (default 20)")
     a.add_argument("--out", help="also write the numbers to this JSON file")
+    b = sub.add_parser("behaviour", help="actions by name, successes, lengths, objects reached over train episodes",
+                       description="What an agent does, counted over train episodes (langgoal_baselines.behaviour).")
+    b.add_argument("--agent", required=True, help="a .pt agent or checkpoint, a run folder, or a spec (actrce-dqn, module:factory)")
+    b.add_argument("--env", required=True, help="a LangGoal env id, e.g. LangGoal/Doom-Compose-v0")
+    b.add_argument("--training-seed", type=int, default=0, help="which seed's agent (a spec; default 0)")
+    b.add_argument("--episodes", type=int, default=40, help="train episodes to play (default 40)")
+    b.add_argument("--seed", type=int, default=1000, help="reset seed of the first episode (default 1000)")
+    b.add_argument("--out", help="also write the counts to this JSON file (never overwritten)")
     args = parser.parse_args(list(argv) if argv is not None else None)
 
     import langgoal_envs
@@ -510,6 +518,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"unknown env {args.env!r}; choose one of: {', '.join(langgoal_envs.env_ids())}")
     if args.command == "activity" and args.frames < 2:
         parser.error(f"--frames {args.frames}: it must be >= 2 (a spread needs two frames)")
+    if args.command == "behaviour" and args.episodes < 1:
+        parser.error(f"--episodes {args.episodes}: it must be >= 1")
+    if args.command == "behaviour" and args.out and Path(args.out).exists():
+        parser.error(f"--out {args.out} exists; behaviour never overwrites it")
     if args.command == "embeddings" and args.permutations < 1:
         parser.error(f"--permutations {args.permutations}: it must be >= 1")
     from langgoal_baselines.checkpoints import CheckpointError
@@ -523,6 +535,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from langgoal_baselines import activity
 
         return activity.run(agent, args.env, args.frames, args.out)
+    if args.command == "behaviour":
+        from langgoal_baselines import behaviour
+
+        return behaviour.run(agent, args.env, args.episodes, args.seed, args.out)
     config = Config(args.permutations, args.seed, args.perplexity)
     import gymnasium as gym
 

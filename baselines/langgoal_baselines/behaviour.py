@@ -1,0 +1,74 @@
+"""What an agent does, counted: ``langgoal-analyze behaviour``.
+
+Plays the agent on ``episodes`` train episodes (reset seeds ``seed``, ``seed + 1``, ...; the agent
+reset at each) and counts its actions by name, its successes, its episode lengths and, on the Doom
+rooms, how many objects each episode reached (``info["reached"]``). It tells a stalled learner from a
+slow one: the Doom-Compose agents at 275k frames turned on 94-96% of their steps and reached no object
+in most episodes, where a Doom-Easy agent that solves its room goes forward on about half of them
+(baselines/README.md, "Doom-Compose runs").
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from langgoal_envs.agents import reset_agent
+
+
+def behaviour(agent: Any, env_id: str, episodes: int = 40, seed: int = 1000) -> dict[str, Any]:
+    """Counts of ``agent`` playing ``episodes`` train episodes of ``env_id`` (see the module docstring)."""
+    env = gym.make(env_id, instructions="train")
+    names = list(getattr(env.unwrapped, "action_names", range(env.action_space.n)))
+    actions: Counter[int] = Counter()
+    lengths, successes, reached = [], [], Counter()
+    try:
+        for k in range(episodes):
+            obs, info = env.reset(seed=seed + k)
+            reset_agent(agent, None)
+            done, steps, reward = False, 0, 0.0
+            while not done:
+                action = int(agent.act(obs))
+                actions[action] += 1
+                obs, reward, terminated, truncated, info = env.step(action)
+                steps, done = steps + 1, terminated or truncated
+            lengths.append(steps)
+            successes.append(float(reward) > 0)
+            if "reached" in info:
+                reached[len(info["reached"])] += 1
+    finally:
+        env.close()
+    total = sum(actions.values())
+    return {
+        "env_id": env_id,
+        "episodes": episodes,
+        "success": float(np.mean(successes)),
+        "mean_length": float(np.mean(lengths)),
+        "action_share": {str(names[a]): actions[a] / total for a in range(len(names))},
+        "action_counts": {str(names[a]): actions[a] for a in range(len(names))},
+        "objects_reached": {str(n): reached[n] for n in sorted(reached)} or None,
+    }
+
+
+def report(result: dict[str, Any]) -> str:
+    """The counts in a few lines."""
+    shares = ", ".join(f"{name} {share:.0%}" for name, share in result["action_share"].items())
+    lines = [f"{result['env_id']}, {result['episodes']} train episodes: success {result['success']:.3f}, "
+             f"mean length {result['mean_length']:.1f}", f"actions: {shares}"]
+    if result["objects_reached"]:
+        lines.append("objects reached per episode: " + ", ".join(f"{n}: {c}" for n, c in result["objects_reached"].items()))
+    return "\n".join(lines)
+
+
+def run(agent: Any, env_id: str, episodes: int, seed: int, out: str | None) -> int:
+    """``langgoal-analyze behaviour``: print the counts (and write them to ``out`` as JSON)."""
+    result = behaviour(agent, env_id, episodes, seed)
+    print(report(result), flush=True)
+    if out:
+        with open(out, "x") as f:  # never overwrites
+            json.dump(result, f, indent=1)
+    return 0
