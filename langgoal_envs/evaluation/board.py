@@ -48,7 +48,7 @@ from typing import Any
 
 from langgoal_envs.evaluation import files, names, records, submission
 from langgoal_envs.evaluation.agent_process import PrivilegeError
-from langgoal_envs.evaluation.fresh import fresh_check, fresh_per_split
+from langgoal_envs.evaluation.fresh import fresh_check, fresh_per_split, paired_runs
 from langgoal_envs.evaluation.lock import board_lock
 from langgoal_envs.evaluation.names import slug
 from langgoal_envs.evaluation.protocol import PROTOCOL, Draw, Protocol, suite
@@ -171,18 +171,12 @@ def _stored_copy(raw: bytes, data: Mapping[str, Any], root: Path) -> Path | None
 def compare(data: Mapping[str, Any], outcomes: Mapping[int, Mapping[str, Mapping[str, Sequence[Mapping[str, Any]]]]]) -> list[str]:
     """Differences between a submission's episodes and re-run outcomes ``{seed: {env: {split: rows}}}``."""
     problems = []
-    for env_id, env in data["results"].items():
-        for split, block in env["splits"].items():
-            for run in block["runs"]:
-                s = run["training_seed"]
-                if s not in outcomes:
-                    continue
-                fresh = outcomes[s][env_id][split]
-                for i, (a, b) in enumerate(zip(run["episodes"], fresh)):
-                    if (a["success"], a["length"]) != (b["success"], b["length"]) or abs(a["return"] - b["return"]) > 1e-9:
-                        problems.append(f"{env_id} {split} seed {s} episode {i} (reset seed {a['seed']}): submitted "
-                                        f"success={a['success']} length={a['length']} return={a['return']}, re-run "
-                                        f"success={b['success']} length={b['length']} return={b['return']}")
+    for env_id, split, run, rerun in paired_runs(data, outcomes):
+        for i, (a, b) in enumerate(zip(run["episodes"], rerun)):
+            if (a["success"], a["length"]) != (b["success"], b["length"]) or abs(a["return"] - b["return"]) > 1e-9:
+                problems.append(f"{env_id} {split} seed {run['training_seed']} episode {i} (reset seed {a['seed']}): "
+                                f"submitted success={a['success']} length={a['length']} return={a['return']}, re-run "
+                                f"success={b['success']} length={b['length']} return={b['return']}")
     return problems
 
 

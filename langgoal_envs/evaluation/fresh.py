@@ -28,7 +28,7 @@ better than the submitted one is not a failure.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -83,19 +83,22 @@ class FreshCheck:
                 f"Mantel-Haenszel z = {self.z:.2f} (fails above {self.threshold:g}): {verdict}")
 
 
-def fresh_check(data: Mapping[str, Any], fresh: Mapping[int, Mapping[str, Mapping[str, Sequence[Mapping[str, Any]]]]],
-                threshold: float = FRESH_Z) -> FreshCheck:
-    """Compare a submission's episodes with fresh outcomes ``{training seed: {env: {split: rows}}}``."""
-    strata: list[Stratum] = []
+def paired_runs(data: Mapping[str, Any], outcomes: Mapping[int, Mapping[str, Mapping[str, Sequence[Mapping[str, Any]]]]]
+                ) -> Iterator[tuple[str, str, Mapping[str, Any], Sequence[Mapping[str, Any]]]]:
+    """``(env_id, split, submitted run, re-run rows)`` for every run of ``data`` whose training seed ``outcomes`` holds."""
     for env_id, env in data["results"].items():
         for split, block in env["splits"].items():
             for run in block["runs"]:
-                seed = run["training_seed"]
-                if seed not in fresh:
-                    continue
-                rows = fresh[seed][env_id][split]
-                strata.append((sum(r["success"] for r in run["episodes"]), len(run["episodes"]),
-                               sum(r["success"] for r in rows), len(rows)))
+                if run["training_seed"] in outcomes:
+                    yield env_id, split, run, outcomes[run["training_seed"]][env_id][split]
+
+
+def fresh_check(data: Mapping[str, Any], fresh: Mapping[int, Mapping[str, Mapping[str, Sequence[Mapping[str, Any]]]]],
+                threshold: float = FRESH_Z) -> FreshCheck:
+    """Compare a submission's episodes with fresh outcomes ``{training seed: {env: {split: rows}}}``."""
+    strata: list[Stratum] = [(sum(r["success"] for r in run["episodes"]), len(run["episodes"]),
+                              sum(r["success"] for r in rows), len(rows))
+                             for _env_id, _split, run, rows in paired_runs(data, fresh)]
     if not strata:
         raise ValueError("no fresh outcomes for any training seed of the submission")
     pooled = tuple(sum(x[k] for x in strata) for k in range(4))
