@@ -73,7 +73,7 @@ def test_the_cli_splits_learner_from_teachers_and_names_contradictions(tmp_path,
 def test_every_committed_run_folder_s_config_reads_as_it_did():
     """Old config.json files (``"algo": "actrce"``, no teachers, no frame on KGW) load to their learner and
     teachers, keep their label and entry name, and round-trip in the new form."""
-    paths = sorted(RESULTS.glob("*/config.json"))
+    paths = sorted(RESULTS.glob("*/*/config.json"))
     assert len(paths) >= 40
     for path in paths:
         raw = json.loads(path.read_text())

@@ -13,13 +13,14 @@ def test_the_committed_index_is_what_the_run_folders_give(capsys):
 
 
 def test_a_run_folder_added_or_extended_makes_the_index_stale(tmp_path, capsys):
-    run = tmp_path / "Doom-Compose-v0-actrce-gru-60x108-te16-s0"
-    shutil.copytree(results_index.RESULTS / run.name, run)
+    run = tmp_path / "Doom-Compose-v0" / "actrce-gru-60x108-te16-s0"
+    shutil.copytree(results_index.RESULTS / "Doom-Compose-v0" / run.name, run)
     assert results_index.main(["--results", str(tmp_path), "--check"]) == 1  # no index yet
     assert results_index.main(["--results", str(tmp_path)]) == 0
     assert results_index.main(["--results", str(tmp_path), "--check"]) == 0
     row = results_index.run_row(run)
     assert row["env"] == "Doom-Compose-v0" and row["label"] == "actrce" and row["light"]
+    assert row["path"] == "Doom-Compose-v0/actrce-gru-60x108-te16-s0"
     assert row["target"] == json.loads((run / "config.json").read_text())["total_frames"]
     with (run / "eval.csv").open("a") as f:  # the run went on: its row changes
         f.write(f"{row['frames'] + 50000},1.0,train,240,0.5,20.0\n")

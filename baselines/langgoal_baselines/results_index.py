@@ -1,5 +1,9 @@
 """``python -m langgoal_baselines.results_index``: ``baselines/results/INDEX.md``, one row per run folder.
 
+The results are laid out by env: ``results/ENV/RUN/`` (``ENV`` the id without ``LangGoal/``, ``RUN``
+the learner, teachers, encoder and settings, then the seed), with the env's pictures and submission
+files beside its runs in ``results/ENV/``.
+
 Every row is read from the folder's own files: the env, learner and teachers, encoder and seed from
 its ``config.json``; the frames trained from the last row of its ``progress.csv``; the last greedy
 MT monitor from ``eval.csv``; whether it can be resumed on another machine (a ``light.pt``). The
@@ -30,6 +34,7 @@ def run_row(folder: Path) -> dict[str, Any]:
     last = evals[-1] if evals else None
     return {
         "folder": folder.name,
+        "path": f"{folder.parent.name}/{folder.name}",
         "env": str(config.get("env_id", "?")).removeprefix("LangGoal/"),
         "label": run_label(config),
         "encoder": config.get("encoder", "?"),
@@ -42,8 +47,8 @@ def run_row(folder: Path) -> dict[str, Any]:
 
 
 def rows(results: Path = RESULTS) -> list[dict[str, Any]]:
-    """One row per run folder under ``results``, by env then folder name."""
-    folders = [p for p in results.iterdir() if p.is_dir() and (p / "config.json").is_file()]
+    """One row per run folder under ``results`` (``ENV/RUN/``, one level deeper than ``results``), by env then folder."""
+    folders = [p.parent for p in results.glob("*/*/config.json")]
     return sorted((run_row(p) for p in folders), key=lambda r: (r["env"], r["folder"]))
 
 
@@ -57,7 +62,7 @@ def render(table: list[dict[str, Any]]) -> str:
              "| env | run folder | agent | encoder | seed | frames | monitor | resumable |",
              "| --- | --- | --- | --- | ---: | ---: | --- | --- |"]
     for r in table:
-        lines.append(f"| {r['env']} | [{r['folder']}]({r['folder']}/) | {r['label']} | {r['encoder']} | {r['seed']} | "
+        lines.append(f"| {r['env']} | [{r['folder']}]({r['path']}/) | {r['label']} | {r['encoder']} | {r['seed']} | "
                      f"{r['frames']:,} / {r['target']:,} | {r['monitor']} | {'yes' if r['light'] else '-'} |")
     return "\n".join(lines) + "\n"
 
