@@ -37,6 +37,53 @@ def test_shipped_confusables_is_unicodes_file():
     assert {"data/unicode/confusables.txt", "data/unicode/LICENSE"} <= shipped
 
 
+def test_shipped_scripts_is_unicodes_file():
+    raw = (DATA / "Scripts.txt").read_bytes()
+    assert hashlib.sha256(raw).hexdigest() == names.SCRIPTS_SHA256
+    assert raw.startswith(f"# Scripts-{names.SCRIPTS_VERSION}.txt".encode())
+    assert names.SCRIPTS_SHA256 in (DATA / "LICENSE").read_text(encoding="utf-8")
+    assert [names.script(c) for c in "aЖΩ中あア한ㄅ1-\u0301\U000e0000"] == [
+        "Latin", "Cyrillic", "Greek", "Han", "Hiragana", "Katakana", "Hangul", "Bopomofo", "Common", "Common",
+        "Inherited", "Unknown"]
+    tomllib = pytest.importorskip("tomllib")
+    patterns = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["langgoal_envs"]
+    assert "data/unicode/Scripts.txt" in patterns
+
+
+@pytest.mark.parametrize("name, word", [
+    ("\u0410CTRCE-PPO", "\u0410CTRCE"),  # Cyrillic A, ahead of a real ACTRCE-PPO: no entry to be confusable with yet
+    ("PP\u039f (gru)", "PP\u039f"),  # Greek Omicron
+    ("DQ\ua4e0", "DQ\ua4e0"),  # Lisu
+    ("\u0391lpha\u0434", "\u0391lpha\u0434"),  # three scripts
+])
+def test_a_word_mixing_scripts_is_refused_whatever_the_board_holds(name, word):
+    assert unicodedata.normalize("NFKC", name) == name and names.text_problem(name) is None
+    problem = names.name_problem(name)
+    assert problem is not None and problem.startswith("mixes the scripts") and repr(word) in problem
+
+
+@pytest.mark.parametrize("name, reads", [("\u0410\u0421\u0415 DQN", "ace"), ("DQN (\u0440\u0440\u043e)", "ppo"),
+                                         ("\u0391\u0399 agent", "al")])
+def test_a_whole_word_of_another_script_that_reads_as_latin_beside_latin_words_is_refused(name, reads):
+    problem = names.name_problem(name)
+    assert problem is not None and f"reads as the Latin {reads!r}" in problem
+
+
+@pytest.mark.parametrize("name", ["\u0410\u0433\u0435\u043d\u0442 \u0421\u043c\u0438\u0442",  # Russian
+                                  "\u0394\u03ad\u03bb\u03c4\u03b1 DQN",  # a Greek word that reads as none
+                                  "DQN \u30a8\u30fc\u30b8\u30a7\u30f3\u30c8 \u5f37\u5316",  # Japanese
+                                  "DQN\u4e2d\u6587", "DQN \ud55c\uad6d\uc5b4", "Caf\u00e9-DQN", "T\u029c\u1d07 DQN",
+                                  "ACTRCE-DQN (gru, KGW-Single-v0)"])
+def test_names_in_one_script_per_word_pass_the_script_rule(name):
+    assert names.name_problem(name) is None
+
+
+def test_every_shipped_entry_name_passes_the_name_rules():
+    for path in sorted(SHIPPED.glob("*.json")):
+        agent = json.loads(path.read_text(encoding="utf-8"))["metadata"]["agent"]
+        assert names.name_problem(agent) is None, (path.name, agent)
+
+
 def test_skeleton_is_uts39():
     """NFD, each character to its prototype from confusables.txt, NFD: case and marks are kept, as UTS #39 says."""
     assert names.skeleton("\ua4d3Q\ua4e0") == "DQN"  # Lisu DA, NA
@@ -142,8 +189,14 @@ IMPOSTORS = [
 def test_lookalikes_of_shipped_names_are_refused_by_submit(shipped_board, tmp_path, impostor, source, reads_as):
     assert unicodedata.normalize("NFKC", impostor) == impostor  # so the name rules pass it: only confusability refuses
     before = sorted(p.name for p in (shipped_board / "submissions").iterdir())
-    path = _write(tmp_path, _from_shipped(impostor, source))
-    with pytest.raises(board.BoardError, match=f"is confusable with the entry '{re.escape(reads_as)}"):
+    # a word mixing scripts is refused by the name rules (submission.build would refuse to write it), before any
+    # entry is compared: written by hand here, as a hostile file would be
+    mixed = names.script_problem(impostor) is not None
+    data = _from_shipped("placeholder" if mixed else impostor, source)
+    data["metadata"]["agent"] = impostor
+    path = _write(tmp_path, data)
+    why = "mixes the scripts" if mixed else f"is confusable with the entry '{re.escape(reads_as)}"
+    with pytest.raises(submission.SubmissionError if mixed else board.BoardError, match=why):
         board.submit(path, shipped_board)
     assert sorted(p.name for p in (shipped_board / "submissions").iterdir()) == before
 

@@ -14,7 +14,16 @@ Submissions are untrusted, and a name is what a reader trusts first. So:
   Unicode NFKC form (so fullwidth ``ｏｒａｃｌｅ`` or the ligature ``ﬁ`` are
   refused with their NFKC form named, not silently rewritten: the store keeps
   files byte for byte), start and end with a visible character, have no
-  repeated spaces, and hold at least one letter or digit.
+  repeated spaces, and hold at least one letter or digit. Its words (runs of
+  letters, digits and marks) must each be in one script, as UTS #39's "highly
+  restrictive" level allows (:func:`script_problem`; Japanese, Chinese with
+  Bopomofo and Korean may mix with Latin and Han), and beside a Latin word no
+  word of another script may read as Latin letters (Cyrillic ``АСЕ`` beside
+  ``DQN``). So a lookalike is refused before the name it imitates exists: an
+  entry cannot squat ``АCTRCE-PPO`` (Cyrillic ``А``) ahead of the real one.
+  Scripts come from Unicode's ``Scripts.txt`` (version :data:`SCRIPTS_VERSION`,
+  shipped unchanged beside ``confusables.txt``, checked against
+  :data:`SCRIPTS_SHA256`).
 * :func:`confusable` says when two names would pass for one another: the same
   letters and digits up to case, spacing and punctuation (:func:`fold`), or the
   same :func:`lookalike_key`. That key starts from the UTS #39 :func:`skeleton`
@@ -52,6 +61,7 @@ Submissions are untrusted, and a name is what a reader trusts first. So:
 
 from __future__ import annotations
 
+import bisect
 import hashlib
 import re
 import unicodedata
@@ -77,6 +87,16 @@ INVISIBLE = frozenset(
 #: its version and the SHA-256 of the file as Unicode publishes it.
 CONFUSABLES_VERSION = "17.0.0"
 CONFUSABLES_SHA256 = "091c7f82fc39ef208faf8f94d29c244de99254675e09de163160c810d13ef22a"
+#: Unicode's Scripts.txt shipped with the package (``langgoal_envs/data/unicode/Scripts.txt``, as Debian's
+#: unicode-data package carries it): its version and SHA-256. Newer than the Unicode of Python 3.11 (14.0).
+SCRIPTS_VERSION = "15.0.0"
+SCRIPTS_SHA256 = "cca85d830f46aece2e7c1459ef1249993dca8f2e46d51e869255be140d7ea4b0"
+#: Scripts every script may sit beside (digits, punctuation, combining marks).
+SHARED_SCRIPTS = frozenset({"Common", "Inherited"})
+#: Script sets one word may mix (UTS #39 "highly restrictive"): Japanese, Chinese with Bopomofo, Korean.
+MIXABLE_SCRIPTS: tuple[frozenset[str], ...] = (frozenset({"Latin", "Han", "Hiragana", "Katakana"}),
+                                               frozenset({"Latin", "Han", "Bopomofo"}),
+                                               frozenset({"Latin", "Han", "Hangul"}))
 #: Unicode names of Latin letters that read as a base letter: small capitals and letters "WITH" a stroke,
 #: hook, tail, ... (those with a separate accent decompose and lose it as a mark). Group 1 is the letter.
 LATIN_VARIANT = re.compile(r"LATIN (?:SMALL |CAPITAL )?LETTER (?:SMALL CAPITAL )?([A-Z])(?: WITH .+)?")
@@ -120,6 +140,47 @@ def name_problem(name: str) -> str | None:
         return f"has leading, trailing or repeated spaces; write {' '.join(name.split())!r}"
     if not fold(name):
         return "has no letter or digit"
+    return script_problem(name)
+
+
+@cache
+def _script_table() -> tuple[list[int], list[int], list[str]]:
+    raw = (resources.files("langgoal_envs") / "data" / "unicode" / "Scripts.txt").read_bytes()
+    digest = hashlib.sha256(raw).hexdigest()
+    if digest != SCRIPTS_SHA256:
+        raise RuntimeError(f"langgoal_envs/data/unicode/Scripts.txt has SHA-256 {digest}, not that of Unicode's "
+                           f"{SCRIPTS_VERSION} file ({SCRIPTS_SHA256}); reinstall the package")
+    ranges = []
+    for line in raw.decode("utf-8").splitlines():
+        fields = line.split("#", 1)[0].split(";")
+        if len(fields) == 2:  # "0041..005A    ; Latin" or "00AA ; Latin"
+            first, _, last = fields[0].strip().partition("..")
+            ranges.append((int(first, 16), int(last or first, 16), fields[1].strip()))
+    ranges.sort()
+    return [r[0] for r in ranges], [r[1] for r in ranges], [r[2] for r in ranges]
+
+
+def script(ch: str) -> str:
+    """The Unicode script of one character (``"Latin"``, ``"Cyrillic"``, ``"Common"``, ...; ``"Unknown"`` if unlisted)."""
+    starts, ends, names = _script_table()
+    i = bisect.bisect_right(starts, ord(ch)) - 1
+    return names[i] if i >= 0 and ord(ch) <= ends[i] else "Unknown"
+
+
+def script_problem(name: str) -> str | None:
+    """Which word of ``name`` mixes scripts, or reads as Latin beside Latin words (``None`` if none): see the module docstring."""
+    words = re.findall(r"[^\W_]+", name)  # runs of letters, digits and marks (str's \w, less the underscore)
+    scripts = [{script(ch) for ch in word} - SHARED_SCRIPTS for word in words]
+    for word, found in zip(words, scripts):
+        if len(found) > 1 and not any(found <= allowed for allowed in MIXABLE_SCRIPTS):
+            return (f"mixes the scripts {', '.join(sorted(found))} in the word {word!r}; a word is in one script "
+                    "(or Latin with Han and Japanese kana, Bopomofo or Hangul), as Unicode's UTS #39 allows")
+    if any("Latin" in found for found in scripts):
+        for word, found in zip(words, scripts):
+            key = lookalike_key(word)
+            if found and not found & {"Latin", "Han"} and key and key.isascii():
+                return (f"has the {'/'.join(sorted(found))} word {word!r} beside Latin words, and it reads as the Latin "
+                        f"{key!r}; write it in Latin letters, or the whole name in one script")
     return None
 
 
