@@ -13,7 +13,7 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "play": ("langgoal_envs.play", "play an env with the keyboard and see the teachers' advice"),
     "evaluate": ("langgoal_envs.evaluation.cli", "score an agent on the protocol's episodes"),
-    "leaderboard": ("langgoal_envs.leaderboard_cli", "submit, verify and build the leaderboard"),
+    "leaderboard": ("langgoal_envs.leaderboard.cli", "submit, verify and build the leaderboard"),
     "bench": ("langgoal_envs.bench", "print env steps/s next to reference loops"),
 }
 

@@ -129,7 +129,7 @@ def test_registering_twice_or_over_a_label_is_refused(toy):
 
 def test_a_toy_algorithm_trains_resumes_submits_and_verifies_through_the_registry_alone(toy, tmp_path):
     from langgoal_envs.evaluation import Protocol
-    from langgoal_envs.evaluation.board import verify
+    from langgoal_envs.leaderboard.board import verify
     from langgoal_envs.evaluation.submission import load, validate
 
     from langgoal_baselines.agent import load_agent

@@ -156,7 +156,8 @@ def test_command_end_to_end_on_a_shipped_checkpoint(tmp_path, capsys):
 def test_attach_adds_a_validated_block_that_the_page_shows(tmp_path):
     import shutil
 
-    from langgoal_envs.evaluation import site, submission
+    from langgoal_envs.evaluation import submission
+    from langgoal_envs.leaderboard import site
 
     entry = tmp_path / "mine.json"
     stored = submission.load("leaderboard/submissions/actrce-dqn-gru-kgw-single-v0.json")

@@ -10,7 +10,8 @@ import json
 import numpy as np
 import pytest
 
-from langgoal_envs.evaluation import Protocol, board, evaluate, evaluate_submission, runner, site, submission
+from langgoal_envs.evaluation import Protocol, evaluate, evaluate_submission, runner, submission
+from langgoal_envs.leaderboard import board, site
 from langgoal_envs.evaluation.agent_process import PrivilegeError
 from langgoal_envs.evaluation.cli import main as evaluate_main
 from langgoal_envs.evaluation.sandbox import SandboxRefused

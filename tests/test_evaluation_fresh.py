@@ -1,4 +1,4 @@
-"""The fresh-episode check of ``verify`` (langgoal_envs/evaluation/fresh.py): its statistic and its verdict."""
+"""The fresh-episode check of ``verify`` (langgoal_envs/leaderboard/fresh.py): its statistic and its verdict."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from langgoal_envs.evaluation import Protocol
-from langgoal_envs.evaluation.fresh import FRESH_Z, fresh_check, fresh_per_split, mantel_haenszel_z
+from langgoal_envs.leaderboard.fresh import FRESH_Z, fresh_check, fresh_per_split, mantel_haenszel_z
 
 
 def test_the_statistic_by_hand():

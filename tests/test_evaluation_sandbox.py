@@ -13,11 +13,12 @@ import socket
 import pytest
 
 from langgoal_envs.agents import is_ours
-from langgoal_envs.evaluation import Protocol, board, evaluate, run_protocol, submission
+from langgoal_envs.evaluation import Protocol, evaluate, run_protocol, submission
+from langgoal_envs.leaderboard import board
 from langgoal_envs.evaluation import sandbox as sandbox_module
 from langgoal_envs.evaluation.agent_process import AgentProcessDied, AgentTimeout
 from langgoal_envs.evaluation.sandbox import Sandbox, SandboxRefused, SandboxUnavailable, sandbox_for
-from langgoal_envs.leaderboard_cli import main as board_main
+from langgoal_envs.leaderboard.cli import main as board_main
 
 ENV = "LangGoal/KGW-Single-v0"
 SMALL = Protocol(episodes_per_split={"kgw": 12, "doom": 6})

@@ -30,7 +30,7 @@ def test_the_leaderboard_without_its_extra_names_the_extra(tmp_path):
     """``langgoal leaderboard build`` where matplotlib cannot be imported says which extra to install, no traceback."""
     (tmp_path / "submissions").mkdir()
     code = ("import sys; sys.modules['matplotlib'] = None; sys.modules['rliable'] = None\n"
-            "from langgoal_envs.leaderboard_cli import main; sys.exit(main(['build', '--root', sys.argv[1]]))")
+            "from langgoal_envs.leaderboard.cli import main; sys.exit(main(['build', '--root', sys.argv[1]]))")
     out = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, timeout=120)
     assert out.returncode == 1, out
     assert "optional extra 'leaderboard' is needed for langgoal leaderboard build" in out.stderr

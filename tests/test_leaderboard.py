@@ -11,11 +11,12 @@ from pathlib import Path
 
 import pytest
 
-from langgoal_envs.evaluation import Protocol, board, evaluate, picture_cache, plots, records, site, submission, suite
-from langgoal_envs.evaluation.fresh import fresh_per_split
+from langgoal_envs.evaluation import Protocol, evaluate, submission, suite
+from langgoal_envs.leaderboard import board, picture_cache, plots, records, site
+from langgoal_envs.leaderboard.fresh import fresh_per_split
 from langgoal_envs.evaluation.names import confusable as names_confusable
 from langgoal_envs.evaluation.submission import SubmissionError
-from langgoal_envs.leaderboard_cli import main as board_main
+from langgoal_envs.leaderboard.cli import main as board_main
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = Protocol(episodes_per_split={"kgw": 12, "doom": 6})
@@ -597,7 +598,7 @@ def test_committed_entries_keep_their_files():
 RACER = """
 import sys, time
 from pathlib import Path
-from langgoal_envs.leaderboard_cli import main
+from langgoal_envs.leaderboard.cli import main
 ready, go, args = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3:]
 ready.touch()
 while not go.exists():
@@ -669,7 +670,7 @@ def test_concurrent_submits_are_decided_one_at_a_time(tmp_path, official):
 
 
 # ------------------------------------------------------------------ the page: summary, suite view, curves, instructions
-from langgoal_envs.evaluation import breakdown, curves, display  # noqa: E402
+from langgoal_envs.leaderboard import breakdown, curves, display  # noqa: E402
 from langgoal_envs.evaluation.protocol import env_facts  # noqa: E402
 
 PAGE = Protocol(episodes_per_split={"kgw": 15, "doom": 6})  # 5 episodes per KGW-Single instruction: its heat map is drawn
@@ -842,7 +843,7 @@ def test_suite_agents_do_not_merge_two_claims_for_one_env(page_board):
     clash = copy.deepcopy(next(e for e in entries if e.name == "random"))
     clash.name, clash.data["metadata"]["agent"] = "random-single", "random (KGW-Single-v0)"
     clash.data["results"] = {ENV: clash.data["results"][ENV]}
-    from langgoal_envs.evaluation.suite_agents import suite_agents
+    from langgoal_envs.leaderboard.suite_agents import suite_agents
 
     agents = {a.name: a for a in suite_agents([*entries, clash], site._env_order(entries), "kgw")}
     assert {"random", "random (KGW-Single-v0)"} <= set(agents)  # apart, under their full names

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import pytest
 
-from langgoal_envs.evaluation import Protocol, board, display, evaluate, site, submission
+from langgoal_envs.evaluation import Protocol, evaluate, submission
+from langgoal_envs.leaderboard import board, display, site
 
 REPO = Path(__file__).resolve().parents[1]
 WIDTHS = {"desktop": 1280, "phone": 390}

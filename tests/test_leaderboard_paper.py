@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from langgoal_envs.evaluation import paper
+from langgoal_envs.leaderboard import paper
 from langgoal_envs.evaluation.protocol import suite
 
 REPO = Path(__file__).resolve().parents[1]

@@ -6,8 +6,9 @@ import json
 
 import pytest
 
-from langgoal_envs.evaluation import Protocol, board, evaluate, review, submission
-from langgoal_envs.leaderboard_cli import main as board_main
+from langgoal_envs.evaluation import Protocol, evaluate, submission
+from langgoal_envs.leaderboard import board, review
+from langgoal_envs.leaderboard.cli import main as board_main
 
 ENV = "LangGoal/KGW-Single-v0"
 SMALL = Protocol(episodes_per_split={"kgw": 12, "doom": 6})

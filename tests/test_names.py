@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from langgoal_envs.evaluation import Protocol, board, display, evaluate, names, site, submission
+from langgoal_envs.evaluation import Protocol, evaluate, names, submission
+from langgoal_envs.leaderboard import board, display, site
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "leaderboard" / "submissions"
@@ -65,7 +66,7 @@ DISTINCT = [("random", "random walk"), ("oracle", "oracle (doom)"), ("DQN (gru, 
 
 @pytest.mark.parametrize("a, b", DISTINCT, ids=[ascii(f"{a}|{b}") for a, b in DISTINCT])
 def test_names_that_read_differently_are_not_confusable(a, b):
-    assert not names.confusable(a, b) and names.clash(a, [SINGLE], b, [SINGLE]) is None
+    assert not names.confusable(a, b) and display.clash(a, [SINGLE], b, [SINGLE]) is None
 
 
 def test_shipped_names_never_clash_where_the_page_shows_them_together():
@@ -75,7 +76,7 @@ def test_shipped_names_never_clash_where_the_page_shows_them_together():
     for a in entries:
         for b in entries:
             if a is not b:
-                where = names.clash(a["metadata"]["agent"], a["results"], b["metadata"]["agent"], b["results"])
+                where = display.clash(a["metadata"]["agent"], a["results"], b["metadata"]["agent"], b["results"])
                 assert where is None, (a["metadata"]["agent"], b["metadata"]["agent"], where)
 
 
@@ -87,10 +88,10 @@ def test_shown_names_are_the_pages_shortening():
     assert display.suite_name("X (gru, KGW-Single-6Lava-v0)", "kgw") == "X (gru)"
     assert display.section_name("X (gru, KGW-Single-6Lava-v0)", SINGLE) == "X (gru, KGW-Single-6Lava-v0)"
     # one agent of the suite view by design; but a name that reads as that agent's row by itself clashes there
-    assert names.clash("X (gru, KGW-Single-v0)", [SINGLE], "X (gru, KGW-Compose-v0)", [COMPOSE]) is None
-    assert names.clash("X (gru)", [COMPOSE], "X (gru, KGW-Single-v0)", [SINGLE]) == \
+    assert display.clash("X (gru, KGW-Single-v0)", [SINGLE], "X (gru, KGW-Compose-v0)", [COMPOSE]) is None
+    assert display.clash("X (gru)", [COMPOSE], "X (gru, KGW-Single-v0)", [SINGLE]) == \
         "in the kgw suite view they read 'X (gru)' and 'X (gru)'"
-    assert names.clash("X (gru, KGW-Single-v0, seed 2)", [SINGLE], "X (gru, KGW-Single-v0)", [SINGLE]) is None
+    assert display.clash("X (gru, KGW-Single-v0, seed 2)", [SINGLE], "X (gru, KGW-Single-v0)", [SINGLE]) is None
 
 
 # ------------------------------------------------------------------ the real submit, against the shipped names
@@ -165,7 +166,7 @@ SMALL = Protocol(episodes_per_split={"kgw": 6, "doom": 6})
 
 
 def test_a_strangers_unverified_entry_stands_apart_from_a_verified_agent(tmp_path, monkeypatch):
-    from langgoal_envs.evaluation import records
+    from langgoal_envs.leaderboard import records
 
     # the board's key, as a maintainer's CI holds it: without one a record counts for nothing (records.py)
     monkeypatch.setenv(records.KEY_ENV, "the verifier's key, held outside the repository")

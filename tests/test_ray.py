@@ -27,7 +27,7 @@ from langgoal_envs.evaluation import Protocol, evaluate, run_protocol  # noqa: E
 from langgoal_envs.evaluation.cli import main as evaluate_main  # noqa: E402
 from langgoal_envs.evaluation.protocol import Draw  # noqa: E402
 from langgoal_envs.evaluation.ray_backend import RayCluster  # noqa: E402
-from langgoal_envs.leaderboard_cli import main as leaderboard_main  # noqa: E402
+from langgoal_envs.leaderboard.cli import main as leaderboard_main  # noqa: E402
 
 TESTS = Path(__file__).resolve().parent
 SINGLE = "LangGoal/KGW-Single-v0"
@@ -178,7 +178,7 @@ def test_without_ray_the_commands_name_the_extra(tmp_path):
 
 def test_the_ray_backends_import_ray_only_when_used():
     code = ("import sys\n"
-            "import langgoal_envs.evaluation.cli, langgoal_envs.leaderboard_cli, langgoal_envs.evaluation.ray_backend\n"
+            "import langgoal_envs.evaluation.cli, langgoal_envs.leaderboard.cli, langgoal_envs.evaluation.ray_backend\n"
             "import langgoal_baselines.cli, langgoal_baselines.a3c, langgoal_baselines.a3c_ray\n"
             "print(sorted(m for m in sys.modules if m == 'ray' or m.startswith('ray.')))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)

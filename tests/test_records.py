@@ -16,10 +16,11 @@ from pathlib import Path
 
 import pytest
 
-from langgoal_envs.evaluation import Protocol, board, evaluate, files, records, site, submission
+from langgoal_envs.evaluation import Protocol, evaluate, files, submission
+from langgoal_envs.leaderboard import board, records, site
 from langgoal_envs.evaluation.cli import main as evaluate_main
 from langgoal_envs.evaluation.submission import SubmissionError
-from langgoal_envs.leaderboard_cli import main as board_main
+from langgoal_envs.leaderboard.cli import main as board_main
 
 SMALL = Protocol(episodes_per_split={"kgw": 12, "doom": 6})
 META = {"authors": ["Tester"], "training_frames": 0, "advice_budget": None, "encoder": "none"}
@@ -250,7 +251,8 @@ def _limited(code: str, limit: int, cwd: Path) -> subprocess.CompletedProcess:
     prologue = textwrap.dedent(f"""
         import resource, signal
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails with EFBIG instead of killing us
-        from langgoal_envs.evaluation import Protocol, board
+        from langgoal_envs.evaluation import Protocol
+        from langgoal_envs.leaderboard import board
         SMALL = Protocol(episodes_per_split={{"kgw": 12, "doom": 6}})
         resource.setrlimit(resource.RLIMIT_FSIZE, ({limit}, {limit}))
     """)

@@ -289,7 +289,7 @@ def _training_facts(algo: str) -> Callable[..., dict[str, Any]]:
     def training_facts(env_id: str, training_seed: int | None = None) -> dict[str, Any]:
         """Training frames, encoder and advice (None: none; True: given, its budget not recorded) of the shipped
         ``algo`` checkpoint of ``env_id`` and ``training_seed``: the leaderboard checks a submission's claims
-        against these (``langgoal_envs.evaluation.board.check_claims``)."""
+        against these (``langgoal_envs.leaderboard.board.check_claims``)."""
         from langgoal_baselines.algorithms import NO_TEACHERS, resolve
 
         meta = load_checkpoint(shipped_checkpoint(env_id, algo, seed=training_seed or 0))["metadata"]

@@ -1,4 +1,4 @@
-"""The evaluation protocol and the Python API behind ``langgoal evaluate`` and the leaderboard.
+"""The evaluation protocol and the Python API behind ``langgoal evaluate`` and the submission files.
 
 Typical use::
 
@@ -10,15 +10,13 @@ Typical use::
                                   "advice_budget": 1.0, "encoder": "gru"})
 
 Modules: :mod:`.protocol` (episode lists, agent seeds), :mod:`.metrics`, :mod:`.runner`,
-:mod:`.agent_process` (the unprivileged agent's worker process),
-:mod:`.submission` (format and validator), :mod:`.names` (what shown text may hold,
-confusable names, slugs), :mod:`.board` (submit, verify, reproduce), :mod:`.records`
-(verification records and their signatures), :mod:`.files` (regular files only, atomic
-writes), :mod:`.lock` (one process at a time on a board), :mod:`.site` (the static page) with :mod:`.display` (how
-numbers and names read), :mod:`.curves` (frames to reach a success level), :mod:`.breakdown`
-(success per instruction), :mod:`.suite_agents` (agents trained per env, gathered over a
-suite) and :mod:`.plots` (its pictures), :mod:`.ray_backend` (protocol episodes as Ray tasks),
-:mod:`.cli` (``langgoal evaluate``).
+:mod:`.agent_process` (the unprivileged agent's worker process), :mod:`.sandbox` (bubblewrap
+around it), :mod:`.submission` (format and validator), :mod:`.names` (what shown text may hold,
+confusable names, slugs), :mod:`.files` (regular files only, atomic writes),
+:mod:`.ray_backend` (protocol episodes as Ray tasks), :mod:`.cli` (``langgoal evaluate``).
+
+This is the protocol layer: it imports nothing of :mod:`langgoal_envs.leaderboard` (the board
+and its page), which builds on it (``tests/test_layers.py`` holds both directions).
 """
 
 from langgoal_envs.evaluation.protocol import PROTOCOL, PROTOCOL_VERSION, Protocol, ProtocolEpisode, suite

@@ -39,10 +39,6 @@ Submissions are untrusted, and a name is what a reader trusts first. So:
   reads the pairs of :data:`LOOKALIKE_PAIRS` as the letter they pass for. Case
   folding can make a character the data maps again (``0`` -> ``O`` -> ``o``), so the
   steps repeat until nothing changes.
-* :func:`clash` says where on the page two entries' names would pass for one
-  another, compared as the page shows them (:func:`.display.shown_names`: in an
-  env's section without that env, in a suite view without the suite's envs), so
-  ``DQN (gru)`` cannot join ``DQN (gru, KGW-Single-v0)`` in KGW-Single-v0's section.
 * :func:`slug` makes the file name of an entry: the name's letters, digits and
   marks in any script (NFKC, lower case), words joined by ``-``. Equal slugs
   imply equal :func:`fold`, so two names that are not :func:`confusable` never
@@ -55,12 +51,9 @@ from __future__ import annotations
 import hashlib
 import re
 import unicodedata
-from collections.abc import Iterable
 from functools import cache
 from importlib import resources
 
-from langgoal_envs.evaluation import display
-from langgoal_envs import family
 
 #: Longest slug (characters) before it is cut and a hash appended.
 MAX_SLUG = 64
@@ -192,28 +185,6 @@ def lookalike_key(name: str) -> str:
 def confusable(a: str, b: str) -> bool:
     """Whether names ``a`` and ``b`` would pass for one another (see the module docstring)."""
     return fold(a) == fold(b) or lookalike_key(a) == lookalike_key(b)
-
-
-def clash(a: str, a_envs: Iterable[str], b: str, b_envs: Iterable[str]) -> str | None:
-    """Where on the page the names of two entries (with results on ``a_envs`` / ``b_envs``) would pass for one another.
-
-    Returns ``None``, or the place and how the two names read there. Each place compares the names as
-    :func:`.display.shown_names` gives them. Two entries of one suite whose shortened names are equal and
-    whose envs are apart are one agent of the suite view by design (:mod:`.suite_agents`), so that pair of
-    names does not clash there; each entry's full name, under which it may stand apart, still must not.
-    """
-    a_envs, b_envs = tuple(a_envs), tuple(b_envs)
-    shown_a, shown_b = display.shown_names(a, a_envs), display.shown_names(b, b_envs)
-    for place in sorted(shown_a.keys() & shown_b.keys()):
-        fam = place.removeprefix(display.SUITE_PLACE) if place.startswith(display.SUITE_PLACE) else None
-        gathered = fam is not None and not {e for e in a_envs if family(e) == fam} & set(b_envs)
-        for i, x in enumerate(shown_a[place]):
-            for j, y in enumerate(shown_b[place]):
-                if gathered and i == j == 0 and x == y:
-                    continue  # one agent of the suite view
-                if confusable(x, y):
-                    return f"in {display.place_title(place)} they read {x!r} and {y!r}"
-    return None
 
 
 def slug(text: str) -> str:

@@ -4,7 +4,7 @@
 
 Copies the board's submissions and records, all but one entry (``--entry``, a file stem of
 ``submissions/``), to a temporary board, with an empty picture cache of its own
-(``LANGGOAL_CACHE_DIR``, :mod:`langgoal_envs.evaluation.picture_cache`), then times
+(``LANGGOAL_CACHE_DIR``, :mod:`langgoal_envs.leaderboard.picture_cache`), then times
 ``langgoal leaderboard build --root TMP`` three times, each in a new process as a user runs it:
 
 1. cold: every picture drawn;

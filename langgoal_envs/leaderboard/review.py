@@ -3,7 +3,7 @@
 For each submission file it is given (a new file, or one the pull request stored under
 ``<root>/submissions/``): validate it and store it if it is new (:func:`.board.submit`), pick its
 agent, verify it (the replay in its secret order, the fresh episodes, the claims; sandboxed unless
-the agent is ours, :mod:`.sandbox`), then build the page once, with the entries this run verified
+the agent is ours, :mod:`langgoal_envs.evaluation.sandbox`), then build the page once, with the entries this run verified
 shown "verified here", and write a Markdown report meant as the pull request's comment.
 
 The agent of an entry, first that applies:
@@ -27,7 +27,8 @@ from pathlib import Path
 from typing import Any
 
 from langgoal_envs import agents
-from langgoal_envs.evaluation import board, site, submission
+from langgoal_envs.evaluation import submission
+from langgoal_envs.leaderboard import board, site
 from langgoal_envs.evaluation.protocol import PROTOCOL, Protocol
 
 #: The factory a pull request's own agent folder must define.

@@ -14,7 +14,7 @@ tasks, see ``langgoal evaluate``), and run an agent that is not LangGoal's own i
 bubblewrap sandbox (``langgoal_envs/evaluation/sandbox.py``) unless ``--no-sandbox``.
 ``verify`` signs its record, and ``build`` checks records, with the key in
 ``LANGGOAL_BOARD_KEY`` or the file ``LANGGOAL_BOARD_KEY_FILE`` names
-(:mod:`langgoal_envs.evaluation.records`); without one, records are written unsigned
+(:mod:`langgoal_envs.leaderboard.records`); without one, records are written unsigned
 and count only on a page whose own run verified them (``reproduce``).
 """
 
@@ -78,7 +78,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def _signed(record: Path, root: str) -> str:
     """How the record just written is signed, in words (what a page built without the key makes of it)."""
-    from langgoal_envs.evaluation import records
+    from langgoal_envs.leaderboard import records
 
     key = records.load_key(root)
     state = records.status(records.read(record), key)
@@ -93,7 +93,7 @@ def _signed(record: Path, root: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Run ``langgoal leaderboard ...``; returns the exit status."""
     args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
-    from langgoal_envs.evaluation import board, site
+    from langgoal_envs.leaderboard import board, site
     from langgoal_envs.evaluation.submission import SubmissionError
 
     try:
@@ -116,7 +116,8 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "build":
             print(f"wrote {site.build(args.root)}")
         elif args.command == "review":
-            from langgoal_envs.evaluation import files, review
+            from langgoal_envs.evaluation import files
+            from langgoal_envs.leaderboard import review
 
             if args.comment and os.path.lexists(args.comment):  # said before the run, not after it
                 raise ValueError(f"--comment {args.comment} exists; review never overwrites it")

@@ -5,7 +5,7 @@ outcome. That shows the agent reproduces the file, not that it played fairly: th
 evaluation, so the secret is one the agent may know (hard-coded, say), and with it which episode it
 plays, its reset seed and so its layout (the public derivation of an entry without a secret is known
 to everyone). So ``verify`` then plays fresh episodes, drawn from a secret of its own
-(:class:`~.protocol.Draw` with ``fresh``): reset seeds none of the protocol's, instructions balanced as
+(:class:`~langgoal_envs.evaluation.protocol.Draw` with ``fresh``): reset seeds none of the protocol's, instructions balanced as
 the protocol's are, so nobody could have known them. An honest agent plays them as well as the
 submitted ones, up to chance; an agent that knew its submitted episodes does not.
 

@@ -8,16 +8,16 @@ Layout under the root (``leaderboard/`` in the repository)::
                                checked, and a signature under the verifier's key
     index.html, assets/        the page (site.build)
 
-An entry's file is named by the slug of its agent name (:func:`.names.slug`:
+An entry's file is named by the slug of its agent name (:func:`langgoal_envs.evaluation.names.slug`:
 readable in any script, unique). Nothing is ever overwritten: submitting a
 second entry with the same name, a name confusable with an entry's
-(:func:`.names.clash`: the same up to case, spacing, punctuation,
+(:func:`.display.clash`: the same up to case, spacing, punctuation,
 accents or look-alike letters, e.g. a Cyrillic ``оracle``, wherever the page
 shows both, shortened as it shows them), a reference
 agent's name (``random``, ``oracle``, with or without a qualifier in brackets:
 only ``reproduce`` stores those), or the same outcomes under another name, is
 refused with the existing file named. Every file is written atomically
-(:mod:`.files`): a full disk leaves no truncated entry or empty record.
+(:mod:`langgoal_envs.evaluation.files`): a full disk leaves no truncated entry or empty record.
 
 A verification record only counts while its SHA-256 matches the stored file
 and its signature checks under the board's key (:mod:`.records`); the page
@@ -29,7 +29,7 @@ agents and, for entries verified before, a *registered* agent name that the
 submission declares (or, for entries from before the field, that its record
 names): never a ``module:factory`` read from a file, so a record naming
 ``sys:exit`` is skipped and said so. Either runs an unprivileged agent in a worker process of
-its own (:mod:`.agent_process`), one that is not ours under bubblewrap (:mod:`.sandbox`); ``verify``
+its own (:mod:`langgoal_envs.evaluation.agent_process`), one that is not ours under bubblewrap (:mod:`langgoal_envs.evaluation.sandbox`); ``verify``
 (and so each re-verification of ``reproduce``) replays an entry in the order of its ``episode_secret``,
 then plays fresh episodes (:mod:`.fresh`).
 """
@@ -46,15 +46,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from langgoal_envs.evaluation import files, names, records, submission
+from langgoal_envs.evaluation import files, names, submission
 from langgoal_envs.evaluation.agent_process import PrivilegeError
-from langgoal_envs.evaluation.fresh import fresh_check, fresh_per_split, paired_runs
-from langgoal_envs.evaluation.lock import board_lock
 from langgoal_envs.evaluation.names import slug
 from langgoal_envs.evaluation.protocol import PROTOCOL, Draw, Protocol, suite
 from langgoal_envs.evaluation.runner import run_protocol
 from langgoal_envs.evaluation.sandbox import sandbox_for
 from langgoal_envs.language.base import SPLIT_NAMES
+from langgoal_envs.leaderboard import display, records
+from langgoal_envs.leaderboard.fresh import fresh_check, fresh_per_split, paired_runs
+from langgoal_envs.leaderboard.lock import board_lock
 
 #: Reference agents of ``reproduce``: spec -> metadata (``privileged`` is how it runs: the registry declares the oracle so).
 REFERENCE_AGENTS: dict[str, dict[str, Any]] = {
@@ -135,7 +136,7 @@ def _store(raw: bytes, data: Mapping[str, Any], store: Path, *, reference: bool 
             raise BoardError(f"a stored entry is unreadable: {err}; fix or remove that file first") from None
     for other, old in stored:  # names first: a clash of names says more than one of outcomes
         old_name = old["metadata"]["agent"]
-        where = None if old_name == name else names.clash(name, data["results"], old_name, old["results"])
+        where = None if old_name == name else display.clash(name, data["results"], old_name, old["results"])
         if where:
             raise BoardError(f"agent name {name!r} is confusable with the entry {old_name!r} ({other}): {where}; names "
                              "that differ only in case, spacing, punctuation, accents, look-alike letters or what the "
@@ -286,10 +287,10 @@ def verify(
     one), the entry's verification record gains these training seeds, signed with the board's
     key (:func:`.records.load_key`) when one is set. The agent runs as the entry says it ran:
     privileged (handed the env) only for an entry marked privileged, else in a worker process
-    on observations only, sandboxed (:mod:`.sandbox`) unless it is one of ours or
+    on observations only, sandboxed (:mod:`langgoal_envs.evaluation.sandbox`) unless it is one of ours or
     ``sandbox=False``; a privileged agent that is not ours is refused unless ``sandbox=False``
-    (:class:`.sandbox.SandboxRefused`), and so is any agent that is not ours where bubblewrap is
-    missing (:class:`.sandbox.SandboxUnavailable`). Each seed's bar names the entry and the seed;
+    (:class:`langgoal_envs.evaluation.sandbox.SandboxRefused`), and so is any agent that is not ours where bubblewrap is
+    missing (:class:`langgoal_envs.evaluation.sandbox.SandboxUnavailable`). Each seed's bar names the entry and the seed;
     ``overall`` (a larger job's bar) moves with them.
     """
     problems, record, _ = _verify(path, agent, Path(root), training_seeds=training_seeds, agent_kwargs=agent_kwargs,
@@ -441,7 +442,7 @@ def reproduce(root: str | Path = "leaderboard", *, env: str = "kgw", protocol: P
     """
     from tqdm.auto import tqdm
 
-    from langgoal_envs.evaluation import site
+    from langgoal_envs.leaderboard import site
 
     root = Path(root)
     # The plan, said first: the reference agents' runs, then each trained entry's re-verification.

@@ -88,13 +88,14 @@ from typing import Any
 
 import numpy as np
 
-from langgoal_envs.evaluation import breakdown, curves, display, metrics, paper, plots, records, submission
-from langgoal_envs.evaluation.lock import board_lock
+from langgoal_envs.evaluation import metrics, submission
+from langgoal_envs.leaderboard import breakdown, curves, display, paper, plots, records
+from langgoal_envs.leaderboard.lock import board_lock
 from langgoal_envs.evaluation.names import slug  # noqa: F401  (entries and env sections are named by it)
-from langgoal_envs.evaluation.picture_cache import PictureCache
+from langgoal_envs.leaderboard.picture_cache import PictureCache
 from langgoal_envs import family
 from langgoal_envs.evaluation.protocol import FAMILIES, PROTOCOL, Protocol, env_facts
-from langgoal_envs.evaluation.suite_agents import SuiteAgent, suite_agents
+from langgoal_envs.leaderboard.suite_agents import SuiteAgent, suite_agents
 from langgoal_envs.language.base import SPLIT_NAMES
 
 SPLIT_TITLES = {

@@ -165,7 +165,7 @@ def make(submission_name: str, sha256: str, training_seeds: Any, agent: str, cla
 
 
 def write(path: str | Path, record: Mapping[str, Any]) -> Path:
-    """Write a record whole or not at all (:func:`.files.atomic_write`)."""
+    """Write a record whole or not at all (:func:`langgoal_envs.evaluation.files.atomic_write`)."""
     return files.atomic_write(path, (json.dumps(record, indent=2) + "\n").encode("utf-8"), replace=True)
 
 

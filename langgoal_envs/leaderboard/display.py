@@ -10,7 +10,11 @@
   only repeat where it is shown (``"ACTRCE-DQN (gru, KGW-Single-v0)"`` in KGW-Single-v0's
   section reads ``"ACTRCE-DQN (gru)"``): :func:`section_name` in an env's section,
   :func:`suite_name` in a suite view, and :func:`shown_names` every name an entry is shown
-  under, place by place (what :func:`.names.clash` compares).
+  under, place by place.
+* :func:`clash`: where on the page two entries' names would pass for one another
+  (:func:`langgoal_envs.evaluation.names.confusable`), compared as :func:`shown_names` gives
+  them (in an env's section without that env, in a suite view without the suite's envs), so
+  ``DQN (gru)`` cannot join ``DQN (gru, KGW-Single-v0)`` in KGW-Single-v0's section.
 * :func:`safe_url` (http/https links only) and :func:`commit_url` (a commit hash links
   only when the entry's URL is a repository on a known forge).
 """
@@ -23,6 +27,7 @@ from collections.abc import Iterable, Sequence
 from urllib.parse import urlparse
 
 from langgoal_envs import family
+from langgoal_envs.evaluation import names
 from langgoal_envs.evaluation.protocol import suite
 
 #: Forges whose repository URLs are ``https://HOST/OWNER/REPO``, and the path of a commit under a repository.
@@ -148,6 +153,28 @@ def place_title(place: str) -> str:
     if place.startswith(SUITE_PLACE):
         return f"the {place.removeprefix(SUITE_PLACE)} suite view"
     return f"{place}'s section"
+
+
+def clash(a: str, a_envs: Iterable[str], b: str, b_envs: Iterable[str]) -> str | None:
+    """Where on the page the names of two entries (with results on ``a_envs`` / ``b_envs``) would pass for one another.
+
+    Returns ``None``, or the place and how the two names read there. Each place compares the names as
+    :func:`shown_names` gives them. Two entries of one suite whose shortened names are equal and
+    whose envs are apart are one agent of the suite view by design (:mod:`.suite_agents`), so that pair of
+    names does not clash there; each entry's full name, under which it may stand apart, still must not.
+    """
+    a_envs, b_envs = tuple(a_envs), tuple(b_envs)
+    shown_a, shown_b = shown_names(a, a_envs), shown_names(b, b_envs)
+    for place in sorted(shown_a.keys() & shown_b.keys()):
+        fam = place.removeprefix(SUITE_PLACE) if place.startswith(SUITE_PLACE) else None
+        gathered = fam is not None and not {e for e in a_envs if family(e) == fam} & set(b_envs)
+        for i, x in enumerate(shown_a[place]):
+            for j, y in enumerate(shown_b[place]):
+                if gathered and i == j == 0 and x == y:
+                    continue  # one agent of the suite view
+                if names.confusable(x, y):
+                    return f"in {place_title(place)} they read {x!r} and {y!r}"
+    return None
 
 
 def safe_url(url: str | None) -> str | None:

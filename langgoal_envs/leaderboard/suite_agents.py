@@ -26,7 +26,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from langgoal_envs.evaluation.display import suite_name
+from langgoal_envs.leaderboard.display import suite_name
 
 
 class _Entry(Protocol):
