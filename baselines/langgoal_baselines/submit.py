@@ -182,6 +182,26 @@ def entry_metadata(cfg: Any, changed: dict[str, Any], pre: dict[str, Any] | None
     }
 
 
+def shared_pretraining(configs: Sequence[dict[str, Any]]) -> dict[str, Any] | None:
+    """The pre-training of the runs of one submission (:func:`pretraining`), or None; runs that differ are refused.
+
+    Like the runs' frames, the frames are the shortest seed's.
+    """
+    pre = [pretraining(c) for c in configs]
+    if any((p or {}).get("algo") != (pre[0] or {}).get("algo") for p in pre[1:]):
+        raise ValueError(f"runs differ in pre-training: {pre}; one submission holds one agent")
+    return {"algo": pre[0]["algo"], "frames": min(p["frames"] for p in pre)} if pre[0] else None
+
+
+def split_summary(data: dict[str, Any], env_id: str) -> dict[str, Any]:
+    """Per split of a submission's ``env_id``: each training seed's success rate and their IQM (``final_eval.json``)."""
+    return {
+        split: {"success_rate": {r["training_seed"]: r["summary"]["success_rate"] for r in block["runs"]},
+                "success_iqm": block["aggregate"]["success_iqm"]}
+        for split, block in data["results"][env_id]["splits"].items()
+    }
+
+
 def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, workers: int = 1, progress: bool = False,
                 overwrite: bool = False, protocol: Any = None, name: str | None = None,
                 authors: Sequence[str] | None = None) -> dict[str, Any]:
@@ -198,14 +218,9 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
     runs = [Path(r) for r in run_dirs]
     configs = [json.loads((r / "config.json").read_text()) for r in runs]
     cfg, changed = one_agent(configs)
-    pre = [pretraining(c) for c in configs]
-    if any((p or {}).get("algo") != (pre[0] or {}).get("algo") for p in pre[1:]):
-        raise ValueError(f"runs differ in pre-training: {pre}; one submission holds one agent")
-    # like the runs' frames, the shortest seed's pre-training
-    first_pre = {"algo": pre[0]["algo"], "frames": min(p["frames"] for p in pre)} if pre[0] else None
     seeds = [int(c["seed"]) for c in configs]
     counts = [int(json.loads((r / "summary.json").read_text())["frames"]) for r in runs]
-    meta = entry_metadata(cfg, changed, first_pre, counts, seeds, name, authors)
+    meta = entry_metadata(cfg, changed, shared_pretraining(configs), counts, seeds, name, authors)
     env_id = cfg.env_id
     out = Path(out) if out else runs[0] / f"submission-{env_id.split('/')[-1]}-{cfg.label}-{cfg.encoder}.json"
     if overwrite and out.exists():
@@ -219,12 +234,7 @@ def submit_runs(run_dirs: Sequence[str | Path], out: str | Path | None = None, w
         report = mt_only_report(factory, env_id, seeds, str(e), protocol, workers, progress)
         (runs[0] / "final_eval.json").write_text(json.dumps(report, indent=1))
         return report
-    summary = {
-        split: {"success_rate": {r["training_seed"]: r["summary"]["success_rate"] for r in block["runs"]},
-                "success_iqm": block["aggregate"]["success_iqm"]}
-        for split, block in data["results"][env_id]["splits"].items()
-    }
-    report = {"path": str(out), "summary": summary}
+    report = {"path": str(out), "summary": split_summary(data, env_id)}
     (runs[0] / "final_eval.json").write_text(json.dumps(report, indent=1, default=str))
     return report
 

@@ -475,6 +475,125 @@ def evaluate(
                         workers=workers, progress=progress, privileged=privileged, draw=draw).outcomes
 
 
+#: What a run's plays return before they are put in order: ``{(env_id, split, start): rows}``, rows in play order.
+Pieces = dict[tuple[str, str, int], list[dict[str, Any]]]
+
+
+def choose_workers(workers: "int | None | ChunkBackend", env_ids: Sequence[str]) -> tuple[int, ChunkBackend | None]:
+    """The worker choice of :func:`run_protocol`: ``(local worker processes, chunk backend or None)``.
+
+    ``None`` picks: 1 when every env is KGW, else every CPU; a :class:`ChunkBackend` runs the chunks
+    itself (the count is then unused). Anything else must be an int >= 1.
+    """
+    backend: ChunkBackend | None = None
+    if workers is None:
+        # KGW episodes take microseconds: spawning workers costs more than it saves (measured).
+        workers = 1 if all(family(e) == "kgw" for e in env_ids) else os.cpu_count() or 1
+    elif isinstance(workers, ChunkBackend):
+        backend = workers
+    else:
+        try:
+            if isinstance(workers, bool):
+                raise TypeError
+            workers = operator.index(workers)
+        except TypeError:
+            raise TypeError(f"workers={workers!r}; it must be an int >= 1, None to choose, or a chunk backend "
+                            "(an object with chunk and map_chunks, such as ray_backend.RayCluster)") from None
+    if backend is None and workers < 1:
+        raise ValueError(f"workers={workers!r}; it must be >= 1 (or None to choose)")
+    return workers, backend
+
+
+def plan_chunks(env_ids: Sequence[str], split_names: Sequence[str], protocol: Protocol, draw: Draw,
+                size: int) -> list[tuple[str, str, int, int]]:
+    """The episodes of a run cut into work units ``(env_id, split, start, stop)`` of at most ``size`` episodes.
+
+    ``start:stop`` are positions in ``draw``'s play order; every split of every env is covered once, in order.
+    """
+    return [(e, s, i, min(i + size, protocol.played(e, draw))) for e in env_ids for s in split_names
+            for i in range(0, protocol.played(e, draw), size)]
+
+
+class Progress:
+    """A run's progress: a tqdm bar counting episodes, and ``overall``, a larger job's bar, advanced with it.
+
+    ``enabled=False`` hides this run's bar; ``overall`` (``langgoal leaderboard reproduce``'s bar) still moves.
+    """
+
+    def __init__(self, total: int, title: str, enabled: bool = True, overall: Any = None) -> None:
+        from tqdm.auto import tqdm
+
+        self.overall = overall
+        self.bar = tqdm(total=total, desc=title, unit="ep", disable=not enabled, dynamic_ncols=True,
+                        leave=overall is None, position=None if overall is None else 1)
+
+    def update(self, n: int = 1) -> None:
+        """``n`` more episodes played, on this bar and the larger job's."""
+        self.bar.update(n)
+        if self.overall is not None:
+            self.overall.update(n)
+
+    def set_postfix_str(self, text: str, refresh: bool = True) -> None:
+        """Say where the run is (the env, and the split for a chunk) after the count."""
+        self.bar.set_postfix_str(text, refresh=refresh)
+
+    def close(self) -> None:
+        """Close this run's bar (the larger job's stays open)."""
+        self.bar.close()
+
+
+def _play_in_process(agent: Any, env_ids: Sequence[str], split_names: Sequence[str], training_seed: int | None,
+                     agent_kwargs: Mapping[str, Any] | None, protocol: Protocol, draw: Draw, host: AgentHost,
+                     bar: Progress) -> Pieces:
+    """Every split of every env played here, one env and one agent at a time, with one compute thread."""
+    pieces: Pieces = {}
+    maker, ok = AgentMaker(host), False
+    with one_compute_thread() as limit:
+        try:
+            for env_id in env_ids:
+                bar.set_postfix_str(env_id.split("/")[-1])  # shown at once: one env change per env
+                e = gym.make(env_id)
+                side_envs: list[gym.Env] = []
+                try:
+                    bot = maker.make(agent, e, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
+                    limit()
+                    for s in split_names:
+                        pieces[(env_id, s, 0)] = _play_split(bot, e, env_id, s, protocol, draw, bar=bar,
+                                                             side_envs=side_envs)
+                finally:
+                    for env_made in [e, *side_envs]:
+                        env_made.close()
+            ok = True
+        finally:
+            maker.release(ok)
+    return pieces
+
+
+def _play_chunks(results: Iterator[ChunkResult], bar: Progress) -> Pieces:
+    """The chunks' rows as a backend or the local pool hands them back (in any order), counted as they come."""
+    pieces: Pieces = {}
+    for env_id, s, start, rows in results:
+        pieces[(env_id, s, start)] = rows
+        bar.set_postfix_str(f"{env_id.split('/')[-1]} {s}", refresh=False)
+        bar.update(len(rows))
+    return pieces
+
+
+def in_protocol_order(pieces: Pieces, env_ids: Sequence[str], split_names: Sequence[str], protocol: Protocol,
+                      draw: Draw) -> Outcomes:
+    """The outcomes of a run: its chunks joined in play order, then put in the protocol's order (fresh ones in theirs)."""
+    played: dict[tuple[str, str], list[dict[str, Any]]] = {(e, s): [] for e in env_ids for s in split_names}
+    for (env_id, s, _start), rows in sorted(pieces.items()):
+        played[(env_id, s)].extend(rows)
+    out: Outcomes = {e: {} for e in env_ids}
+    for (env_id, s), rows in played.items():  # from play order to the outcome list's (the protocol's) order
+        listed: list[Any] = [None] * len(rows)
+        for place, row in zip(protocol.schedule(env_id, s, draw).places, rows):
+            listed[place] = row
+        out[env_id][s] = listed
+    return out
+
+
 def run_protocol(
     agent: "str | Callable[..., Any]",
     env: str | Sequence[str] = "kgw",
@@ -523,84 +642,28 @@ def run_protocol(
     outcomes are listed in the protocol's order (fresh ones in theirs).
     ``sandbox`` runs an unprivileged agent's worker under bubblewrap with those
     limits (what ``verify`` does for an agent that is not ours).
+
+    The steps: :func:`choose_workers`, :func:`plan_chunks`, the episodes played here or
+    as chunks with a :class:`Progress` bar, :func:`in_protocol_order`.
     """
     env_ids = suite(env) if isinstance(env, str) else tuple(e for item in env for e in suite(item))
     split_names = split_list(splits)
     host = AgentHost(privileged=declared_privileged(agent) if privileged is None else bool(privileged), sandbox=sandbox)
-    backend: ChunkBackend | None = None
-    if workers is None:
-        # KGW episodes take microseconds: spawning workers costs more than it saves (measured).
-        workers = 1 if all(family(e) == "kgw" for e in env_ids) else os.cpu_count() or 1
-    elif isinstance(workers, ChunkBackend):
-        backend = workers
-    else:
-        try:
-            if isinstance(workers, bool):
-                raise TypeError
-            workers = operator.index(workers)
-        except TypeError:
-            raise TypeError(f"workers={workers!r}; it must be an int >= 1, None to choose, or a chunk backend "
-                            "(an object with chunk and map_chunks, such as ray_backend.RayCluster)") from None
-    if backend is None and workers < 1:
-        raise ValueError(f"workers={workers!r}; it must be >= 1 (or None to choose)")
-    size = backend.chunk if backend is not None else CHUNK
-    units = [(e, s, i, min(i + size, protocol.played(e, draw))) for e in env_ids for s in split_names
-             for i in range(0, protocol.played(e, draw), size)]
-    total = sum(stop - start for _, _, start, stop in units)
-    from tqdm.auto import tqdm
-
+    workers, backend = choose_workers(workers, env_ids)
+    units = plan_chunks(env_ids, split_names, protocol, draw, backend.chunk if backend is not None else CHUNK)
     name = agent if isinstance(agent, str) else getattr(agent, "__name__", "agent")
-    bar = tqdm(total=total, desc=label or f"evaluate {name}", unit="ep", disable=not progress, dynamic_ncols=True,
-               leave=overall is None, position=None if overall is None else 1)
-    if overall is not None:  # the larger job's bar moves with this one
-        update = bar.update
-
-        def both(n: int = 1) -> None:
-            update(n)
-            overall.update(n)
-
-        bar.update = both
-    pieces: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
+    bar = Progress(sum(stop - start for _, _, start, stop in units), label or f"evaluate {name}", progress, overall)
     try:
         if backend is None and workers == 1:
-            maker, ok = AgentMaker(host), False
-            with one_compute_thread() as limit:
-                try:
-                    for env_id in env_ids:
-                        bar.set_postfix_str(env_id.split("/")[-1])  # shown at once: one env change per env
-                        e = gym.make(env_id)
-                        side_envs: list[gym.Env] = []
-                        try:
-                            bot = maker.make(agent, e, env_id=env_id, training_seed=training_seed, agent_kwargs=agent_kwargs)
-                            limit()
-                            for s in split_names:
-                                pieces[(env_id, s, 0)] = _play_split(bot, e, env_id, s, protocol, draw, bar=bar,
-                                                                     side_envs=side_envs)
-                        finally:
-                            for env_made in [e, *side_envs]:
-                                env_made.close()
-                    ok = True
-                finally:
-                    maker.release(ok)
+            pieces = _play_in_process(agent, env_ids, split_names, training_seed, agent_kwargs, protocol, draw, host,
+                                      bar)
         else:
             calls = [ChunkCall(agent, agent_kwargs, training_seed, *u, protocol, draw, host) for u in units]
-            results = backend.map_chunks(calls) if backend is not None else _local_chunks(calls, workers)
-            for env_id, s, start, rows in results:
-                pieces[(env_id, s, start)] = rows
-                bar.set_postfix_str(f"{env_id.split('/')[-1]} {s}", refresh=False)
-                bar.update(len(rows))
+            pieces = _play_chunks(backend.map_chunks(calls) if backend is not None else _local_chunks(calls, workers),
+                                  bar)
     finally:
         bar.close()
-    played: dict[tuple[str, str], list[dict[str, Any]]] = {(e, s): [] for e in env_ids for s in split_names}
-    for (env_id, s, _start), rows in sorted(pieces.items()):
-        played[(env_id, s)].extend(rows)
-    out: Outcomes = {e: {} for e in env_ids}
-    for (env_id, s), rows in played.items():  # from play order to the outcome list's (the protocol's) order
-        listed: list[Any] = [None] * len(rows)
-        for place, row in zip(protocol.schedule(env_id, s, draw).places, rows):
-            listed[place] = row
-        out[env_id][s] = listed
-    return ProtocolRun(out, host.privileged, draw)
+    return ProtocolRun(in_protocol_order(pieces, env_ids, split_names, protocol, draw), host.privileged, draw)
 
 
 def evaluate_submission(
