@@ -342,3 +342,35 @@ def test_runs_reuse_an_idle_worker_and_end_it_after_an_error(tmp_path):
         evaluate("ray_agents:broken", env_id, "train", agent_kwargs={"log": str(tmp_path / "loads")}, protocol=SMALL,
                  progress=False)
     assert worker_pids()[-1] != first
+
+
+class _Count:
+    """A larger job's bar, as ``overall`` is used: something with ``update(n)``."""
+
+    def __init__(self) -> None:
+        self.n = 0
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_larger_job_s_bar_counts_every_episode_even_with_this_run_s_bar_hidden(workers):
+    overall = _Count()
+    run_protocol("random", "LangGoal/KGW-Single-v0", ["train", "test"], protocol=SMALL, workers=workers,
+                 progress=False, overall=overall)
+    assert overall.n == 2 * 12
+
+
+def test_the_worker_choice_and_the_plan():
+    from langgoal_envs.evaluation.runner import choose_workers, plan_chunks
+
+    assert choose_workers(None, suite("kgw")) == (1, None)  # KGW episodes are too short to spread
+    assert choose_workers(None, ["LangGoal/Doom-Easy-v0"]) == (os.cpu_count() or 1, None)
+    assert choose_workers(3, suite("kgw")) == (3, None)
+    for bad in (True, 2.0, "2"):
+        with pytest.raises(TypeError, match=f"workers={bad!r}; it must be an int >= 1"):
+            choose_workers(bad, suite("kgw"))
+    many = Protocol(episodes_per_split={"kgw": 250, "doom": 6})
+    assert plan_chunks(["LangGoal/KGW-Single-v0"], ["train", "test"], many, Draw(), 100) == [
+        ("LangGoal/KGW-Single-v0", s, a, b) for s in ("train", "test") for a, b in ((0, 100), (100, 200), (200, 250))]
