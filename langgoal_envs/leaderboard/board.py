@@ -293,17 +293,17 @@ def verify(
     missing (:class:`langgoal_envs.evaluation.sandbox.SandboxUnavailable`). Each seed's bar names the entry and the seed;
     ``overall`` (a larger job's bar) moves with them.
     """
-    problems, record, _ = _verify(path, agent, Path(root), training_seeds=training_seeds, agent_kwargs=agent_kwargs,
+    problems, record, _ = verify_run(path, agent, Path(root), training_seeds=training_seeds, agent_kwargs=agent_kwargs,
                                   protocol=protocol, workers=workers, progress=progress, overall=overall, fresh=fresh,
                                   report=report, sandbox=sandbox)
     return problems, record
 
 
-def _verify(path: str | Path, agent: Any, root: Path, *, training_seeds: Sequence[int] | None,
+def verify_run(path: str | Path, agent: Any, root: Path, *, training_seeds: Sequence[int] | None,
             agent_kwargs: Mapping[str, Any] | None, protocol: Protocol, workers: Any, progress: bool,
             overall: Any, fresh: int | None = None, report: Callable[[str], None] | None = None,
             sandbox: bool = True) -> tuple[list[str], Path | None, Verification | None]:
-    """:func:`verify`, also returning what this run established (for the page ``reproduce`` builds)."""
+    """:func:`verify`, also returning what this run established (the :class:`Verification` the page ``reproduce`` builds and ``review`` reports read)."""
     raw = submission.read_file(path)
     data = submission.loads(raw)
     submission.validate(data, protocol)
@@ -539,7 +539,7 @@ def _reverify(item: Reverification, root: Path, protocol: Protocol, workers: int
               sandbox: bool = True) -> None:
     """Verify one stored entry with its spec; a success goes into ``here``, a failure into ``failures``."""
     try:
-        problems, record, done = _verify(item.stored, item.spec, root, training_seeds=None, agent_kwargs=None,
+        problems, record, done = verify_run(item.stored, item.spec, root, training_seeds=None, agent_kwargs=None,
                                          protocol=protocol, workers=workers, progress=progress, overall=overall,
                                          report=lambda line: log(f"{item.spec}: {line}"), sandbox=sandbox)
     except (OSError, ValueError, RuntimeError) as err:  # e.g. no shipped checkpoint for a seed the entry claims

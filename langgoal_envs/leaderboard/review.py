@@ -87,7 +87,7 @@ def review(files: Sequence[str | Path], root: str | Path = "leaderboard", *, age
                 log(f"review: stored {stored}")
             item.agent = agent_for(data, root, agent)
             log(f"review: verifying {item.entry} with {item.agent}")
-            problems, _, done = board._verify(stored, item.agent, root, training_seeds=None, agent_kwargs=agent_kwargs,
+            problems, _, done = board.verify_run(stored, item.agent, root, training_seeds=None, agent_kwargs=agent_kwargs,
                                               protocol=protocol, workers=workers, progress=progress, overall=None,
                                               report=lambda line: setattr(item, "fresh", line), sandbox=sandbox)
             item.problems = list(problems)
