@@ -294,8 +294,8 @@ def verify(
     ``overall`` (a larger job's bar) moves with them.
     """
     problems, record, _ = verify_run(path, agent, Path(root), training_seeds=training_seeds, agent_kwargs=agent_kwargs,
-                                  protocol=protocol, workers=workers, progress=progress, overall=overall, fresh=fresh,
-                                  report=report, sandbox=sandbox)
+                                     protocol=protocol, workers=workers, progress=progress, overall=overall, fresh=fresh,
+                                     report=report, sandbox=sandbox)
     return problems, record
 
 
@@ -540,8 +540,8 @@ def _reverify(item: Reverification, root: Path, protocol: Protocol, workers: int
     """Verify one stored entry with its spec; a success goes into ``here``, a failure into ``failures``."""
     try:
         problems, record, done = verify_run(item.stored, item.spec, root, training_seeds=None, agent_kwargs=None,
-                                         protocol=protocol, workers=workers, progress=progress, overall=overall,
-                                         report=lambda line: log(f"{item.spec}: {line}"), sandbox=sandbox)
+                                            protocol=protocol, workers=workers, progress=progress, overall=overall,
+                                            report=lambda line: log(f"{item.spec}: {line}"), sandbox=sandbox)
     except (OSError, ValueError, RuntimeError) as err:  # e.g. no shipped checkpoint for a seed the entry claims
         problems, record, done = [f"{type(err).__name__}: {err}"], None, None
     if problems or done is None:

@@ -88,8 +88,8 @@ def review(files: Sequence[str | Path], root: str | Path = "leaderboard", *, age
             item.agent = agent_for(data, root, agent)
             log(f"review: verifying {item.entry} with {item.agent}")
             problems, _, done = board.verify_run(stored, item.agent, root, training_seeds=None, agent_kwargs=agent_kwargs,
-                                              protocol=protocol, workers=workers, progress=progress, overall=None,
-                                              report=lambda line: setattr(item, "fresh", line), sandbox=sandbox)
+                                                 protocol=protocol, workers=workers, progress=progress, overall=None,
+                                                 report=lambda line: setattr(item, "fresh", line), sandbox=sandbox)
             item.problems = list(problems)
             item.verified = not problems and done is not None
             if item.verified:
