@@ -9,6 +9,7 @@ import gymnasium as gym
 import pytest
 
 import langgoal_envs
+from langgoal_envs import env_registry
 
 PACKAGE = Path(langgoal_envs.__file__).parent
 
@@ -52,3 +53,84 @@ def test_the_env_layers_import_nothing_of_the_evaluation():
     upward = {str(p.relative_to(PACKAGE)): sorted(m for m in _imports(p) if m.startswith("langgoal_envs.evaluation"))
               for p in lower}
     assert {p: m for p, m in upward.items() if m} == {}
+
+
+# ------------------------------------------------------------------ no family or variant name compared outside the registry
+BASELINES = PACKAGE.parent / "baselines" / "langgoal_baselines"
+#: Every family and variant name: comparing one of them outside langgoal_envs.env_registry is branching on a string.
+NAMES = frozenset(env_registry.FAMILIES) | {v for fam in env_registry.FAMILIES.values() for v in fam.variants}
+
+
+def _named(node: ast.AST) -> list[str]:
+    """The family/variant names a compared operand spells: a literal, or literals in a tuple/list/set/dict's keys."""
+    if isinstance(node, ast.Constant) and isinstance(node.value, str):
+        return [node.value] if node.value in NAMES else []
+    if isinstance(node, (ast.Tuple, ast.List, ast.Set)):
+        return [n for e in node.elts for n in _named(e)]
+    if isinstance(node, ast.Dict):
+        return [n for k in node.keys if k is not None for n in _named(k)]
+    if isinstance(node, ast.JoinedStr):  # f"{x}" is not a name; f"doom" is
+        return [n for v in node.values for n in _named(v)]
+    return []
+
+
+def _pattern_names(pattern: ast.pattern) -> list[str]:
+    if isinstance(pattern, ast.MatchValue):
+        return _named(pattern.value)
+    return [n for child in ast.iter_child_nodes(pattern) if isinstance(child, ast.pattern) for n in _pattern_names(child)]
+
+
+def name_comparisons(source: str, filename: str = "<source>") -> list[str]:
+    """``filename:line: code`` of every comparison of a family or variant name in ``source``.
+
+    Counted: ``==``/``!=``/``is``/``in`` (and their negations) with a name as one operand (also inside a
+    tuple/list/set or a dict's keys), ``match``/``case`` on one, and ``str.startswith``/``endswith`` of one.
+    """
+    found = []
+    for node in ast.walk(ast.parse(source, filename)):
+        names: list[str] = []
+        if isinstance(node, ast.Compare):
+            names = [n for operand in (node.left, *node.comparators) for n in _named(operand)]
+        elif isinstance(node, ast.match_case):
+            names = _pattern_names(node.pattern)
+        elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+              and node.func.attr in ("startswith", "endswith")):
+            names = [n for a in node.args for n in _named(a)]
+        if names:
+            line = node.pattern.lineno if isinstance(node, ast.match_case) else node.lineno
+            found.append(f"{filename}:{line}: {sorted(set(names))}")
+    return found
+
+
+def package_sources() -> list[Path]:
+    """Every module of both packages, except the registry itself."""
+    registry_file = Path(env_registry.__file__).resolve()
+    files = [*sorted(PACKAGE.rglob("*.py")), *sorted(BASELINES.rglob("*.py"))]
+    return [p for p in files if p.resolve() != registry_file]
+
+
+@pytest.mark.parametrize("snippet", [
+    'x == "kgw"', '"compose" != variant', 'v in ("single", "compose")', 'v not in ["doom"]', 'v is "single"',
+    'd == {"kgw": 1000, "doom": 500}', 'preset.startswith("doom")', 'name.endswith(("x", "compose"))',
+    'match fam:\n    case "doom":\n        pass', 'match fam:\n    case "a" | "kgw":\n        pass',
+    'a < b == "single"',
+])
+def test_the_check_finds_every_form_of_comparison(snippet):
+    assert len(name_comparisons(snippet)) == 1
+
+
+@pytest.mark.parametrize("snippet", [
+    'op != "or"', 'x = {"kgw": 1}', 'f(family="doom")', 'LEGEND["kgw"]', 'name == family.name',
+    'v in fam.variants', 'match fam:\n    case Family(name=n):\n        pass', '"doom-easy" == p',
+])
+def test_the_check_leaves_names_used_as_data(snippet):
+    assert name_comparisons(snippet) == []
+
+
+def test_no_module_compares_a_family_or_variant_name_outside_the_registry():
+    # The envs, experts, nets, protocol, bench and CLIs read the registry's facts instead (module doc of
+    # langgoal_envs.env_registry); a name may be data (a dict key, a CLI choice, a label written), not a branch.
+    sources = package_sources()
+    assert len(sources) > 50 and any(p.parent == BASELINES for p in sources)
+    found = [c for p in sources for c in name_comparisons(p.read_text(encoding="utf-8"), str(p.relative_to(PACKAGE.parent)))]
+    assert found == []

@@ -11,6 +11,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from langgoal_envs.env_registry import DOOM
 from langgoal_envs.doom.game import DEFAULT_TIMEOUT_S, RESOLUTIONS, DoomEngine, check_timeout
 from langgoal_envs.doom.hud import Hud
 from langgoal_envs.doom.language import PHRASES, doom_language
@@ -31,7 +32,7 @@ DEFAULT_TICS = 5
 DEFAULT_FRAME = ORIGINAL_FRAME
 #: Step limits T: 30 for single targets (appendix B.1); the paper gives none for compositions, so
 #: like KrazyGrid's compositional variant (25 -> 50) the composition env doubles it.
-MAX_STEPS = {"single": 30, "compose": 60}
+MAX_STEPS = {name: v.max_steps for name, v in DOOM.variants.items()}
 class DoomRoomEnv(LanguageGoalMixin, gym.Env):
     """Go to the object the English instruction describes, in a ViZDoom room seen in first person.
 
@@ -175,11 +176,12 @@ class DoomRoomEnv(LanguageGoalMixin, gym.Env):
         self.variant, self.tics, self.max_steps = variant, int(tics), int(limit)
         self.render_mode = render_mode
         self.language = doom_language(variant)  # validates variant
+        facts = DOOM.variants[variant]
         self.missions = self.language.resolve(instructions)
         self.frame_shape = (int(frame_shape[0]), int(frame_shape[1]))
         self.engine_timeout = check_timeout(engine_timeout)
-        self.hud = Hud(*self.frame_shape) if (variant == "compose" if hud is None else hud) else None
-        self._needed = 2 if variant == "compose" else 1
+        self.hud = Hud(*self.frame_shape) if (facts.hud if hud is None else hud) else None
+        self._needed = facts.ends_after
         self.observation_space = spaces.Dict({
             "image": spaces.Box(0, 255, (*self.frame_shape, 3), np.uint8),
             "mission": MissionText(max_length=max(len(t) for t in self.language.instructions("all")),

@@ -67,6 +67,7 @@ from typing import Any
 
 import numpy as np
 
+from langgoal_envs.env_registry import DOOM
 from langgoal_envs.doom.objects import COLOURS, KINDS, OBJECT_INDEX, OBJECTS, SIZE_GAP, SIZES, DoomObject
 from langgoal_envs.language.base import Language, SplitData, synonym_variants
 
@@ -202,7 +203,7 @@ def build_splits(variant: str) -> dict[str, Any]:
     composition).
     """
     test_singletons = list(TEST_INSTRUCTIONS)
-    if variant == "single":
+    if not DOOM.variant(variant).compositional:  # a ValueError naming the variants for any other value
         train, test = list(TRAIN_INSTRUCTIONS), test_singletons
         train_syn = [v for t in train for v in synonym_variants(t, DOOM_SYNONYMS)]
         test_syn = [v for t in test for v in synonym_variants(t, DOOM_SYNONYMS)]
@@ -211,7 +212,7 @@ def build_splits(variant: str) -> dict[str, Any]:
             "test = its 15 held-out zero-shot instructions. *-syn: every instruction with exactly one word "
             "replaced by a synonym from the paper's table B.4 (DOOM_SYNONYMS)."
         )
-    elif variant == "compose":
+    else:
         train = compositions(TRAIN_INSTRUCTIONS, TRAIN_INSTRUCTIONS)
         test = [c for c in compositions(TRAIN_INSTRUCTIONS + tuple(test_singletons), TRAIN_INSTRUCTIONS + tuple(test_singletons))
                 if any(p in test_singletons for p in split_composition(c))]
@@ -228,8 +229,6 @@ def build_splits(variant: str) -> dict[str, Any]:
             f"the 15 held-out singletons ({len(test)}). *-syn: one variant per composition with exactly one "
             "word replaced by a synonym (table B.4), drawn with numpy seed 20190301."
         )
-    else:
-        raise ValueError(f"unknown Doom variant {variant!r}; choose 'single' or 'compose'")
     return {
         "name": f"doom-{variant}",
         "version": 1,
@@ -251,12 +250,13 @@ class DoomLanguage(Language):
     info_keys = ("objects", "reached")
 
     def __init__(self, variant: str) -> None:
-        if variant not in ("single", "compose"):
-            raise ValueError(f"unknown Doom variant {variant!r}; choose 'single' or 'compose'")
+        facts = DOOM.variant(variant)  # a ValueError naming the variants for any other value
         self.variant = variant
+        #: Missions join two singletons ("A and B"): advice on two reached objects is a composition.
+        self.compositional = facts.compositional
         data = SplitData.load(f"doom-{variant}")
         singles = tuple(t for t, _ in SINGLETONS)
-        if variant == "single":
+        if not self.compositional:
             self.goal_space = singles
             self._train_singles = tuple(data.splits["train"])
         else:
@@ -268,7 +268,7 @@ class DoomLanguage(Language):
         self._parts = {g: split_composition(g) for g in self.goal_space}
         # Train compositions indexed by their parts, for the teachers.
         self._train_pairs = [(PHRASES[a], PHRASES[b], f"{a} and {b}") for a, b in
-                             (split_composition(c) for c in data.splits["train"])] if variant == "compose" else []
+                             (split_composition(c) for c in data.splits["train"])] if self.compositional else []
 
     def held_out(self) -> set[str]:
         """The 15 zero-shot singletons and every test composition: teachers never speak them."""
@@ -302,7 +302,7 @@ class DoomLanguage(Language):
         self.check_info(info)
         reached = list(info["reached"])
         objects = self.present(info)
-        if len(reached) >= 2 and self.variant == "compose":
+        if len(reached) >= 2 and self.compositional:
             return [
                 text for pa, pb, text in self._train_pairs
                 if any(pa.describes(r, objects) and pb.describes(s, objects) for r, s in itertools.permutations(reached, 2))
@@ -330,7 +330,7 @@ class DoomLanguage(Language):
         def clean(phrase: Phrase) -> bool:
             return not any(phrase.describes(r, objects) for r in banned)
 
-        if len(reached) >= 2 and self.variant == "compose":
+        if len(reached) >= 2 and self.compositional:
             return [
                 text for pa, pb, text in self._train_pairs
                 if clean(pa) and clean(pb)
@@ -354,7 +354,7 @@ class DoomLanguage(Language):
         objects = self.present(info)
         reached = list(info["reached"])
         pool = reached if achieved else [j for j in range(len(objects)) if j not in set(reached)]
-        m = 2 if self.variant == "compose" and len(reached) >= 2 else 1
+        m = 2 if self.compositional and len(reached) >= 2 else 1
         phrases = [[PHRASES[p] for p in self.parts(g)] for g in candidates]
         fits = []
         for chosen in itertools.permutations(pool, m):
@@ -387,7 +387,7 @@ def write_split_files() -> None:
     from pathlib import Path
 
     root = Path(__file__).resolve().parent.parent / "data" / "splits"
-    for variant in ("single", "compose"):
+    for variant in DOOM.variants:
         path = root / f"doom-{variant}.json"
         path.write_text(json.dumps(build_splits(variant), indent=1) + "\n", encoding="utf-8")
         print(f"wrote {path}")

@@ -10,6 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from langgoal_envs.env_registry import KGW
 from langgoal_envs.kgw import rules
 from langgoal_envs.kgw.language import kgw_language
 from langgoal_envs.kgw.render import MAX_TILE_SIZE, draw
@@ -27,19 +28,19 @@ def observation_space(variant: str, mission_length: int) -> spaces.Dict:
         "image": spaces.Box(0, 1, (rules.SIZE, rules.SIZE, len(rules.CHANNELS)), np.uint8),
         "mission": MissionText(max_length=mission_length, min_length=1, charset=MISSION_CHARSET),
     }
-    if variant == "compose":
+    if KGW.variant(variant).has_history:
         obs["history"] = spaces.MultiBinary(len(rules.EVENT_NAMES))
     return spaces.Dict(obs)
 
 
 def check_config(variant: str, n_lava: int, max_steps: int | None, tile_size: int) -> int:
     """Validate constructor arguments shared by both envs; return the step limit."""
-    if not isinstance(variant, str) or variant not in rules.MAX_STEPS:
-        raise ValueError(f"variant={brief_repr(variant)}; choose one of {tuple(rules.MAX_STEPS)}")
+    if not isinstance(variant, str) or variant not in KGW.variants:
+        raise ValueError(f"variant={brief_repr(variant)}; choose one of {tuple(KGW.variants)}")
     check_int("n_lava", n_lava, 3, rules.N_CELLS - 1 - rules.N_GOALS, " (at least one lava per colour)")
     check_int("tile_size", tile_size, 1, MAX_TILE_SIZE, " (pixels per cell when rendering)")
     if max_steps is None:
-        return rules.MAX_STEPS[variant]
+        return KGW.variants[variant].max_steps
     return check_int("max_steps", max_steps, 1, None, " (or None for the paper's T)")
 
 
@@ -117,6 +118,7 @@ class KrazyGridEnv(LanguageGoalMixin, gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={brief_repr(render_mode)}; choose one of {self.metadata['render_modes']} or None")
         self.variant = variant
+        self._has_history = KGW.variants[variant].has_history
         self.n_lava = int(n_lava)
         self.language = kgw_language(variant)
         self.missions = self.language.resolve(instructions)
@@ -195,7 +197,7 @@ class KrazyGridEnv(LanguageGoalMixin, gym.Env):
 
     def _observation(self) -> dict[str, Any]:
         obs = {"image": self._flat.reshape(rules.SIZE, rules.SIZE, len(rules.CHANNELS)).copy(), "mission": self._mission}
-        if self.variant == "compose":
+        if self._has_history:
             obs["history"] = self._history[self._mask & 63].copy()
         return obs
 

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from langgoal_envs.env_registry import KGW, Variant
 from langgoal_envs.kgw import rules
 from langgoal_envs.kgw.language import kgw_language
 
@@ -36,15 +37,19 @@ class KGWExpert:
 
     Arguments: ``max_steps`` (the env's step limit; ``None`` takes it from
     :meth:`bind` or the paper's T for the variant seen in the observation).
+    The variant's facts (actions, termination, flag) are the env's after :meth:`bind`; unbound, the
+    variant whose observations have (or lack) a ``history`` (:meth:`~langgoal_envs.env_registry.Family.variant_with`).
     """
 
     def __init__(self, max_steps: int | None = None) -> None:
         self.max_steps = max_steps
+        self.variant: Variant | None = None
         self.reset()
 
     def bind(self, env: Any) -> None:
-        """Read the step limit from the env (as made by ``gymnasium.make``)."""
+        """Read the step limit and the variant from the env (as made by ``gymnasium.make``)."""
         self.max_steps = int(env.unwrapped.max_steps)
+        self.variant = KGW.variant(env.unwrapped.variant)
 
     def reset(self) -> None:
         """Forget the plan; called at each episode start."""
@@ -53,11 +58,11 @@ class KGWExpert:
         self._t = 0
 
     def act(self, observation: Mapping[str, Any]) -> int:
-        variant = "compose" if "history" in observation else "single"
+        variant = self.variant or KGW.variant_with(has_history="history" in observation)
         image = np.asarray(observation["image"])
         pos = int(np.argmax(image[..., rules.AGENT_CHANNEL].reshape(-1)))
         mask = 0
-        if variant == "compose":
+        if variant.has_history:
             mask = int(np.dot(np.asarray(observation["history"], dtype=np.int64), 1 << np.arange(6)))
         if not self._plan or self._expect[0] != (pos, mask):
             self._replan(variant, image, observation["mission"], pos, mask)
@@ -67,24 +72,24 @@ class KGWExpert:
         return action
 
     # ---------------------------------------------------------------- planning
-    def _replan(self, variant: str, image: np.ndarray, mission: str, pos: int, mask: int) -> None:
-        language = kgw_language(variant)
+    def _replan(self, variant: Variant, image: np.ndarray, mission: str, pos: int, mask: int) -> None:
+        language = kgw_language(variant.name)
         truth = language.table[language.index(mission)].tolist()
         flat = image.reshape(rules.N_CELLS, len(rules.CHANNELS))
         function = np.argmax(flat[:, :3], axis=1)
         colour = np.argmax(flat[:, 3:6], axis=1)
         event = [_EVENT[f * 3 + c] if f != rules.NORMAL else 0 for f, c in zip(function.tolist(), colour.tolist())]
-        limit = self.max_steps or rules.MAX_STEPS[variant]
+        limit = self.max_steps or variant.max_steps
         actions, states = _search(variant, event, truth, pos, mask, self._t, limit)
         # Each plan entry is paired with the (cell, mask) expected when it is taken.
         self._plan, self._expect = actions, states
 
 
-def _search(variant: str, event: list[int], truth: list[bool], pos: int, mask: int, t: int, limit: int) -> tuple[list[int], list[tuple[int, int]]]:
+def _search(variant: Variant, event: list[int], truth: list[bool], pos: int, mask: int, t: int, limit: int) -> tuple[list[int], list[tuple[int, int]]]:
     """Breadth-first plan from ``(pos, mask)`` at step ``t``; returns (actions, state before each action)."""
-    n_actions = rules.N_ACTIONS[variant]
-    terminates = rules.TERMINATES[variant].tolist()
-    can_flag = variant == "compose"
+    n_actions = variant.n_actions
+    terminates = rules.TERMINATES[variant.name].tolist()
+    can_flag = variant.has_flag
     start = (pos, mask)
     parent: dict[tuple[int, int], tuple[tuple[int, int], int] | None] = {start: None}
     frontier = [start]

@@ -31,7 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from langgoal_envs.language.base import Language, SplitData, brief_repr
+from langgoal_envs.env_registry import KGW
+from langgoal_envs.language.base import Language, SplitData
 from langgoal_envs.kgw.rules import COLOURS, ENDED_BIT, FLAG, GOAL_BITS, LAVA_BITS, N_CODES, TERMINATES
 
 #: Synonyms for KGW words, taken from the paper's table (appendix B.4) where a
@@ -114,7 +115,7 @@ def _grammar(compose: bool) -> tuple[tuple[str, ...], frozenset[str], np.ndarray
 
 
 class KGWLanguage(Language):
-    """Goal space, splits and truth table of a KrazyGrid variant (``"single"`` or ``"compose"``).
+    """Goal space, splits and truth table of a KrazyGrid variant (``"single"`` or ``"compose"``: :data:`~langgoal_envs.env_registry.KGW`).
 
     ``satisfied`` reads ``info["achieved_mask"]`` and ``info["ended"]`` (see
     :mod:`langgoal_envs.kgw.rules`); :attr:`table` is the same rule as a
@@ -125,10 +126,10 @@ class KGWLanguage(Language):
     info_keys = ("achieved_mask", "ended")
 
     def __init__(self, variant: str) -> None:
-        if variant not in ("single", "compose"):
-            raise ValueError(f"unknown KGW variant {brief_repr(variant)}; choose 'single' or 'compose'")
+        facts = KGW.variant(variant)  # a ValueError naming the variants for any other value
         self.variant = variant
-        self.goal_space, self.desired, self.table = _grammar(variant == "compose")
+        self._has_flag = facts.has_flag
+        self.goal_space, self.desired, self.table = _grammar(facts.compositional)
         super().__init__(SplitData.load(f"kgw-{variant}"))
 
     @staticmethod
@@ -142,7 +143,7 @@ class KGWLanguage(Language):
     def relabelled(
         self, instruction: str, actions: Sequence[Any], infos: Sequence[Mapping[str, Any]], terminated: Sequence[bool]
     ) -> tuple[np.ndarray, np.ndarray]:
-        """As the base rule, except for the compose ``flag``, which ends an episode only if its mission then holds.
+        """As the base rule, except for the ``flag`` (compose), which ends an episode only if its mission then holds.
 
         So under a hindsight mission the played episode ends at the first flag
         where that mission holds (terminated, even on a step the played mission
@@ -152,7 +153,7 @@ class KGWLanguage(Language):
         stays 0 either way: such a mission does not hold with the episode ended,
         so it does not hold without.
         """
-        if self.variant != "compose":
+        if not self._has_flag:
             return super().relabelled(instruction, actions, infos, terminated)
         row = self.table[self.index(instruction)]
         self.check_infos(infos)
@@ -163,7 +164,7 @@ class KGWLanguage(Language):
                 flags[-1] = True
                 return rewards, flags
         rewards, flags = super().relabelled(instruction, actions, infos, terminated)
-        if flags[-1] and int(actions[-1]) == FLAG and not TERMINATES["compose"][int(infos[-1]["achieved_mask"])]:
+        if flags[-1] and int(actions[-1]) == FLAG and not TERMINATES[self.variant][int(infos[-1]["achieved_mask"])]:
             flags[-1] = False  # only the played mission's flag ended it
         return rewards, flags
 

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from langgoal_envs.env_registry import KGW
+
 SIZE = 9
 N_CELLS = SIZE * SIZE
 COLOURS: tuple[str, ...] = ("red", "blue", "green")
@@ -67,16 +69,15 @@ for _kind in range(N_KINDS):
     if _function != NORMAL:
         KIND_PLANES[_kind, len(FUNCTIONS) + _colour] = 1
 _GOALS_REACHED = np.array([bin(m & GOAL_BITS).count("1") for m in range(N_CODES)])
-#: Termination by what has been reached (the flag is handled by the envs).
+#: Termination by what has been reached, per variant (the flag is handled by the envs): any lava, or as many
+#: different goals as the variant's ``ends_after`` (single: any goal, compose: two different goals).
 TERMINATES = {
-    # single-goal: any goal or any lava ends the episode
-    "single": np.array([m & (GOAL_BITS | LAVA_BITS) != 0 for m in range(N_CODES)]),
-    # compositional: any lava, or two different goals
-    "compose": np.array([(m & LAVA_BITS) != 0 or _GOALS_REACHED[m] >= 2 for m in range(N_CODES)]),
+    name: np.array([(m & LAVA_BITS) != 0 or _GOALS_REACHED[m] >= v.ends_after for m in range(N_CODES)])
+    for name, v in KGW.variants.items()
 }
-#: Step limits from appendix A.
-MAX_STEPS = {"single": 25, "compose": 50}
-N_ACTIONS = {"single": 4, "compose": 5}
+#: Step limits from appendix A, and actions, per variant (:data:`langgoal_envs.env_registry.KGW` holds them).
+MAX_STEPS = {name: v.max_steps for name, v in KGW.variants.items()}
+N_ACTIONS = {name: v.n_actions for name, v in KGW.variants.items()}
 #: HISTORY[code] -> the compose observation's history vector (reached events, :data:`EVENT_NAMES` order).
 HISTORY = np.array([[m >> i & 1 for i in range(len(EVENT_NAMES))] for m in range(N_CODES)], dtype=np.int8)
 

@@ -24,6 +24,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
+from langgoal_envs.env_registry import KGW
 from langgoal_envs.kgw import rules
 from langgoal_envs.kgw.env import KrazyGridEnv, check_config, observation_space
 from langgoal_envs.kgw.language import kgw_language
@@ -68,6 +69,7 @@ class KrazyGridVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
             raise ValueError(f"render_mode={brief_repr(render_mode)}; the batched env supports 'rgb_array' or None")
         self.max_steps = check_config(variant, n_lava, max_steps, tile_size)
         self.variant, self.n_lava, self.copy = variant, int(n_lava), copy
+        self._has_history = KGW.variants[variant].has_history
         self.render_mode, self.tile_size = render_mode, int(tile_size)
         self.language = kgw_language(variant)
         self.missions = self.language.resolve(instructions)
@@ -205,7 +207,7 @@ class KrazyGridVectorEnv(LanguageGoalMixin, gym.vector.VectorEnv):
     def _observation(self) -> dict[str, Any]:
         image = self._image.reshape(self.num_envs, rules.SIZE, rules.SIZE, len(rules.CHANNELS))
         obs = {"image": image.copy() if self.copy else image, "mission": tuple(self._missions)}
-        if self.variant == "compose":
+        if self._has_history:
             obs["history"] = rules.HISTORY[self._mask]
         return obs
 
