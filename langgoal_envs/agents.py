@@ -118,18 +118,16 @@ class RandomAgent:
 
 
 def oracle(env_id: str) -> Any:
-    """The env family's expert: KGW -> :class:`~langgoal_envs.kgw.expert.KGWExpert`, Doom -> ``langgoal_envs.doom.expert``."""
-    from langgoal_envs import family
+    """The env family's expert: the one class of its ``expert`` module (:mod:`langgoal_envs.env_registry`) with
+    ``bind`` and ``act``. KGW -> :class:`~langgoal_envs.kgw.expert.KGWExpert`, Doom -> ``langgoal_envs.doom.expert``."""
+    from langgoal_envs.env_registry import family_of
 
-    fam = family(env_id)
-    if fam == "kgw":
-        from langgoal_envs.kgw.expert import KGWExpert
-
-        return KGWExpert()
+    fam = family_of(env_id)
     try:
-        module = importlib.import_module("langgoal_envs.doom.expert")
+        module = importlib.import_module(fam.expert)
     except ImportError as err:
-        raise RuntimeError(f"the Doom oracle for {env_id} needs the Doom envs; importing them failed: {err}") from err
+        raise RuntimeError(f"the {fam.display_name} oracle for {env_id} needs the {fam.display_name} envs; "
+                           f"importing them failed: {err}") from err
     experts = [
         obj
         for _, obj in inspect.getmembers(module, inspect.isclass)
@@ -137,7 +135,7 @@ def oracle(env_id: str) -> Any:
     ]
     if len(experts) != 1:
         raise RuntimeError(
-            f"langgoal_envs.doom.expert must define exactly one class with bind(env) and act(obs); found {[e.__name__ for e in experts]}"
+            f"{fam.expert} must define exactly one class with bind(env) and act(obs); found {[e.__name__ for e in experts]}"
         )
     return experts[0]()
 

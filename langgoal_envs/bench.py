@@ -34,6 +34,7 @@ import gymnasium as gym
 import numpy as np
 
 import langgoal_envs
+from langgoal_envs import env_registry
 
 KGW_IDS: tuple[str, ...] = tuple(langgoal_envs.KGW_ENVS)
 BATCH_SIZES: tuple[int, ...] = (1, 64, 4096)
@@ -203,14 +204,16 @@ def main_kgw(argv: Sequence[str]) -> int:
     return 0
 
 
-FAMILIES: dict[str, str] = {"kgw": "langgoal_envs.bench:main_kgw", "doom": "langgoal_envs.doom.bench:main"}
+#: family -> its bench's ``module:function`` (:attr:`langgoal_envs.env_registry.Family.bench`).
+FAMILIES: dict[str, str] = {name: fam.bench for name, fam in env_registry.FAMILIES.items()}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``langgoal bench FAMILY [ARGS]`` with FAMILY ``kgw`` or ``doom``."""
+    """``langgoal bench FAMILY [ARGS]`` with FAMILY one of :data:`FAMILIES` (``kgw``, ``doom``)."""
     argv = list(argv or [])
     if not argv or argv[0] in ("-h", "--help"):
-        print("usage: langgoal bench {kgw,doom} [ARGS]   (langgoal bench kgw --help for the options)")
+        print(f"usage: langgoal bench {{{','.join(FAMILIES)}}} [ARGS]   (langgoal bench {next(iter(FAMILIES))} --help "
+              "for the options)")
         return 0 if argv else 2
     family, rest = argv[0], argv[1:]
     if family not in FAMILIES:

@@ -34,7 +34,7 @@ from gymnasium.envs.registration import registry as gym_registry
 
 __all__ = [
     "DEFAULT_FAMILY", "DOOM", "ENVS", "EnvEntry", "FAMILIES", "Family", "KGW", "Variant",
-    "entry_of", "family_ids", "family_named", "family_of", "variant_of",
+    "entry_of", "family_ids", "family_named", "family_of", "language_of", "register_envs", "variant_of",
 ]
 
 
@@ -232,6 +232,15 @@ def entry_of(env_id: str) -> EnvEntry:
     fam = family_of(env_id)
     kwargs = gym_registry[env_id].kwargs
     return EnvEntry(env_id, fam, variant_of(env_id), MappingProxyType(dict(kwargs)))
+
+
+def language_of(env_id: str) -> Any:
+    """The shared language object of ``env_id``'s family and variant, got without making the env (a Doom env
+    would start its engine): what the env's own ``language`` is."""
+    import importlib
+
+    module, _, function = family_of(env_id).language.partition(":")
+    return getattr(importlib.import_module(module), function)(variant_of(env_id).name)
 
 
 def register_envs() -> None:

@@ -24,6 +24,7 @@ import gymnasium as gym
 import numpy as np
 
 import langgoal_envs
+from langgoal_envs import env_registry
 from langgoal_envs.teachers import ACTRCE, Advice, Knowledgeable, advise
 from langgoal_envs.window import NoDisplayError, Window, open_display
 
@@ -40,11 +41,9 @@ ACTION_KEYS: dict[str, tuple[str, ...]] = {
     "turn_right": ("RIGHT", "d"),
 }
 N_LINES = 15  # text lines under the frame, fixed so the window never changes size
-#: What the picture shows, per env family (the last line but one under the frame).
-LEGEND = {
-    "kgw": "diamond = goal, striped square = lava, black disc = you",
-    "doom": "first person; Compose: HUD (bottom left) = objects reached",
-}
+#: What the picture shows, per env family (the last line but one under the frame; :attr:`Family.legend
+#: <langgoal_envs.env_registry.Family>`).
+LEGEND = {name: fam.legend for name, fam in env_registry.FAMILIES.items()}
 WRAP = 42  # characters per line that fit the narrowest window (360 px)
 
 
@@ -141,15 +140,13 @@ def play(env_id: str, mission: str | None = None, seed: int | None = None, fps: 
     """
     import pygame
 
-    from langgoal_envs import family
-
     open_display()  # fail at once on a headless machine, before an engine starts
     env = gym.make(env_id, render_mode="rgb_array")
     if mission is not None:
         env.unwrapped.language.canonical(mission)  # a clear error before any window opens
     keys = key_map(env.unwrapped.action_names)
     window = Window(f"langgoal play {env_id}", fps)
-    session = Session(env, window, mission, seed, LEGEND[family(env_id)])
+    session = Session(env, window, mission, seed, env_registry.family_of(env_id).legend)
     try:
         session.reset()
         while True:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import inspect
 from pathlib import Path
 
 import gymnasium as gym
@@ -33,6 +34,85 @@ def test_an_id_registered_elsewhere_with_a_langgoal_env_has_its_family():
         langgoal_envs.family("LangGoal/KGW-Nothing-v0")
     with pytest.raises(ValueError, match=r"5 is not a LangGoal env"):
         langgoal_envs.family(5)
+
+
+
+# ------------------------------------------------------------------ the registry's facts are the envs' own
+#: One env of each (family, variant) pair and every KGW id: Doom envs each start an engine.
+FACT_ENVS = [*langgoal_envs.KGW_ENVS, "LangGoal/Doom-Easy-v0", "LangGoal/Doom-Compose-v0"]
+
+
+@pytest.mark.parametrize("env_id", FACT_ENVS)
+def test_the_facts_of_an_id_are_what_its_env_does(env_id):
+    entry = env_registry.entry_of(env_id)
+    assert entry.family is env_registry.family_of(env_id) and entry.variant is env_registry.variant_of(env_id)
+    assert dict(entry.kwargs) == gym.spec(env_id).kwargs and entry.family.name == langgoal_envs.family(env_id)
+    env = gym.make(env_id)
+    try:
+        base, facts = env.unwrapped, entry.variant
+        assert base.variant == facts.name and base.max_steps == facts.max_steps
+        assert env.action_space.n == facts.n_actions
+        assert ("history" in env.observation_space.spaces) == facts.has_history
+        assert (base.action_names[-1] == "flag") == facts.has_flag
+        assert (env.observation_space["image"].shape[-1] == 3) == entry.family.first_person  # an RGB view, not the grid
+        assert (getattr(base, "hud", None) is not None) == facts.hud
+        assert (" and " in " ".join(base.language.goal_space)) == facts.compositional
+        assert base.language is env_registry.language_of(env_id)
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("fam", env_registry.FAMILIES.values(), ids=list(env_registry.FAMILIES))
+def test_the_envs_default_variant_is_the_familys(fam):
+    from gymnasium.envs.registration import load_env_creator
+
+    params = [inspect.signature(load_env_creator(e)).parameters for e in (fam.entry_point, fam.vector_entry_point)]
+    assert params[0]["variant"].default == fam.default_variant
+    # the batched env has the same default, or hands its kwargs on to the env
+    assert params[1]["variant"].default == fam.default_variant if "variant" in params[1] else "kwargs" in params[1]
+
+
+def test_the_kgw_termination_table_is_appendix_as_rule():
+    from langgoal_envs.kgw import rules
+
+    codes = range(rules.N_CODES)
+    goals = [bin(m & rules.GOAL_BITS).count("1") for m in codes]
+    # single: any goal or lava ends the episode; compose: any lava, or two different goals
+    assert rules.TERMINATES["single"].tolist() == [m & (rules.GOAL_BITS | rules.LAVA_BITS) != 0 for m in codes]
+    assert rules.TERMINATES["compose"].tolist() == [(m & rules.LAVA_BITS) != 0 or g >= 2 for m, g in zip(codes, goals)]
+    assert rules.MAX_STEPS == {"single": 25, "compose": 50} and rules.N_ACTIONS == {"single": 4, "compose": 5}
+
+
+def test_an_id_registered_elsewhere_has_its_variant_facts():
+    gym.register("MyComposeRoom-v0", entry_point="langgoal_envs.doom.env:DoomRoomEnv", kwargs={"variant": "compose"})
+    gym.register("MyGrid-v0", entry_point="langgoal_envs.kgw.env:KrazyGridEnv", kwargs={"n_lava": 4})
+    try:
+        assert env_registry.variant_of("MyComposeRoom-v0") is env_registry.DOOM.variants["compose"]
+        assert env_registry.entry_of("MyGrid-v0").variant is env_registry.KGW.variants["single"]
+        assert env_registry.entry_of("MyGrid-v0").kwargs == {"n_lava": 4}
+    finally:
+        del gym.registry["MyComposeRoom-v0"], gym.registry["MyGrid-v0"]
+
+
+def test_unknown_names_are_clear_errors():
+    with pytest.raises(ValueError, match=r"unknown KGW variant 'maze'; choose 'single' or 'compose'"):
+        env_registry.KGW.variant("maze")
+    with pytest.raises(ValueError, match=r"unknown Doom variant \['x'\]; choose 'single' or 'compose'"):
+        env_registry.DOOM.variant(["x"])
+    with pytest.raises(ValueError, match=r"unknown env family 'atari'; choose one of kgw, doom"):
+        env_registry.family_ids("atari")
+    with pytest.raises(ValueError, match=r"0 KGW variants have \{'has_flag': True, 'has_history': False\}"):
+        env_registry.KGW.variant_with(has_flag=True, has_history=False)
+
+
+def test_the_views_of_the_registry_keep_their_shapes():
+    assert langgoal_envs.KGW_ENVS is langgoal_envs.FAMILIES["kgw"][0] and langgoal_envs.DOOM_ENVS is langgoal_envs.FAMILIES["doom"][0]
+    assert set(env_registry.ENVS) == {*langgoal_envs.KGW_ENVS, *langgoal_envs.DOOM_ENVS} <= set(langgoal_envs.env_ids())
+    assert langgoal_envs.DOOM_ENVS["LangGoal/Doom-Easy-v0"] == {"mode": "easy"}  # registered kwargs unchanged
+    with pytest.raises(AttributeError):
+        env_registry.KGW.variants["single"].max_steps = 3  # frozen facts
+    with pytest.raises(TypeError):
+        env_registry.KGW.variants["maze"] = env_registry.KGW.variants["single"]  # type: ignore[index]
 
 
 def _imports(path: Path) -> set[str]:

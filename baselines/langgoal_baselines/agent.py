@@ -26,25 +26,27 @@ import torch
 from torch import nn
 
 import langgoal_envs  # registers the envs
+from langgoal_envs.env_registry import entry_of
 from langgoal_baselines.checkpoints import FOREIGN_HINT, checkpoint_error, load_checkpoint, save_checkpoint
 from langgoal_baselines.encoders import GoalEncoding, InstructionTable
 from langgoal_baselines.networks import action_scores, make_network
 
 
-def env_kind(observation_space: gym.spaces.Dict) -> str:
-    """Which appendix-C net fits an env's (single) observation space."""
-    spaces = observation_space.spaces
-    image = spaces["image"].shape
-    if image[-1] == 3:
+def env_kind(env_id: str) -> str:
+    """Which appendix-C net fits ``env_id`` (a key of :data:`~langgoal_baselines.networks.NETS`), by the env
+    registry's facts (:func:`langgoal_envs.env_registry.entry_of`): the first-person net for a first-person
+    family; on the grid, the net that reads the observation's ``history`` where the variant has one."""
+    entry = entry_of(env_id)
+    if entry.family.first_person:
         return "doom"
-    return "kgw-compose" if "history" in spaces else "kgw-single"
+    return "kgw-compose" if entry.variant.has_history else "kgw-single"
 
 
 def env_facts(env_id: str) -> dict[str, Any]:
     """What a net for ``env_id`` needs to know: language, net kind, n_actions, step limit, image shape (public attributes)."""
     env = gym.make(env_id)
     try:
-        return {"language": env.unwrapped.language, "kind": env_kind(env.observation_space), "n_actions": int(env.action_space.n),
+        return {"language": env.unwrapped.language, "kind": env_kind(env_id), "n_actions": int(env.action_space.n),
                 "max_steps": int(env.unwrapped.max_steps), "image_shape": tuple(env.observation_space["image"].shape)}
     finally:
         env.close()

@@ -114,10 +114,13 @@ def _singleton_attributes(text: str) -> dict[str, frozenset[str]]:
 
 
 def analysed_instructions(env_id: str, language: Any) -> list[str]:
-    """The instructions analysed: KGW's whole goal space; the Doom rooms' single-target instructions (the paper's 70)."""
-    from langgoal_envs import family
+    """The instructions analysed: KGW's whole goal space; the Doom rooms' single-target instructions (the paper's 70).
 
-    if family(env_id) == "kgw":
+    As the paper's analysis of the family does (:attr:`langgoal_envs.env_registry.Family.analyses_compositions`).
+    """
+    from langgoal_envs.env_registry import family_of
+
+    if family_of(env_id).analyses_compositions:
         return list(language.goal_space)
     return [t for t in language.goal_space if " and " not in t]
 

@@ -43,7 +43,7 @@ import numpy as np
 from langgoal_baselines import a3c, algorithms
 from langgoal_baselines.agent import played_obs
 from langgoal_baselines.buffer import ReplayBuffer
-from langgoal_baselines.config import preset_name
+from langgoal_baselines.config import family_facts
 from langgoal_baselines.dqn import Config, build_learner, gradient_step, loss_for, minibatch, obs_layout, train
 
 
@@ -244,7 +244,7 @@ def main_dqn(args: argparse.Namespace) -> int:
              **({} if args.frame is None else {"frame": args.frame}),
              **({} if args.train_every is None else {"train_every": args.train_every})}
     cfg = Config.for_env(args.env, threads=args.threads, **given)
-    recurrent = preset_name(cfg.env_id).startswith("doom")  # the Doom net is recurrent
+    recurrent = family_facts(cfg.env_id).first_person  # the first-person (Doom) net is recurrent
     shape = f"{cfg.batch_size} x {cfg.sequence_length} consecutive frames" if recurrent else f"{cfg.batch_size}"
     print(f"{args.env}, {args.frames} frames, torch threads {args.threads}, train every {cfg.train_every} frames, "
           f"batch {shape}, " + (f"frames shrunk to {cfg.frame}, " if cfg.frame else "") + f"teacher k {args.teacher_k}")

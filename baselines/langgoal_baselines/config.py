@@ -46,6 +46,8 @@ OPTIMIZERS = ("adam", "sgd")
 #: Gradient steps between target-net copies on ViZDoom (appendix E); :meth:`DQNConfig.for_env` turns it into
 #: ``target_sync_frames`` at the run's ``train_every`` unless ``target_sync_frames`` is given.
 DOOM_TARGET_SYNC_UPDATES = 500
+#: The presets of the first-person (ViZDoom) envs, easy and hard rooms (:func:`preset_name`).
+DOOM_PRESETS: tuple[str, str] = ("doom-easy", "doom-hard")
 
 
 # ------------------------------------------------------------------ env families
@@ -65,22 +67,33 @@ def env_family(env_id: str) -> str:
     return langgoal_envs.family(env_id)
 
 
+def family_facts(env_id: str) -> Any:
+    """The env registry's facts of ``env_id``'s family (:class:`langgoal_envs.env_registry.Family`)."""
+    from langgoal_envs.env_registry import FAMILIES
+
+    return FAMILIES[env_family(env_id)]
+
+
 def preset_name(env_id: str) -> str:
     """The preset of a registered env: ``kgw``, or ``doom-easy`` / ``doom-hard`` by the room's mode.
 
     Doom-Easy and Doom-Compose (easy rooms, as the paper's composition task) take ``doom-easy``; Doom-Hard,
     Doom-Hard7 and Doom-Medium (a mode the paper does not have) take ``doom-hard``.
     """
-    if env_family(env_id) == "kgw":
-        return "kgw"
+    if not family_facts(env_id).first_person:
+        return env_family(env_id)  # the whole-grid family's one preset, named by it
     import gymnasium as gym
 
-    return "doom-easy" if gym.spec(env_id).kwargs.get("mode", "easy") == "easy" else "doom-hard"
+    easy, hard = DOOM_PRESETS
+    return easy if gym.spec(env_id).kwargs.get("mode", "easy") == "easy" else hard
 
 
 def default_frame(env_id: str) -> str:
-    """The ``frame`` an agent of ``env_id`` uses when none is given: :data:`DOOM_FRAME` on ViZDoom, ``""`` on KGW."""
-    return DOOM_FRAME if env_family(env_id) == "doom" else ""
+    """The ``frame`` an agent of ``env_id`` uses when none is given: :data:`DOOM_FRAME` on ViZDoom, ``""`` on KGW.
+
+    ViZDoom's: the family whose image is a first-person view (:attr:`langgoal_envs.env_registry.Family.first_person`).
+    """
+    return DOOM_FRAME if family_facts(env_id).first_person else ""
 
 
 # ------------------------------------------------------------------ frames
@@ -366,7 +379,7 @@ class DQNConfig(AdviceConfig):
     @classmethod
     def derived(cls, preset: str, resolved: Mapping[str, Any], given: Mapping[str, Any]) -> dict[str, Any]:
         """On ViZDoom ``target_sync_frames`` is :data:`DOOM_TARGET_SYNC_UPDATES` updates at the resolved ``train_every``."""
-        if preset.startswith("doom") and "target_sync_frames" not in given:
+        if preset in DOOM_PRESETS and "target_sync_frames" not in given:
             return {"target_sync_frames": DOOM_TARGET_SYNC_UPDATES * resolved.get("train_every", cls.train_every)}
         return {}
 

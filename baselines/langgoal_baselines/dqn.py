@@ -371,7 +371,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
 
     envs = gym.make_vec(cfg.env_id, num_envs=cfg.num_envs, vectorization_mode="vector_entry_point")
     language = envs.unwrapped.language if hasattr(envs.unwrapped, "language") else gym.make(cfg.env_id).unwrapped.language
-    run.meta.update(kind=env_kind(envs.single_observation_space), net=net_options(cfg))
+    run.meta.update(kind=env_kind(cfg.env_id), net=net_options(cfg))
     layout = obs_layout(envs.single_observation_space, cfg.frame_shape)
     learner = Learner(cfg, state["instructions"] if state else (init["instructions"] if init else None), layout,
                       int(envs.single_action_space.n))

@@ -367,11 +367,31 @@ class DoomNet(nn.Module):
         return PolicyValue(y.logits.view(steps, batch, -1), y.value.view(steps, batch))
 
 
+class NetKind(NamedTuple):
+    """Appendix C's net of one env kind: the net, its goal-embedding width, whether its recurrent goal encoder is
+    the compositional one (bidirectional LSTM), whether it reads first-person frames (``frame=``, image size)."""
+
+    net: type[nn.Module]
+    width: int
+    compositional: bool
+    first_person: bool
+
+
+#: The net of each env kind, by the kind's name as saved agents record it (``metadata["kind"]``);
+#: :func:`langgoal_baselines.agent.env_kind` picks the kind from the env registry's facts.
+NETS: dict[str, NetKind] = {
+    "kgw-single": NetKind(KGWSingleNet, 128, compositional=False, first_person=False),
+    "kgw-compose": NetKind(KGWComposeNet, 80, compositional=True, first_person=False),
+    "doom": NetKind(DoomNet, 256, compositional=False, first_person=True),
+}
+
+
 def make_network(kind: str, encoder_name: str, table, n_actions: int, head: str = "q", frame: tuple[int, int] | None = None,
                  max_steps: int = 30, image_shape: tuple[int, ...] = (168, 300, 3)) -> nn.Module:
-    """Build appendix C's net for an env kind (``"kgw-single"``, ``"kgw-compose"``, ``"doom"``) with its encoder.
+    """Build appendix C's net for an env kind (a key of :data:`NETS`: ``"kgw-single"``, ``"kgw-compose"``, ``"doom"``)
+    with its encoder.
 
-    ``head``: one of :data:`HEADS`. ``frame`` (Doom only): the size frames are shrunk to
+    ``head``: one of :data:`HEADS`. ``frame`` (first-person nets only): the size frames are shrunk to
     in the forward pass. ``max_steps``: the env's step limit (the Doom A3C head's time
     embedding). ``image_shape``: the env's frame (Doom).
     """
@@ -379,13 +399,14 @@ def make_network(kind: str, encoder_name: str, table, n_actions: int, head: str 
 
     if head not in HEADS:
         raise ValueError(f"head={head!r}; choose one of {HEADS}")
-    if frame is not None and kind != "doom":
+    spec = NETS.get(kind) if isinstance(kind, str) else None
+    if frame is not None and not (spec is not None and spec.first_person):
         raise ValueError(f"frame={frame!r} applies to the ViZDoom nets only; {kind!r} observations are used whole")
-    if kind == "kgw-single":
-        return KGWSingleNet(make_encoder(encoder_name, table, 128), n_actions, head=head)
-    if kind == "kgw-compose":
-        return KGWComposeNet(make_encoder(encoder_name, table, 80, compositional=True), n_actions, head=head)
-    if kind == "doom":
-        return DoomNet(make_encoder(encoder_name, table, 256), n_actions, height=image_shape[0], width=image_shape[1],
-                       head=head, frame=None if frame is None else tuple(frame), max_steps=max_steps)
-    raise ValueError(f"unknown network kind {kind!r}; choose 'kgw-single', 'kgw-compose' or 'doom'")
+    if spec is None:
+        *first, last = NETS
+        raise ValueError(f"unknown network kind {kind!r}; choose {', '.join(map(repr, first))} or {last!r}")
+    encoder = make_encoder(encoder_name, table, spec.width, compositional=spec.compositional)
+    if spec.first_person:
+        return spec.net(encoder, n_actions, height=image_shape[0], width=image_shape[1], head=head,
+                        frame=None if frame is None else tuple(frame), max_steps=max_steps)
+    return spec.net(encoder, n_actions, head=head)

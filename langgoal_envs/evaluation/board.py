@@ -46,6 +46,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from langgoal_envs.env_registry import DEFAULT_FAMILY
 from langgoal_envs.evaluation import files, names, records, submission
 from langgoal_envs.evaluation.agent_process import PrivilegeError
 from langgoal_envs.evaluation.fresh import fresh_check, fresh_per_split, paired_runs
@@ -480,7 +481,7 @@ def _reproduce(root: Path, env: str, protocol: Protocol, workers: int | None, pr
     key = records.load_key(root)
     for spec, meta in REFERENCE_AGENTS.items():
         # One entry per agent and suite: "random" is the KGW suite's, "random (doom)" the Doom suite's.
-        meta = dict(meta, agent=spec if env == "kgw" else f"{spec} ({env})", agent_specs=[spec])
+        meta = dict(meta, agent=spec if env == DEFAULT_FAMILY else f"{spec} ({env})", agent_specs=[spec])
         stored = root / "submissions" / f"{slug(meta['agent'])}.json"  # entry_name of the data built below
         raw = submission.read_file(stored) if stored.exists() else b""
         old = submission.loads(raw) if raw else None

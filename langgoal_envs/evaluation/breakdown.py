@@ -30,23 +30,10 @@ def canonical_forms(env_id: str) -> Callable[[str], str]:
     The language is the family's shared one for the env's registered variant (what the env's
     own ``language`` is), got without making the env: a Doom env would start its engine.
     """
-    import inspect
-
-    import gymnasium as gym
-    from gymnasium.envs.registration import load_env_creator
-
     import langgoal_envs  # noqa: F401  (registers the envs)
-    from langgoal_envs import family
+    from langgoal_envs.env_registry import language_of
 
-    spec = gym.spec(env_id)
-    variant = spec.kwargs.get("variant", inspect.signature(load_env_creator(spec.entry_point)).parameters["variant"].default)
-    if family(env_id) == "kgw":
-        from langgoal_envs.kgw.language import kgw_language
-
-        return kgw_language(variant).canonical
-    from langgoal_envs.doom.language import doom_language
-
-    return doom_language(variant).canonical
+    return language_of(env_id).canonical
 
 
 def per_instruction(split_block: Mapping[str, Any], canonical: Callable[[str], str] | None = None) -> dict[str, tuple[int, int]]:

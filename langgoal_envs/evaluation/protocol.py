@@ -59,19 +59,24 @@ import secrets
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache, lru_cache
+from types import MappingProxyType
 from typing import NamedTuple
 
 import gymnasium as gym
 
 import langgoal_envs
-from langgoal_envs import family
+from langgoal_envs import env_registry, family
 from langgoal_envs.language.base import SPLIT_NAMES
 
 #: The protocol version this package implements.
 PROTOCOL_VERSION = 1
-#: Name of every env family (:data:`langgoal_envs.FAMILIES` holds their envs; :func:`langgoal_envs.family` tells an id's).
-FAMILIES: tuple[str, ...] = tuple(langgoal_envs.FAMILIES)
-SUITES: tuple[str, ...] = ("kgw", "doom", "all")
+#: Name of every env family (:data:`langgoal_envs.env_registry.FAMILIES` holds them; :func:`langgoal_envs.family`
+#: tells an id's).
+FAMILIES: tuple[str, ...] = tuple(env_registry.FAMILIES)
+#: Suites: each family's registered ids, and all of them.
+SUITES: tuple[str, ...] = (*FAMILIES, "all")
+#: Episodes per split of the official protocol, per family.
+OFFICIAL_EPISODES_PER_SPLIT: Mapping[str, int] = MappingProxyType({"kgw": 1000, "doom": 500})
 
 
 class ProtocolEpisode(NamedTuple):
@@ -149,7 +154,7 @@ class Protocol:
     """
 
     version: int = PROTOCOL_VERSION
-    episodes_per_split: Mapping[str, int] = field(default_factory=lambda: {"kgw": 1000, "doom": 500})
+    episodes_per_split: Mapping[str, int] = field(default_factory=lambda: dict(OFFICIAL_EPISODES_PER_SPLIT))
 
     def __post_init__(self) -> None:
         if self.version != PROTOCOL_VERSION:
@@ -163,7 +168,7 @@ class Protocol:
     @property
     def official(self) -> bool:
         """Whether this is the published protocol (1,000 KGW / 500 Doom episodes per split)."""
-        return dict(self.episodes_per_split) == {"kgw": 1000, "doom": 500}
+        return dict(self.episodes_per_split) == OFFICIAL_EPISODES_PER_SPLIT
 
     def n_episodes(self, env_id: str) -> int:
         """Episodes per split for ``env_id``'s family."""
@@ -208,7 +213,8 @@ class Protocol:
 
     def describe(self) -> str:
         """Plain-text description (shown on the leaderboard page)."""
-        counts = ", ".join(f"{n:,} per {fam.upper() if fam == 'kgw' else fam.capitalize()} split" for fam, n in self.episodes_per_split.items())
+        counts = ", ".join(f"{n:,} per {env_registry.FAMILIES[fam].display_name} split"
+                           for fam, n in self.episodes_per_split.items())
         return (
             f"Protocol v{self.version}: every agent plays the same fixed episodes ({counts}) on each env and on "
             "each split: train (multitask, MT), test (zero-shot, ZSL: held-out instructions), train-syn and "
@@ -257,12 +263,10 @@ def env_facts(env_id: str) -> EnvFacts:
 def suite(name: str) -> tuple[str, ...]:
     """Env ids of a suite (``kgw``, ``doom``, ``all``), one env id, or a comma-separated list of them."""
     registered = langgoal_envs.env_ids()
-    if name == "kgw":
-        return tuple(langgoal_envs.KGW_ENVS)
-    if name == "doom":
-        return tuple(langgoal_envs.DOOM_ENVS)
+    if name in env_registry.FAMILIES:
+        return tuple(env_registry.family_ids(name))
     if name == "all":
-        return suite("kgw") + suite("doom")
+        return tuple(e for fam in FAMILIES for e in suite(fam))
     out: list[str] = []
     for item in (p.strip() for p in name.split(",")):
         if item not in registered:

@@ -60,6 +60,7 @@ import gymnasium as gym
 import numpy as np
 
 from langgoal_envs.agents import as_action, declared_privileged, make_agent, plays_lockstep, reset_agent
+from langgoal_envs.env_registry import family_of
 from langgoal_envs.evaluation.agent_process import AgentProcess
 from langgoal_envs.evaluation.protocol import (
     PROTOCOL,
@@ -68,7 +69,6 @@ from langgoal_envs.evaluation.protocol import (
     Protocol,
     ProtocolEpisode,
     env_facts,
-    family,
     split_list,
     suite,
 )
@@ -241,7 +241,7 @@ def _play_split(bot: Any, env: gym.Env, env_id: str, split: str, protocol: Proto
     episodes, seeds, _ = protocol.schedule(env_id, split, draw)
     stop = len(episodes) if stop is None else min(stop, len(episodes))
     rows = []
-    if plays_lockstep(bot) and family(env_id) == "kgw":
+    if plays_lockstep(bot) and not family_of(env_id).engine_process:
         # Doom stays per episode: a group would hold LOCKSTEP engine instances, and its step is the engine's cost.
         side_envs = [] if side_envs is None else side_envs
         while len(side_envs) < LOCKSTEP:
@@ -530,7 +530,7 @@ def run_protocol(
     backend: ChunkBackend | None = None
     if workers is None:
         # KGW episodes take microseconds: spawning workers costs more than it saves (measured).
-        workers = 1 if all(family(e) == "kgw" for e in env_ids) else os.cpu_count() or 1
+        workers = 1 if not any(family_of(e).engine_process for e in env_ids) else os.cpu_count() or 1
     elif isinstance(workers, ChunkBackend):
         backend = workers
     else:

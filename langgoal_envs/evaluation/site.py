@@ -93,6 +93,7 @@ from langgoal_envs.evaluation.lock import board_lock
 from langgoal_envs.evaluation.names import slug  # noqa: F401  (entries and env sections are named by it)
 from langgoal_envs.evaluation.picture_cache import PictureCache
 from langgoal_envs import family
+from langgoal_envs.env_registry import FAMILIES as FAMILY_FACTS
 from langgoal_envs.evaluation.protocol import FAMILIES, PROTOCOL, Protocol, env_facts
 from langgoal_envs.evaluation.suite_agents import SuiteAgent, suite_agents
 from langgoal_envs.language.base import SPLIT_NAMES
@@ -895,7 +896,7 @@ def _env_section(entries: Sequence[Entry], env_id: str, protocol: Protocol, asse
 
 
 def _suite_section(entries: Sequence[Entry], fam: str, fam_envs: Sequence[str]) -> str:
-    title = fam.upper() if fam == "kgw" else fam.capitalize()
+    title = FAMILY_FACTS[fam].display_name
     tables = "".join(_suite_table(entries, fam, fam_envs, s) for s in SPLIT_NAMES)
     return (
         f'<section id="suite-{fam}" class="suite"><h2>{title} suite</h2>'
@@ -973,7 +974,7 @@ def _render(entries: Sequence[Entry], out: Path, protocol: Protocol, key: record
         fam_envs = [e for e in envs if family(e) == fam]
         if len(fam_envs) >= 2:
             suites.append(_suite_section(entries, fam, fam_envs))
-            nav.append(f'<a href="#suite-{fam}">{fam.upper() if fam == "kgw" else fam.capitalize()} suite</a>')
+            nav.append(f'<a href="#suite-{fam}">{FAMILY_FACTS[fam].display_name} suite</a>')
     nav += [f'<a href="#{slug(e)}">{_e(e.split("/")[-1])}</a>' for e in envs]
     nav += ['<a href="#columns">Columns</a>', '<a href="#submissions">Submissions</a>']
     body = ("".join(suites + sections) + _embeddings_table(entries) + _columns_section() + _entries_table(entries)
