@@ -123,7 +123,10 @@ def test_speed_bench_runs_the_doom_preset_on_shrunk_frames(capsys):
     rates = {name: float(rest.split()[0].replace(",", "")) for name, rest in (line.split(":", 1) for line in out if ":" in line)}
     assert set(rates) >= {"batched env alone (random actions)", "loop without learning", "full ACTRCE-DQN training loop",
                           "one gradient step alone, batch 1 x 32 consecutive frames"}, out
-    assert all(rate > 0 for rate in rates.values()) and " ms (" in out[-1] and out[-1].endswith("% of the matmul peak)")
+    # each part's cost per frame: differences of two rates, so not checked for sign here
+    assert {"env, per frame played", "acting, per frame played", "learning, per frame played"} <= set(rates), out
+    assert all(rate > 0 for name, rate in rates.items() if "per frame" not in name)
+    assert " ms (" in out[-1] and out[-1].endswith("% of the matmul peak)")
 
 
 def test_a_doom_net_shrinks_once_and_takes_shrunk_frames_as_they_are():

@@ -13,7 +13,14 @@ one gradient step alone (Double-DQN loss, backward, Adam) on a minibatch of
 the env's own observations, which bounds the full loop's rate, with its
 arithmetic (GFLOP counted by torch's ``FlopCounterMode``) as a share of this
 machine's float32 peak, a 2048x2048 matmul on the same threads timed in the
-same run. Runs take
+same run. Then each part's cost per frame played, from the same run's rates: the env (1 / env
+alone), acting (the loop without learning less the env: inference, the frame shrink, recording,
+relabelling, buffer writes) and learning (the full loop less the loop without learning), and each
+loop's rate as a share of the env alone's (ratios to a reference timed minutes apart under the same
+load: on a shared machine they move less than the rates). ``--precision`` (DQN) times the step at
+that precision; ``auto`` and ``bfloat16`` first print the probe of
+:func:`langgoal_baselines.precision.probe` (a forward and backward pass in float32 and in bfloat16
+autocast) and what ``auto`` picks from it. Runs take
 the env's preset (``Config.for_env`` of the algorithm's Config, from the
 registry: for DQN on ViZDoom one update every 4 frames on easy, 16 on hard,
 each on a run of 32 consecutive frames, frames shrunk to
@@ -36,6 +43,7 @@ import argparse
 import csv
 import tempfile
 import time
+from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
@@ -43,7 +51,7 @@ import numpy as np
 from langgoal_baselines import a3c, algorithms
 from langgoal_baselines.agent import played_obs
 from langgoal_baselines.buffer import ReplayBuffer
-from langgoal_baselines.config import preset_name
+from langgoal_baselines.config import PRECISIONS, preset_name
 from langgoal_baselines.dqn import Config, build_learner, gradient_step, loss_for, minibatch, obs_layout, train
 
 
@@ -90,7 +98,7 @@ def arithmetic(ms: float, gflop: float, peak: float) -> str:
     return f" ({gflop:.2f} GFLOP: {rate:.1f} GFLOP/s, {rate / peak:.0%} of the matmul peak)"
 
 
-def gradient_step_ms(cfg: Config, steps: int = 100) -> tuple[float, float]:
+def gradient_step_ms(cfg: Config, steps: int = 100, precision: str = "float32") -> tuple[float, float]:
     """``(milliseconds, GFLOP)`` per gradient step of ``cfg``'s run (its loss, backward, fused Adam, as in training).
 
     The minibatch is drawn as training draws it (:func:`~langgoal_baselines.dqn.minibatch`: transitions,
@@ -128,7 +136,7 @@ def gradient_step_ms(cfg: Config, steps: int = 100) -> tuple[float, float]:
     loss_fn = loss_for(net)
 
     def step() -> None:
-        gradient_step(net, target, optimizer, loss_fn, batch, cfg.gamma)
+        gradient_step(net, target, optimizer, loss_fn, batch, cfg.gamma, precision)
 
     for _ in range(max(1, steps // 10)):
         step()
@@ -248,17 +256,53 @@ def main_dqn(args: argparse.Namespace) -> int:
     shape = f"{cfg.batch_size} x {cfg.sequence_length} consecutive frames" if recurrent else f"{cfg.batch_size}"
     print(f"{args.env}, {args.frames} frames, torch threads {args.threads}, train every {cfg.train_every} frames, "
           f"batch {shape}, " + (f"frames shrunk to {cfg.frame}, " if cfg.frame else "") + f"teacher k {args.teacher_k}")
-    print(f"batched env alone (random actions): {env_only(args.env, args.frames, cfg.num_envs):>10,.0f} frames/s")
+    env_rate = env_only(args.env, args.frames, cfg.num_envs)
+    print(f"batched env alone (random actions): {env_rate:>10,.0f} frames/s")
     print("                                    steady frames/s  (whole run, start-up included)")
     full = f"full {algorithms.ALGORITHMS['dqn'].display_name(cfg.teachers)} training loop:"  # ACTRCE-DQN by default
+    rates = []
     for name, learn in (("loop without learning:", False), (full, True)):
-        steady, whole = loop(args.env, args.frames, args.threads, learn, **given)
+        steady, whole = loop(args.env, args.frames, args.threads, learn, precision=args.precision, **given)
+        rates.append(steady)
         print(f"{name:<36}{steady:>10,.0f}       ({whole:,.0f})")
+    print(per_frame(env_rate, *rates))
     peak = matmul_gflops(args.threads)
     print(f"float32 matmul peak, {args.threads} thread{'s' if args.threads > 1 else ''}: {peak:>10,.1f} GFLOP/s")
-    ms, gflop = gradient_step_ms(cfg, args.steps)
-    print(f"one gradient step alone, batch {shape}: {ms:>7.1f} ms" + arithmetic(ms, gflop, peak))
+    precision = args.precision
+    if precision != "float32":
+        precision, ms = precision_probe(cfg, precision)
+        print(f"precision probe, one forward and backward pass: float32 {ms['float32']:.1f} ms, bfloat16 autocast "
+              f"{ms['bfloat16']:.1f} ms ({ms['bfloat16'] / ms['float32']:.2f}x); {args.precision} -> {precision}")
+    ms, gflop = gradient_step_ms(cfg, args.steps, precision)
+    print(f"one gradient step alone, batch {shape}: {ms:>7.1f} ms" + arithmetic(ms, gflop, peak)
+          + ("" if precision == "float32" else f" [{precision} autocast]"))
     return 0
+
+
+def per_frame(env: float, acting: float, full: float) -> str:
+    """Lines of each part's milliseconds per frame played (env; acting = the loop without learning less the env;
+    learning = the full loop less the loop without learning), with each loop's rate as a share of the env alone's."""
+    return (f"{'env, per frame played:':<36}{1e3 / env:>10.2f} ms\n"
+            f"{'acting, per frame played:':<36}{1e3 / acting - 1e3 / env:>10.2f} ms  (loop without learning / env alone "
+            f"{acting / env:.2f})\n"
+            f"{'learning, per frame played:':<36}{1e3 / full - 1e3 / acting:>10.2f} ms  (full loop / env alone "
+            f"{full / env:.2f})")
+
+
+def precision_probe(cfg: Config, requested: str) -> tuple[str, dict[str, float]]:
+    """``(what requested resolves to, probe milliseconds)`` on a fresh learner of ``cfg`` (as a run's start probes)."""
+    import gymnasium as gym
+
+    from langgoal_baselines import precision as precisions
+    from langgoal_baselines.dqn import Learner
+
+    env = gym.make(cfg.env_id)
+    learner = Learner(replace(cfg, precision="float32"), None, obs_layout(env.observation_space, cfg.frame_shape),
+                      int(env.action_space.n))
+    env.close()
+    work = learner._probe_work(obs_layout(env.observation_space, cfg.frame_shape))
+    ms = precisions.probe(work)
+    return (precisions.pick(ms) if requested == "auto" else requested), ms
 
 
 #: The bench of each registered algorithm that has one (by learner name).
@@ -271,6 +315,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, default=30_000)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--train-every", type=int, default=None, help="frames per gradient step (default: the env's preset)")
+    p.add_argument("--precision", default="float32", choices=PRECISIONS,
+                   help="DQN: the gradient step's arithmetic (auto and bfloat16 print the probe first; default %(default)s)")
     p.add_argument("--steps", type=int, default=100, help="DQN gradient steps timed for the step cost (after a tenth as warm-up)")
     p.add_argument("--teacher-k", type=int, default=Config.teacher_k, help="advice per teacher and episode (0 = every description)")
     p.add_argument("--algo", default="actrce", choices=algorithms.algo_choices(),

@@ -41,6 +41,10 @@ ENCODERS: tuple[str, ...] = ("gru", "onehot", "pretrained")
 #: What goes into DQN's replay buffer per finished episode: ``all`` (its played copy and the advice copies),
 #: ``advice`` (the advice copies only: Algorithm 1 as written).
 STORED_COPIES = ("all", "advice")
+#: The arithmetic of DQN's gradient step (:mod:`langgoal_baselines.precision`): ``float32``; ``bfloat16`` (autocast of
+#: the forward and backward passes, float32 weights, optimizer and loss); ``auto`` (bfloat16 where a probe at the start
+#: of each run segment times it faster on this machine, else float32).
+PRECISIONS = ("auto", "float32", "bfloat16")
 #: A3C's optimizers on the shared parameters.
 OPTIMIZERS = ("adam", "sgd")
 #: Gradient steps between target-net copies on ViZDoom (appendix E); :meth:`DQNConfig.for_env` turns it into
@@ -324,6 +328,7 @@ class DQNConfig(AdviceConfig):
     """
 
     learner: ClassVar[str] = "dqn"
+    legacy: ClassVar[Mapping[str, Any]] = {**TrainConfig.legacy, "precision": "float32"}  # runs before the field
     presets: ClassVar[Mapping[str, Mapping[str, Any]]] = {
         "kgw": {},
         "doom-easy": {**DOOM_DQN, "buffer_size": 10_000, "train_every": 4},
@@ -351,6 +356,12 @@ class DQNConfig(AdviceConfig):
     eps_frames: int = hp(10_000, "frames of the linear epsilon decay", check=positive_int)
     threads: int = hp(2, "torch threads: 2 measured faster than 1 (875 vs 659 frames/s, bench.py); the reproduction runs "
                          "used 1", check=positive_int, setting=False)
+    # float32 by default until bfloat16's effect on learning is measured (issue 26: two seeds, 200k frames); not an
+    # agent setting: a resumed run may take another on another machine (counters["precision"] records each segment's)
+    precision: str = hp("float32", "arithmetic of the gradient step: float32; bfloat16 (autocast forward and backward, "
+                                   "float32 weights, optimizer and loss; fast only where the CPU has bfloat16 "
+                                   "arithmetic, AVX-512 BF16 or AMX); auto = bfloat16 where a probe at the start of "
+                                   "each run segment times it faster, else float32", choices=PRECISIONS, setting=False)
     stored_copies: str = hp("all", "replay copies of each episode: all (the played one and the advice) or advice "
                                    "(Algorithm 1: the advice copies only)", choices=STORED_COPIES,
                             in_name="no played copy")  # the words of its one non-default value, advice

@@ -47,6 +47,7 @@ frame), so at most the unfinished episodes' frames are played again.
 
 from __future__ import annotations
 
+import sys
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -62,6 +63,7 @@ import langgoal_envs  # noqa: F401  (registers the envs)
 from langgoal_envs.relabel import AdviceBudget, Episode, relabel
 from langgoal_envs.teachers import teacher_group
 
+from langgoal_baselines import precision as precisions
 from langgoal_baselines.agent import QAgent, build_network, env_kind, float_weights, obs_tensors, played_obs, save_agent
 from langgoal_baselines.algorithms import NO_TEACHERS
 from langgoal_baselines.buffer import ReplayBuffer
@@ -115,11 +117,12 @@ def dqn_loss(net, target, batch: dict[str, Any], gamma: float) -> tuple[torch.Te
     image, history = obs_tensors(batch["obs"])
     next_image, next_history = obs_tensors(batch["next_obs"])
     goal = net.encoder(ids)
-    q = net(image, goal, history).gather(1, torch.as_tensor(batch["action"])[:, None]).squeeze(1)
+    # .float(): Q-values back to float32 under bfloat16 autocast (precision.py); a no-op in float32
+    q = net(image, goal, history).float().gather(1, torch.as_tensor(batch["action"])[:, None]).squeeze(1)
     with torch.no_grad():
         # Double DQN: the online net picks the next action (same mission: its encoding is reused), the target net values it
         next_action = net(next_image, goal.detach(), next_history).argmax(1, keepdim=True)
-        next_q = target(next_image, target.encoder(ids), next_history).gather(1, next_action).squeeze(1)
+        next_q = target(next_image, target.encoder(ids), next_history).float().gather(1, next_action).squeeze(1)
         done = torch.as_tensor(batch["terminated"]).float()
         y = torch.as_tensor(batch["reward"]) + gamma * (1.0 - done) * next_q
     return F.smooth_l1_loss(q, y, beta=1.0), q.detach().mean()
@@ -135,11 +138,11 @@ def recurrent_dqn_loss(net, target, batch: dict[str, Any], gamma: float) -> tupl
     ids = torch.as_tensor(batch["mission"]).reshape(-1)  # time-major, one mission per frame
     images = torch.as_tensor(batch["obs"]["image"])
     starts = torch.as_tensor(batch["start"])
-    q_seq = net.unroll(images, net.encoder(ids), starts)
+    q_seq = net.unroll(images, net.encoder(ids), starts).float()  # float32 under bfloat16 autocast too (precision.py)
     actions = torch.as_tensor(batch["action"])
     q = q_seq.gather(2, actions[..., None]).squeeze(2)[:-1]
     with torch.no_grad():
-        tq_seq = target.unroll(images, target.encoder(ids), starts)
+        tq_seq = target.unroll(images, target.encoder(ids), starts).float()
         next_action = q_seq[1:].argmax(2, keepdim=True)
         next_q = tq_seq[1:].gather(2, next_action).squeeze(2)
         done = torch.as_tensor(batch["terminated"][:-1]).float()
@@ -163,10 +166,13 @@ def minibatch(cfg: Config, buffer: ReplayBuffer, rng: np.random.Generator, recur
 
 
 def gradient_step(net: torch.nn.Module, target: torch.nn.Module, optimizer: torch.optim.Optimizer, loss_fn: Any,
-                  batch: dict[str, Any], gamma: float) -> tuple[float, float]:
+                  batch: dict[str, Any], gamma: float, precision: str = "float32") -> tuple[float, float]:
     """The learning step: the minibatch's Double-DQN loss (``loss_fn``, :func:`loss_for`), backward, one optimizer
-    step on the online net. Returns ``(loss, mean Q)``."""
-    loss, qmean = loss_fn(net, target, batch, gamma)
+    step on the online net. ``precision``: ``float32`` or ``bfloat16`` (autocast of the forward passes, whose
+    backward follows; weights, optimizer and loss float32: :mod:`langgoal_baselines.precision`).
+    Returns ``(loss, mean Q)``."""
+    with precisions.autocast(precision):
+        loss, qmean = loss_fn(net, target, batch, gamma)
     optimizer.zero_grad(set_to_none=True)
     loss.backward()
     optimizer.step()
@@ -283,18 +289,47 @@ class Learner:
         self.min_fill = cfg.sequence_length if self.recurrent else cfg.batch_size  # what one minibatch needs
         self.rng = np.random.default_rng(cfg.seed)  # actions, minibatches
         self.rnn_state = None
+        self._goals: tuple[tuple[str, ...], Any] | None = None  # acting's goal encodings: (missions, encoding)
+        # cfg.precision resolved on this machine (auto: a probe of this net, on inputs of its own generator)
+        self.precision, self.probe_ms = precisions.resolve(cfg.precision, self._probe_work(layout))
+
+    def _probe_work(self, layout: dict[str, Any]):
+        """One forward and backward pass of the online net on a small synthetic minibatch of the run's shapes
+        (what :func:`~langgoal_baselines.precision.probe` times); it leaves no gradients behind."""
+        g = torch.Generator().manual_seed(0)
+        frames = min(self.cfg.sequence_length, 8) if self.recurrent else self.cfg.batch_size
+        obs = {k: torch.randint(0, 2 if dtype == np.int8 else 256, (frames, *shape), generator=g,
+                                dtype=torch.int8 if dtype == np.int8 else torch.uint8) for k, (shape, dtype) in layout.items()}
+        ids = torch.zeros(frames, dtype=torch.long)
+
+        def work() -> None:
+            if self.recurrent:
+                starts = torch.zeros(frames, 1, dtype=torch.bool)
+                starts[0] = True
+                out = self.net.unroll(obs["image"][:, None], self.net.encoder(ids), starts)
+            else:
+                out = self.net(obs["image"], self.net.encoder(ids), obs.get("history"))
+            out.float().sum().backward()
+            for p in self.net.parameters():
+                p.grad = None
+
+        return work
 
     def act(self, obs: dict[str, Any], starts: np.ndarray, eps: float) -> np.ndarray:
         """Epsilon-greedy actions of the sub-envs (``starts``: those whose observation begins an episode)."""
-        ids = torch.as_tensor(self.table.ids(obs["mission"]))
+        missions = tuple(obs["mission"])
         with torch.inference_mode():
+            # a mission's encoding changes only with the weights (learn, restore): reused until then
+            if self._goals is None or self._goals[0] != missions:
+                self._goals = (missions, self.net.encoder(torch.as_tensor(self.table.ids(missions))))
+            goal = self._goals[1]
             image, history = obs_tensors(obs)
             if self.recurrent:
                 self.rnn_state = self.net.reset_state(self.rnn_state, torch.as_tensor(starts))
-                q, self.rnn_state = self.net(image, self.net.encoder(ids), self.rnn_state)
+                q, self.rnn_state = self.net(image, goal, self.rnn_state)
             else:
-                q = self.net(image, self.net.encoder(ids), history)
-        n = len(ids)
+                q = self.net(image, goal, history)
+        n = len(missions)
         explore = self.rng.random(n) < eps
         return np.where(explore, self.rng.integers(0, self.n_actions, n), q.argmax(1).numpy())
 
@@ -305,7 +340,8 @@ class Learner:
     def learn(self) -> tuple[float, float]:
         """One :func:`gradient_step` on a fresh :func:`minibatch`; ``(loss, mean Q)``."""
         batch = minibatch(self.cfg, self.buffer, self.rng, self.recurrent)
-        return gradient_step(self.net, self.target, self.optimizer, self.loss_fn, batch, self.cfg.gamma)
+        self._goals = None  # the weights change
+        return gradient_step(self.net, self.target, self.optimizer, self.loss_fn, batch, self.cfg.gamma, self.precision)
 
     def sync(self) -> None:
         """Copy the online net into the target net."""
@@ -315,6 +351,7 @@ class Learner:
                 advice_rng: np.random.Generator) -> None:
         """Load a resumed run's checkpoint (``state``; a light one refills the buffer before learning again) or the
         ``init_from`` weights; the target starts as a copy of the online net where the checkpoint has none."""
+        self._goals = None
         if not state:
             if init:
                 self.net.load_state_dict(float_weights(init["model"]))
@@ -379,6 +416,13 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
                         AdviceBudget(cfg.advice_fraction, cfg.total_frames))
     c.setdefault("advice", 0)
     learner.restore(state, init, c, teachers.rng)
+    # each segment's arithmetic: a resumed run may run on another machine (precision.py)
+    segment = {"frame": c["frame"], "precision": learner.precision}
+    c["precision"] = [*c.get("precision", []), {**segment, **({"probe_ms": learner.probe_ms} if learner.probe_ms else {})}]
+    if learner.probe_ms:
+        print(f"langgoal-train: precision auto -> {learner.precision} from frame {c['frame']:,} (a forward and backward "
+              f"pass: float32 {learner.probe_ms['float32']:.0f} ms, bfloat16 {learner.probe_ms['bfloat16']:.0f} ms)",
+              file=sys.stderr, flush=True)
     net, table = learner.net, learner.table
 
     def run_eval() -> None:

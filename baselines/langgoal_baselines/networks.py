@@ -87,17 +87,60 @@ def _image(x: torch.Tensor) -> torch.Tensor:
 
 
 def shrink_by_blocks(image: torch.Tensor, kh: int, kw: int) -> torch.Tensor:
-    """Channels-last uint8 frames area-averaged over ``kh x kw`` blocks, rounded to uint8.
+    """Channels-last uint8 frames ``(..., H, W, C)`` area-averaged over ``kh x kw`` blocks, rounded to uint8.
 
-    Bit for bit what ``F.interpolate(mode="area")`` then ``round`` gives where the sizes divide (the
-    block sums are exact integers, divided once), about 3x faster: it adds strided views instead of
-    pooling a float copy (Doom's 168x300 frames to the default 84x150: 3.3 against 9-11 ms for 16
-    frames, one thread; tests/test_doom_dqn.py holds it to the pooled result).
+    Bit for bit what ``F.interpolate(mode="area")`` then ``round`` (half to even) gives where the sizes
+    divide: the block sums are exact integers and the rounding is done on them in integers, with no
+    float copy. A block's ``kw`` pixels lie side by side in memory, so the frame is viewed as
+    ``(H/kh, kh, W/kw, kw*C)`` and summed over contiguous slices (Doom's 168x300 frames to the default
+    84x150: 1.5 ms for 16 frames, one thread, against 4.1 for the strided float version it replaced and
+    9-11 for pooling; tests/test_doom_dqn.py holds it to the pooled result, ties included).
     """
-    wide = torch.int16 if kh * kw * 255 < 2**15 else torch.int32
-    x = image.to(wide)
-    total = sum(x[..., i::kh, j::kw, :] for i in range(kh) for j in range(kw))
-    return (total.float() / (kh * kw)).round_().to(torch.uint8)
+    *lead, h, w, c = image.shape
+    n = kh * kw
+    wide = torch.int16 if n * 255 + n < 2**15 else torch.int32
+    x = image.reshape(-1, h // kh, kh, w // kw, kw * c).to(wide)
+    rows = x[:, :, 0] + x[:, :, 1] if kh > 1 else x[:, :, 0]
+    for i in range(2, kh):
+        rows += x[:, :, i]
+    total = rows[..., :c] + rows[..., c:2 * c] if kw > 1 else rows
+    for j in range(2, kw):
+        total += rows[..., j * c:(j + 1) * c]
+    # round(total / n), ties to even, in integers: t = q n + r rounds up iff r > n/2, or r == n/2 and q is odd
+    if n & (n - 1) == 0:  # a power of two (2x2 blocks, the default frame): shifts
+        bits = n.bit_length() - 1
+        total += n // 2 - 1 + ((total >> bits) & 1) if n > 1 else 0
+        out = total >> bits
+    else:
+        total += n // 2 if n % 2 else n // 2 - 1 + (total // n) % 2
+        out = total // n
+    return out.to(torch.uint8).reshape(*lead, h // kh, w // kw, c)
+
+
+#: Whether :func:`conv_relu_stack` may run each conv and its ReLU as one oneDNN kernel where no gradient is
+#: recorded (acting, evaluation, the target net). Off: the modules one by one (the outputs are the same; tests).
+FUSED_CONV_RELU = True
+
+
+def _fusable(x: torch.Tensor) -> bool:
+    return (FUSED_CONV_RELU and x.device.type == "cpu" and x.dtype == torch.float32 and not torch.is_grad_enabled()
+            and torch.backends.mkldnn.is_available() and torch.backends.mkldnn.enabled
+            and not torch.is_autocast_enabled("cpu"))
+
+
+def conv_relu_stack(convs: nn.Sequential, x: torch.Tensor) -> torch.Tensor:
+    """``convs(x)`` for a stack of (Conv2d, ReLU) pairs; without autograd, each pair is one oneDNN convolution
+    with the ReLU fused into it (``torch.ops.mkldnn._convolution_pointwise``, the kernel torch's own conv
+    runs, plus the ReLU on its output while it is in cache): the same values bit for bit, without writing and
+    re-reading each layer's pre-activation (the ReLUs were 15% of acting's time: 45 -> ~30 ms per batch of 16
+    frames at 84x150, one thread, measured). Elsewhere (autograd, autocast, no oneDNN) the modules run as they are.
+    """
+    if not _fusable(x):
+        return convs(x)
+    for conv in convs[0::2]:
+        x = torch.ops.mkldnn._convolution_pointwise(x, conv.weight, conv.bias, conv.padding, conv.stride, conv.dilation,
+                                                    conv.groups, "relu", [], "")
+    return x
 
 
 HEADS: tuple[str, ...] = ("q", "actor-critic")
@@ -304,7 +347,10 @@ class DoomNet(nn.Module):
         return x.round_().to(torch.uint8).permute(0, 2, 3, 1).reshape(*lead, *self.frame, 3)
 
     def features(self, image: torch.Tensor, goal: GoalEncoding) -> torch.Tensor:
-        x = self.convs(_image(self.shrink(image)) / 255.0)
+        image = self.shrink(image)
+        x = _image(image)
+        x = x.div_(255.0) if image.dtype != x.dtype else x / 255.0  # in place where _image made a copy
+        x = conv_relu_stack(self.convs, x)
         x = x * torch.sigmoid(self.gate(goal.summary))[:, :, None, None]
         return F.relu(self.fc(x.flatten(1)))
 
