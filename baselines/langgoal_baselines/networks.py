@@ -117,29 +117,54 @@ def shrink_by_blocks(image: torch.Tensor, kh: int, kw: int) -> torch.Tensor:
     return out.to(torch.uint8).reshape(*lead, h // kh, w // kw, c)
 
 
-#: Whether :func:`conv_relu_stack` may run each conv and its ReLU as one oneDNN kernel where no gradient is
-#: recorded (acting, evaluation, the target net). Off: the modules one by one (the outputs are the same; tests).
+#: Whether :func:`conv_relu_stack` may run each conv and its ReLU as one oneDNN kernel. Off: the modules one by one
+#: (the same values bit for bit; the tests compare the two).
 FUSED_CONV_RELU = True
 
 
 def _fusable(x: torch.Tensor) -> bool:
-    return (FUSED_CONV_RELU and x.device.type == "cpu" and x.dtype == torch.float32 and not torch.is_grad_enabled()
+    return (FUSED_CONV_RELU and x.device.type == "cpu" and x.dtype == torch.float32
             and torch.backends.mkldnn.is_available() and torch.backends.mkldnn.enabled
             and not torch.is_autocast_enabled("cpu"))
 
 
+class _ConvReLU(torch.autograd.Function):
+    """``relu(conv2d(x))`` as one oneDNN kernel; its backward is autograd's for the two modules (ReLU's
+    ``threshold_backward`` on the saved output, then the convolution's ``convolution_backward``)."""
+
+    @staticmethod
+    def forward(ctx, x, weight, bias, stride, padding, dilation, groups):
+        out = torch.ops.mkldnn._convolution_pointwise(x, weight, bias, padding, stride, dilation, groups, "relu", [], "")
+        ctx.save_for_backward(x, weight, out)
+        ctx.conv = (stride, padding, dilation, groups, bias is not None)
+        return out
+
+    @staticmethod
+    def backward(ctx, grad):
+        x, weight, out = ctx.saved_tensors
+        stride, padding, dilation, groups, has_bias = ctx.conv
+        grad = torch.ops.aten.threshold_backward(grad, out, 0)
+        gx, gw, gb = torch.ops.aten.convolution_backward(
+            grad, x, weight, [weight.shape[0]] if has_bias else None, stride, padding, dilation, False, [0, 0], groups,
+            [ctx.needs_input_grad[0], ctx.needs_input_grad[1], has_bias and ctx.needs_input_grad[2]])
+        return gx, gw, gb, None, None, None, None
+
+
 def conv_relu_stack(convs: nn.Sequential, x: torch.Tensor) -> torch.Tensor:
-    """``convs(x)`` for a stack of (Conv2d, ReLU) pairs; without autograd, each pair is one oneDNN convolution
-    with the ReLU fused into it (``torch.ops.mkldnn._convolution_pointwise``, the kernel torch's own conv
-    runs, plus the ReLU on its output while it is in cache): the same values bit for bit, without writing and
-    re-reading each layer's pre-activation (the ReLUs were 15% of acting's time: 45 -> ~30 ms per batch of 16
-    frames at 84x150, one thread, measured). Elsewhere (autograd, autocast, no oneDNN) the modules run as they are.
+    """``convs(x)`` for a stack of (Conv2d, ReLU) pairs, each pair as one oneDNN convolution with the ReLU fused
+    into it (``torch.ops.mkldnn._convolution_pointwise``: the kernel torch's conv runs, with the ReLU applied to
+    its output while that is in cache): the same values and gradients bit for bit, without writing and re-reading
+    each layer's pre-activation (the ReLUs were 15% of acting's time: 45 -> ~30 ms per batch of 16 frames at
+    84x150, one thread, measured). Under autocast, or without oneDNN, the modules run as they are.
     """
     if not _fusable(x):
         return convs(x)
     for conv in convs[0::2]:
-        x = torch.ops.mkldnn._convolution_pointwise(x, conv.weight, conv.bias, conv.padding, conv.stride, conv.dilation,
-                                                    conv.groups, "relu", [], "")
+        if torch.is_grad_enabled() and (x.requires_grad or conv.weight.requires_grad):
+            x = _ConvReLU.apply(x, conv.weight, conv.bias, conv.stride, conv.padding, conv.dilation, conv.groups)
+        else:
+            x = torch.ops.mkldnn._convolution_pointwise(x, conv.weight, conv.bias, conv.padding, conv.stride,
+                                                        conv.dilation, conv.groups, "relu", [], "")
     return x
 
 
