@@ -300,7 +300,7 @@ def precision_probe(cfg: Config, requested: str) -> tuple[str, dict[str, float]]
     learner = Learner(replace(cfg, precision="float32"), None, obs_layout(env.observation_space, cfg.frame_shape),
                       int(env.action_space.n))
     env.close()
-    work = learner._probe_work(obs_layout(env.observation_space, cfg.frame_shape))
+    work = learner.probe_work(obs_layout(env.observation_space, cfg.frame_shape))
     ms = precisions.probe(work)
     return (precisions.pick(ms) if requested == "auto" else requested), ms
 

@@ -291,9 +291,9 @@ class Learner:
         self.rnn_state = None
         self._goals: tuple[tuple[str, ...], Any] | None = None  # acting's goal encodings: (missions, encoding)
         # cfg.precision resolved on this machine (auto: a probe of this net, on inputs of its own generator)
-        self.precision, self.probe_ms = precisions.resolve(cfg.precision, self._probe_work(layout))
+        self.precision, self.probe_ms = precisions.resolve(cfg.precision, self.probe_work(layout))
 
-    def _probe_work(self, layout: dict[str, Any]):
+    def probe_work(self, layout: dict[str, Any]):
         """One forward and backward pass of the online net on a small synthetic minibatch of the run's shapes
         (what :func:`~langgoal_baselines.precision.probe` times); it leaves no gradients behind."""
         g = torch.Generator().manual_seed(0)
