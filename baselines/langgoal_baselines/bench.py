@@ -86,9 +86,16 @@ def counted_gflop(fn) -> float:
     """GFLOP that torch's ``FlopCounterMode`` counts in one call of ``fn`` (convolutions and matmuls, forward and backward)."""
     from torch.utils.flop_counter import FlopCounterMode
 
+    from langgoal_baselines import networks
+
+    # counted on the module path: the fused conv+ReLU kernels do the same arithmetic, in an op the counter skips
+    fused, networks.FUSED_CONV_RELU = networks.FUSED_CONV_RELU, False
     counter = FlopCounterMode(display=False)
-    with counter:
-        fn()
+    try:
+        with counter:
+            fn()
+    finally:
+        networks.FUSED_CONV_RELU = fused
     return counter.get_total_flops() / 1e9
 
 
