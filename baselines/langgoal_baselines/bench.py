@@ -17,7 +17,9 @@ same run. Then each part's cost per frame played, from the same run's rates: the
 alone), acting (the loop without learning less the env: inference, the frame shrink, recording,
 relabelling, buffer writes) and learning (the full loop less the loop without learning), and each
 loop's rate as a share of the env alone's (ratios to a reference timed minutes apart under the same
-load: on a shared machine they move less than the rates). ``--precision`` (DQN) times the step at
+load: on a shared machine they move less than the rates). ``--against DIR`` runs another checkout's
+bench (``git worktree add DIR REV``) at the same time and prints this version's speed-up on every line
+(:func:`side_by_side`). ``--precision`` (DQN) times the step at
 that precision; ``auto`` and ``bfloat16`` first print the probe of
 :func:`langgoal_baselines.precision.probe` (a forward and backward pass in float32 and in bfloat16
 autocast) and what ``auto`` picks from it. Runs take
@@ -41,9 +43,12 @@ from __future__ import annotations
 
 import argparse
 import csv
+import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import replace
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -333,6 +338,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=a3c.Config().workers, help="A3C worker processes (default: the CPU count)")
     p.add_argument("--frame", default=None, help="Doom: HxW frames shrunk to in the agent, '' for the full frame "
                                                  "(default: the training default, config.DOOM_FRAME on Doom)")
+    p.add_argument("--against", default=None, metavar="DIR",
+                   help="a checkout of another version (git worktree add DIR REV): its own bench runs with the same "
+                        "flags at the same time, side by side, and each line is printed as a ratio to its")
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = p.parse_args(argv)
     try:
         algorithm, _ = algorithms.resolve(args.algo, args.teachers)
@@ -340,7 +349,58 @@ def main(argv: list[str] | None = None) -> int:
         p.error(str(e))
     if algorithm.name not in BENCHES:
         p.error(f"--algo {args.algo}: no bench for {algorithm.name!r}; benches exist for {sorted(BENCHES)}")
-    return BENCHES[algorithm.name](args)
+    if args.against is None:
+        return BENCHES[algorithm.name](args)
+    if not (Path(args.against) / "baselines" / "langgoal_baselines" / "bench.py").is_file():
+        p.error(f"--against {args.against!r}: no baselines/langgoal_baselines/bench.py there; name a checkout of this "
+                "repository (git worktree add DIR REV)")
+    return side_by_side(argv, Path(args.against), lambda: BENCHES[algorithm.name](args))
+
+
+def _rates(text: str) -> dict[str, tuple[float, bool]]:
+    """``{line name: (its number, whether it is a time)}`` of a bench's output (lines ``name: number ...``)."""
+    out = {}
+    for line in text.splitlines():
+        name, _, rest = line.partition(":")
+        words = rest.split()
+        try:
+            out[name.strip()] = (float(words[0].replace(",", "")), len(words) > 1 and words[1] == "ms")
+        except (IndexError, ValueError):
+            continue
+    return out
+
+
+def side_by_side(argv: list[str], other: Path, here: Callable[[], int]) -> int:
+    """This version's bench and ``other``'s (its own code, the same flags but ``--against``), run at the same time,
+    one process each; then each line both print as this version's speed-up over the other's (rates: here /
+    there; milliseconds: there / here). Both share the machine's load alike, so the ratios hold where rates move;
+    but the two go through their parts at their own pace, so a short part (the env alone) may overlap another
+    part of the other run: give enough ``--frames`` that each loop runs for a minute or more."""
+    import contextlib
+    import io
+    import os
+    import subprocess
+
+    flags = [a for i, a in enumerate(argv) if not (a == "--against" or a.startswith("--against=")
+                                                   or (i and argv[i - 1] == "--against"))]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(other), str(other / "baselines")])}
+    proc = subprocess.Popen([sys.executable, "-m", "langgoal_baselines.bench", *flags], cwd=other, env=env,
+                            stdout=subprocess.PIPE, text=True)
+    mine = io.StringIO()
+    with contextlib.redirect_stdout(mine):
+        code = here()
+    theirs, _ = proc.communicate()
+    print(mine.getvalue(), end="")
+    if code or proc.returncode:
+        print(f"--against {other}: its bench exited with {proc.returncode}", file=sys.stderr)
+        return code or proc.returncode
+    a, b = _rates(mine.getvalue()), _rates(theirs)
+    print(f"side by side with {other} (run at the same time; speed-up of this version, > 1 is faster):")
+    for name, (value, is_time) in a.items():
+        if name in b and value > 0 and b[name][0] > 0:
+            ratio = b[name][0] / value if is_time else value / b[name][0]
+            print(f"  {name:<58} {ratio:>6.2f}x  ({value:,.1f} against {b[name][0]:,.1f}{' ms' if is_time else ''})")
+    return 0
 
 
 if __name__ == "__main__":
