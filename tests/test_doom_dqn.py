@@ -211,3 +211,24 @@ def test_the_fused_unroll_equals_stepping_frame_by_frame_across_episode_starts(h
     else:
         assert torch.allclose(fused.logits, torch.stack([o.logits for o in outs]), atol=1e-5)
         assert torch.allclose(fused.value, torch.stack([o.value for o in outs]), atol=1e-5)
+
+
+@pytest.mark.slow
+def test_the_bench_runs_another_checkout_side_by_side_and_prints_each_line_s_speed_up(capsys, tmp_path):
+    """``--against DIR``: DIR's own bench runs at the same time; every line both print gets a ratio (here: this
+    checkout against itself). A folder that is no checkout is refused, naming it."""
+    from pathlib import Path
+
+    from langgoal_baselines.bench import main
+
+    root = Path(__file__).resolve().parents[1]
+    assert main(["--env", "LangGoal/KGW-Single-v0", "--frames", "160", "--steps", "2", "--against", str(root)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    at = out.index(f"side by side with {root} (run at the same time; speed-up of this version, > 1 is faster):")
+    names = {line.split(":", 1)[0] for line in out[:at] if ":" in line and line.split(":", 1)[1].split()}
+    ratios = {line[2:60].strip(): float(line[60:].split("x")[0]) for line in out[at + 1:]}
+    assert {"loop without learning", "full ACTRCE-DQN training loop", "one gradient step alone, batch 64"} <= set(ratios)
+    assert set(ratios) <= names and all(r > 0 for r in ratios.values())
+    with pytest.raises(SystemExit):
+        main(["--against", str(tmp_path)])
+    assert f"--against {str(tmp_path)!r}: no baselines/langgoal_baselines/bench.py there" in capsys.readouterr().err
