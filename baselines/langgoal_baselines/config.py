@@ -55,27 +55,20 @@ DOOM_PRESETS: tuple[str, str] = ("doom-easy", "doom-hard")
 
 
 # ------------------------------------------------------------------ env families
-def env_family(env_id: str) -> str:
-    """``"doom"`` or ``"kgw"``: the LangGoal family of a registered env id (:func:`langgoal_envs.family`).
+def family_facts(env_id: str) -> Any:
+    """The env registry's facts of ``env_id``'s family (:class:`langgoal_envs.env_registry.Family`).
 
     Raises ValueError naming ``env_id`` when it is not registered or not a LangGoal env.
     """
     import gymnasium as gym
 
-    import langgoal_envs  # registers the envs
+    from langgoal_envs.env_registry import family_of  # importing langgoal_envs registers the envs
 
     try:
         gym.spec(env_id)
     except gym.error.Error as e:
         raise ValueError(f"env_id={env_id!r} is not a registered env ({e})") from None
-    return langgoal_envs.family(env_id)
-
-
-def family_facts(env_id: str) -> Any:
-    """The env registry's facts of ``env_id``'s family (:class:`langgoal_envs.env_registry.Family`)."""
-    from langgoal_envs.env_registry import FAMILIES
-
-    return FAMILIES[env_family(env_id)]
+    return family_of(env_id)
 
 
 def preset_name(env_id: str) -> str:
@@ -85,7 +78,7 @@ def preset_name(env_id: str) -> str:
     Doom-Hard7 and Doom-Medium (a mode the paper does not have) take ``doom-hard``.
     """
     if not family_facts(env_id).first_person:
-        return env_family(env_id)  # the whole-grid family's one preset, named by it
+        return family_facts(env_id).name  # the whole-grid family's one preset, named by it
     import gymnasium as gym
 
     easy, hard = DOOM_PRESETS
