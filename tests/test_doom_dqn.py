@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import re
 
 import numpy as np
 import pytest
@@ -226,9 +227,17 @@ def test_the_bench_runs_another_checkout_side_by_side_and_prints_each_line_s_spe
     out = capsys.readouterr().out.splitlines()
     at = out.index(f"side by side with {root} (run at the same time; speed-up of this version, > 1 is faster):")
     names = {line.split(":", 1)[0] for line in out[:at] if ":" in line and line.split(":", 1)[1].split()}
-    ratios = {line[2:60].strip(): float(line[60:].split("x")[0]) for line in out[at + 1:]}
+    ratios = {line[2:60].strip(): line[60:] for line in out[at + 1:]}
     assert {"loop without learning", "full ACTRCE-DQN training loop", "one gradient step alone, batch 64"} <= set(ratios)
-    assert set(ratios) <= names and all(r > 0 for r in ratios.values())
+    assert set(ratios) <= names
+    for name, rest in ratios.items():  # "  1.33x  (60.0 against 45.0)": the speed-up of the two numbers it names
+        ratio, here, there = re.fullmatch(r"\s*([\d.]+)x  \(([\d,.]+) against ([\d,.]+)( ms)?\)", rest).group(1, 2, 3)
+        # both benches at once: any ratio, but the one of the two numbers (printed to 0.1, so within their rounding)
+        here, there = float(here.replace(",", "")), float(there.replace(",", ""))
+        if rest.endswith(" ms)"):
+            here, there = there, here
+        low, high = max(here - 0.05, 0) / (there + 0.05), (here + 0.05) / max(there - 0.05, 1e-9)
+        assert low - 0.006 <= float(ratio) <= high + 0.006, (name, rest)
     with pytest.raises(SystemExit):
         main(["--against", str(tmp_path)])
     assert f"--against {str(tmp_path)!r}: no baselines/langgoal_baselines/bench.py there" in capsys.readouterr().err
