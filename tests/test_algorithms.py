@@ -78,6 +78,10 @@ def test_every_committed_run_folder_s_config_reads_as_it_did():
     for path in paths:
         raw = json.loads(path.read_text())
         cfg = saved_config(raw)
+        if "teachers" in raw:  # a config.json written in the new form (learner and teachers apart) reads as written
+            assert all(getattr(cfg, k) == v for k, v in raw.items()), path
+            assert type(cfg).from_saved(json.loads(json.dumps(asdict(cfg)))) == cfg, path
+            continue
         assert cfg.label == raw["algo"] and (cfg.algo == "a3c") == (raw["algo"] == "a3c"), path
         assert ALGORITHMS[cfg.algo].display_name(cfg.teachers) == OLD_NAMES[raw["algo"]], path
         assert cfg.frame == raw.get("frame", ""), path  # a config from before the frame setting: the full frame
