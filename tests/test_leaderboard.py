@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from langgoal_envs.evaluation import Protocol, evaluate, submission, suite
+from langgoal_envs.evaluation import Protocol, evaluate, names, submission, suite
 from langgoal_envs.leaderboard import board, picture_cache, plots, records, site
 from langgoal_envs.leaderboard.fresh import fresh_per_split
 from langgoal_envs.evaluation.names import confusable as names_confusable
@@ -539,8 +539,12 @@ def test_names_confusable_with_an_entry_are_refused(tmp_path, impostor):
     data["metadata"]["agent"] = unicodedata.normalize("NFKC", impostor)
     f = tmp_path / "impostor.json"
     f.write_text(json.dumps(data, ensure_ascii=False), encoding="utf-8")
-    with pytest.raises(board.BoardError, match="is confusable with the entry '(oracle|random)'"):
-        board.submit(f, root, SMALL)
+    if names.script_problem(data["metadata"]["agent"]):  # a word mixing scripts: refused by the name rules first
+        with pytest.raises(submission.SubmissionError, match="mixes the scripts"):
+            board.submit(f, root, SMALL)
+    else:
+        with pytest.raises(board.BoardError, match="is confusable with the entry '(oracle|random)'"):
+            board.submit(f, root, SMALL)
     assert sorted(p.name for p in (root / "submissions").iterdir()) == ["oracle.json", "random.json"]
 
 
