@@ -482,7 +482,7 @@ Pieces = dict[tuple[str, str, int], list[dict[str, Any]]]
 def choose_workers(workers: "int | None | ChunkBackend", env_ids: Sequence[str]) -> tuple[int, ChunkBackend | None]:
     """The worker choice of :func:`run_protocol`: ``(local worker processes, chunk backend or None)``.
 
-    ``None`` picks: 1 when every env is KGW, else every CPU; a :class:`ChunkBackend` runs the chunks
+    ``None`` picks: 1 when no env holds an engine process (KGW), else every CPU; a :class:`ChunkBackend` runs the chunks
     itself (the count is then unused). Anything else must be an int >= 1.
     """
     backend: ChunkBackend | None = None
@@ -510,8 +510,8 @@ def plan_chunks(env_ids: Sequence[str], split_names: Sequence[str], protocol: Pr
 
     ``start:stop`` are positions in ``draw``'s play order; every split of every env is covered once, in order.
     """
-    return [(e, s, i, min(i + size, protocol.played(e, draw))) for e in env_ids for s in split_names
-            for i in range(0, protocol.played(e, draw), size)]
+    played = {e: protocol.played(e, draw) for e in env_ids}  # once per env, not per chunk
+    return [(e, s, i, min(i + size, played[e])) for e in env_ids for s in split_names for i in range(0, played[e], size)]
 
 
 class Progress:
