@@ -27,3 +27,17 @@ def test_a_run_folder_added_or_extended_makes_the_index_stale(tmp_path, capsys):
     assert results_index.main(["--results", str(tmp_path), "--check"]) == 1
     assert "is stale" in capsys.readouterr().err
     assert results_index.main(["--results", str(tmp_path / "nowhere")]) == 2
+
+
+def test_the_index_gives_frames_and_hours_to_each_monitor_level():
+    evals = [{"frame": "0", "wall": "30", "split": "train", "success": "0.2"},
+             {"frame": "50000", "wall": "1800", "split": "train", "success": "0.5"},  # exactly the level counts
+             {"frame": "100000", "wall": "3600", "split": "test", "success": "0.95"},  # another split does not
+             {"frame": "1250000", "wall": "36000", "split": "train", "success": "0.91"}]
+    assert results_index.first_reach(evals, 0.5) == (50000, 1800.0)
+    assert results_index.first_reach(evals, 0.75) == (1250000, 36000.0)
+    assert results_index.first_reach(evals[:3], 0.9) is None
+    row = "|".join(results_index._reach_cell(results_index.first_reach(evals, x)) for x in results_index.THRESHOLDS)
+    assert row == "50k, 0.5 h|1.25M, 10.0 h|1.25M, 10.0 h"
+    index = results_index.render(results_index.rows())
+    assert "| to 0.5 | to 0.75 | to 0.9 |" in index
