@@ -179,6 +179,28 @@ def test_progress_plot_draws_a_column_and_names_the_columns_it_lacks(tmp_path):
         progress_plot([tmp_path], "q", tmp_path / "q.png")
 
 
+def test_progress_plot_reads_the_monitor_log_and_only_its_train_rows(tmp_path, monkeypatch):
+    from langgoal_baselines import plots
+
+    (tmp_path / "eval.csv").write_text("frame,wall,split,episodes,success,mean_length,terminated\n"
+                                       "0,1,train,240,0.0,30,0.25\n100,2,test,240,0.5,20,0.9\n200,3,train,240,0.3,20,0.5\n")
+    drawn = []
+    real = plots._axes
+
+    def spy():
+        fig, ax = real()
+        original = ax.plot
+        ax.plot = lambda *a, **k: drawn.append(a) or original(*a, **k)
+        return fig, ax
+
+    monkeypatch.setattr(plots, "_axes", spy)
+    png = plots.progress_plot([tmp_path], "terminated", tmp_path / "t.png", log="eval.csv", ylim=(0, 1))
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert drawn == [((0, 200), (0.25, 0.5))]  # the test split's row is not drawn
+    with pytest.raises(ValueError, match=r"log must be one of \('progress.csv', 'eval.csv'\), not 'evals.csv'"):
+        plots.progress_plot([tmp_path], "terminated", tmp_path / "t.png", log="evals.csv")
+
+
 def test_init_from_starts_from_the_pretrained_weights(actrce_run, tmp_path):
     run, _ = actrce_run
     # no gradient step: the run's final weights are the ones it started from

@@ -71,22 +71,34 @@ def learning_curve(run_dirs: Sequence[str | Path], out: str | Path, title: str =
     return _save(fig, ax, out, "success rate", title or "learning curve")
 
 
-def progress_plot(run_dirs: Sequence[str | Path], column: str, out: str | Path, title: str = "",
-                  labels: Sequence[str] | None = None) -> Path:
-    """Plot one ``progress.csv`` column (A3C's ``entropy``, DQN's ``loss``...) against frames for each run.
+#: The run logs ``progress_plot`` reads: the training log, and the greedy monitor's (its ``train`` split rows).
+LOGS = ("progress.csv", "eval.csv")
 
-    Raises ValueError naming the columns a run has when one lacks ``column``.
+
+def progress_plot(run_dirs: Sequence[str | Path], column: str, out: str | Path, title: str = "",
+                  labels: Sequence[str] | None = None, log: str = "progress.csv", ylim: tuple[float, float] | None = None) -> Path:
+    """Plot one column of a run log against frames for each run.
+
+    ``log="progress.csv"`` (A3C's ``entropy``, DQN's ``loss``...) or ``"eval.csv"`` (the monitor's
+    ``success``, ``mean_length``, ``terminated``: on a single-target Doom room the share of episodes that
+    reached an object), whose ``train``-split rows are drawn. Raises ValueError for any other ``log``, and
+    naming the columns a run has when one lacks ``column``.
     """
+    if log not in LOGS:
+        raise ValueError(f"log must be one of {LOGS}, not {log!r}")
     series = []
     for k, run in enumerate(run_dirs):
-        rows = read_csv(Path(run) / "progress.csv")
+        rows = read_csv(Path(run) / log)
         if not rows or column not in rows[0]:
             have = sorted(rows[0]) if rows else []
-            raise ValueError(f"{run}: progress.csv has no column {column!r}; its columns: {have}")
-        points = [(int(r["frame"]), float(r[column])) for r in rows if r[column] != ""]
+            raise ValueError(f"{run}: {log} has no column {column!r}; its columns: {have}")
+        rows = [r for r in rows if r.get("split", "train") == "train"]
+        points = [(int(float(r["frame"])), float(r[column])) for r in rows if r[column] not in ("", None)]
         series.append((labels[k] if labels else Path(run).name, points))
     fig, ax = _axes()
     for label, points in series:
         if points:
-            ax.plot(*zip(*points), lw=1.2, label=label)
+            ax.plot(*zip(*points), lw=1.2, label=label, marker="o" if log == "eval.csv" else None, ms=3)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
     return _save(fig, ax, out, column, title or column)
