@@ -145,7 +145,7 @@ def gradient_step_ms(cfg: Config, steps: int = 100, precision: str = "float32") 
                            table.id(frames[0]["mission"]))
     env.close()
     batch = minibatch(cfg, buffer, rng, recurrent)
-    loss_fn = loss_for(net)
+    loss_fn = loss_for(net, cfg.n_step)
 
     def step() -> None:
         gradient_step(net, target, optimizer, loss_fn, batch, cfg.gamma, precision)

@@ -371,10 +371,22 @@ class DQNConfig(AdviceConfig):
     stored_copies: str = hp("all", "replay copies of each episode: all (the played one and the advice) or advice "
                                    "(Algorithm 1: the advice copies only)", choices=STORED_COPIES,
                             in_name="no played copy")  # the words of its one non-default value, advice
+    # Not in the paper (one-step Double DQN): a standard DQN improvement issue 26 allows where a measured comparison
+    # shows it pays; the recurrent Doom net only, whose minibatch is a run of consecutive frames
+    n_step: int = hp(1, "n-step returns (1 = the paper's one-step targets); > 1: the discounted rewards of up to n "
+                        "steps, bootstrapped after them, cut at the episode's end and the sequence's (Doom nets only)",
+                     check=positive_int, in_name="{}-step returns")
 
     def validate(self) -> None:
         if self.sequence_length < 2:
             raise ValueError(f"sequence_length={self.sequence_length!r}; it must be >= 2 (the last frame only bootstraps)")
+        if self.n_step > 1:
+            if not family_facts(self.env_id).first_person:
+                raise ValueError(f"n_step={self.n_step!r} on {self.env_id}: n-step returns need the recurrent Doom net's "
+                                 "runs of consecutive frames; this env's net learns from single transitions (n_step 1)")
+            if self.n_step >= self.sequence_length:
+                raise ValueError(f"n_step={self.n_step!r} with sequence_length={self.sequence_length!r}: n must be "
+                                 "shorter than the sequence (its last frame only bootstraps)")
         if self.stored_copies == "advice" and (self.teachers == algorithms.NO_TEACHERS or self.advice_fraction < 1.0):
             raise ValueError(f"stored_copies='advice' with algo={self.label!r} and advice_fraction="
                              f"{self.advice_fraction!r} would store nothing where no advice is given; it needs a "

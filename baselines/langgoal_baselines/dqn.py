@@ -14,7 +14,8 @@ run's config as defaults < the env's preset < explicit values (the command
 line's flags). ViZDoom runs train the recurrent
 :class:`~langgoal_baselines.networks.DoomNet` on sequential minibatches
 (:func:`minibatch`): ``batch_size`` runs of ``sequence_length`` consecutive
-frames, each from the start of a random stored episode. ``frame="HxW"``
+frames, each from the start of a random stored episode (one-step targets as in
+the paper; ``n_step`` > 1: :func:`n_step_targets`). ``frame="HxW"``
 makes the Doom agent shrink frames in its own forward pass (saved with the
 agent, so evaluation on the protocol's full frames does the same).
 
@@ -47,6 +48,7 @@ frame), so at most the unfinished episodes' frames are played again.
 
 from __future__ import annotations
 
+import functools
 import sys
 from collections import deque
 from collections.abc import Sequence
@@ -128,12 +130,48 @@ def dqn_loss(net, target, batch: dict[str, Any], gamma: float) -> tuple[torch.Te
     return F.smooth_l1_loss(q, y, beta=1.0), q.detach().mean()
 
 
-def recurrent_dqn_loss(net, target, batch: dict[str, Any], gamma: float) -> tuple[torch.Tensor, torch.Tensor]:
+def n_step_targets(reward: torch.Tensor, done: torch.Tensor, boundary: torch.Tensor, next_q: torch.Tensor,
+                   gamma: float, n: int) -> torch.Tensor:
+    """The ``n``-step Double-DQN targets of the first ``L`` steps of time-major sequences, all ``(L, B)``.
+
+    ``reward[t]``, ``done[t]`` (step t ended its episode in a terminal state), ``boundary[t]`` (the slot after
+    step t begins another episode) and ``next_q[t]`` (the target net's value of the state after step t, at the
+    online net's action). ``y[t]`` sums ``gamma**k * reward[t + k]`` for ``k < n`` and adds
+    ``gamma**n * next_q[t + n - 1]``, stopping early where its episode ends: at a terminal step (no bootstrap),
+    and at a truncated one (a boundary that is not terminal: no value of the state after it is stored) or at
+    the end of the sequence, where it bootstraps from the last state it has (``next_q`` of the step before).
+    ``n=1`` is the one-step target ``reward + gamma * (1 - done) * (1 - boundary) * next_q``; the caller
+    masks out a truncated step's own target, which has no value to bootstrap from.
+    """
+    steps = reward.shape[0]
+    truncated = boundary * (1.0 - done)
+
+    def ahead(x: torch.Tensor, k: int, fill: float) -> torch.Tensor:  # x[t + k], ``fill`` past the sequence's end
+        return torch.cat([x[k:], x.new_full((min(k, steps), *x.shape[1:]), fill)]) if k else x
+
+    y = torch.zeros_like(reward)
+    alive = torch.ones_like(reward)  # the return from t is still adding steps
+    discount = 1.0
+    for k in range(n):
+        if k:  # the episode was cut (or the sequence ended) before step t + k: bootstrap from the state it reached
+            stop = ahead(truncated, k, 1.0)
+            y = y + alive * stop * discount * ahead(next_q, k - 1, 0.0)
+            alive = alive * (1.0 - stop)
+        y = y + alive * discount * ahead(reward, k, 0.0)
+        alive = alive * (1.0 - ahead(done, k, 0.0))
+        if k == 0:
+            alive = alive * (1.0 - truncated)  # a truncated step's own target: none (the caller masks it)
+        discount *= gamma
+    return y + alive * discount * ahead(next_q, n - 1, 0.0)
+
+
+def recurrent_dqn_loss(net, target, batch: dict[str, Any], gamma: float, n_step: int = 1) -> tuple[torch.Tensor, torch.Tensor]:
     """Double-DQN Huber loss over sequential minibatches ``(T, B)`` for a recurrent net (ViZDoom, appendix E).
 
     Both nets are unrolled over the T frames from a zero state (reset at each
     episode start); the value of step t's next state is read at step t + 1
     of the same unroll, so the last step of each sequence is not trained on.
+    ``n_step`` > 1: :func:`n_step_targets` (not in the paper; ``DQNConfig.n_step``).
     """
     ids = torch.as_tensor(batch["mission"]).reshape(-1)  # time-major, one mission per frame
     images = torch.as_tensor(batch["obs"]["image"])
@@ -147,15 +185,25 @@ def recurrent_dqn_loss(net, target, batch: dict[str, Any], gamma: float) -> tupl
         next_q = tq_seq[1:].gather(2, next_action).squeeze(2)
         done = torch.as_tensor(batch["terminated"][:-1]).float()
         boundary = starts[1:].float()  # the next slot begins another episode: no bootstrap across it
-        y = torch.as_tensor(batch["reward"][:-1]) + gamma * (1.0 - done) * (1.0 - boundary) * next_q
+        reward = torch.as_tensor(batch["reward"][:-1])
+        if n_step == 1:
+            y = reward + gamma * (1.0 - done) * (1.0 - boundary) * next_q
+        else:
+            y = n_step_targets(reward, done, boundary, next_q, gamma, n_step)
     valid = 1.0 - boundary * (1.0 - done)  # a truncated episode's last step has no next value here
     loss = (F.smooth_l1_loss(q, y, beta=1.0, reduction="none") * valid).sum() / valid.sum().clamp(min=1.0)
     return loss, q.detach().mean()
 
 
-def loss_for(net: torch.nn.Module):
-    """The loss a net trains with: :func:`recurrent_dqn_loss` for a recurrent net, else :func:`dqn_loss`."""
-    return recurrent_dqn_loss if getattr(net, "recurrent", False) else dqn_loss
+def loss_for(net: torch.nn.Module, n_step: int = 1):
+    """The loss a net trains with: :func:`recurrent_dqn_loss` (with ``n_step``) for a recurrent net, else
+    :func:`dqn_loss` (one-step only: ``DQNConfig`` refuses ``n_step`` > 1 off the Doom net)."""
+    if getattr(net, "recurrent", False):
+        return recurrent_dqn_loss if n_step == 1 else functools.partial(recurrent_dqn_loss, n_step=n_step)
+    if n_step != 1:
+        raise ValueError(f"n_step={n_step!r}: n-step returns need the recurrent Doom net's sequences; {type(net).__name__} "
+                         "learns from single transitions (n_step 1)")
+    return dqn_loss
 
 
 def minibatch(cfg: Config, buffer: ReplayBuffer, rng: np.random.Generator, recurrent: bool) -> dict[str, Any]:
@@ -285,7 +333,7 @@ class Learner:
         self.net, self.target, self.table, self.optimizer = build_learner(cfg, instructions)
         self.recurrent = getattr(self.net, "recurrent", False)
         self.buffer = ReplayBuffer(cfg.buffer_size, layout, store_next=not self.recurrent)
-        self.loss_fn = loss_for(self.net)
+        self.loss_fn = loss_for(self.net, cfg.n_step)
         self.min_fill = cfg.sequence_length if self.recurrent else cfg.batch_size  # what one minibatch needs
         self.rng = np.random.default_rng(cfg.seed)  # actions, minibatches
         self.rnn_state = None
