@@ -765,6 +765,49 @@ def test_a_generated_entry_name_the_board_refuses_is_said_before_training(tmp_pa
     assert planned_entry_name(cli.run_config(cli.parser("dqn").parse_args(["--env", SINGLE]))) == "DQN (gru, KGW-Single-v0)"
 
 
+def test_timeouts_terminal_ends_every_copy_of_a_timed_out_episode_and_nothing_else():
+    """``timeouts="terminal"``: each stored copy of an episode cut by the step limit ends on a terminal step; an
+    episode the env ended itself is stored as it is; the default stores the flags the env gave."""
+    from langgoal_envs.relabel import AdviceBudget
+
+    from langgoal_baselines.dqn import EpisodeRecorder, Teachers, obs_layout, relabel_and_store
+
+    envs = gym.make_vec(SINGLE, num_envs=1, vectorization_mode="vector_entry_point", max_steps=3)
+    layout = obs_layout(envs.single_observation_space)
+    rng = np.random.default_rng(0)
+    table = InstructionTable(kgw_language("single"))
+    teachers = Teachers(advice_teachers(Config(algo="actrce")), envs.unwrapped.language, np.random.default_rng(1),
+                        AdviceBudget(1.0, 10))
+    seen = set()
+    for seed in range(40):
+        recorder = EpisodeRecorder(1, tuple(layout))
+        obs, _ = envs.reset(seed=seed)
+        recorder.start(0, obs)
+        ended, autoreset = [], np.zeros(1, dtype=bool)
+        while not ended:
+            actions = rng.integers(0, int(envs.single_action_space.n), 1)
+            obs, reward, term, trunc, info = envs.step(actions)
+            ended = recorder.record(actions, obs, reward, term, trunc, info, autoreset)
+        arrays, episode = recorder.episode(0)
+        advice = teachers.advice(episode, frame=0)
+        timed_out = bool(episode.truncated[-1])
+        seen.add(timed_out)
+        for timeouts in ("bootstrap", "terminal"):
+            buffer = ReplayBuffer(1_000, layout)
+            relabel_and_store(buffer, table, arrays, episode, advice, "all", timeouts)
+            stored = unpacked(buffer.state_dict())
+            starts = list(np.flatnonzero(stored["start"][: len(buffer)])) + [len(buffer)]
+            wanted = [np.asarray(episode.terminated)] + [np.asarray(goal.terminated) for goal in advice]
+            for (a, b), flags in zip(zip(starts, starts[1:]), wanted):
+                got = stored["terminated"][a:b]
+                if timeouts == "terminal" and timed_out and b - a == len(episode):
+                    assert got[-1] and np.array_equal(got[:-1], flags[:-1]), (seed, got, flags)
+                else:
+                    assert np.array_equal(got, flags), (seed, timeouts, got, flags)
+    assert seen == {True, False}, "the seeds gave no episode of one kind: the test checks nothing there"
+    envs.close()
+
+
 def test_relabel_and_store_writes_the_played_copy_then_one_copy_per_advice():
     """ACTRCE's step on one real episode: the played copy under its mission, each advice copy under the advice with
     the env's rewards for it; ``stored_copies="advice"`` leaves the played copy out."""

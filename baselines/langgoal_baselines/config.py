@@ -41,6 +41,10 @@ ENCODERS: tuple[str, ...] = ("gru", "onehot", "pretrained")
 #: What goes into DQN's replay buffer per finished episode: ``all`` (its played copy and the advice copies),
 #: ``advice`` (the advice copies only: Algorithm 1 as written).
 STORED_COPIES = ("all", "advice")
+#: What the step limit is to the learner: ``bootstrap`` (Gymnasium's truncation: the state after the last step has a
+#: value, unknown, so that step is not trained on) or ``terminal`` (the limit ends the task: a timed-out episode's last
+#: step is a terminal 0, as every episode end is in Arnold, the ViZDoom DQN code the paper built on).
+TIMEOUTS = ("bootstrap", "terminal")
 #: The arithmetic of DQN's gradient step (:mod:`langgoal_baselines.precision`): ``float32``; ``bfloat16`` (autocast of
 #: the forward and backward passes, float32 weights, optimizer and loss); ``auto`` (bfloat16 where a probe at the start
 #: of each run segment times it faster on this machine, else float32).
@@ -371,6 +375,13 @@ class DQNConfig(AdviceConfig):
     stored_copies: str = hp("all", "replay copies of each episode: all (the played one and the advice) or advice "
                                    "(Algorithm 1: the advice copies only)", choices=STORED_COPIES,
                             in_name="no played copy")  # the words of its one non-default value, advice
+    # The paper does not say; Arnold's replay marks every episode end final (ViZDoom's is_episode_finished(), timeouts
+    # included). Issue 27: with bootstrapped timeouts, turning in place until T is never worth less than the value the
+    # net guesses for the next state, while walking into a wrong object is a terminal 0
+    timeouts: str = hp("bootstrap", "the step limit T in the targets: bootstrap (Gymnasium's truncation, the step "
+                                    "after T has a value; the last step is not trained on) or terminal (a timed-out "
+                                    "episode's last step is a terminal 0, as in Arnold's DQN)", choices=TIMEOUTS,
+                       in_name="time-outs terminal")  # the words of its one non-default value, terminal
     # Not in the paper (one-step Double DQN): a standard DQN improvement issue 26 allows where a measured comparison
     # shows it pays; the recurrent Doom net only, whose minibatch is a run of consecutive frames
     n_step: int = hp(1, "n-step returns (1 = the paper's one-step targets); > 1: the discounted rewards of up to n "

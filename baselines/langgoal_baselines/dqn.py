@@ -244,23 +244,33 @@ class Teachers:
 
 
 def relabel_and_store(buffer: ReplayBuffer, table: Any, arrays: dict[str, np.ndarray], episode: Episode, advice: list,
-                      stored_copies: str) -> int:
+                      stored_copies: str, timeouts: str = "bootstrap") -> int:
     """ACTRCE's idea (Algorithm 1): a finished episode goes into the replay buffer once per piece of hindsight advice.
 
     Each advice copy replaces the mission by the advice and takes the rewards and flags the env's reward
     rule gives the played steps under it (``advice``: :meth:`Teachers.advice`); where the advice's episode
     would have ended earlier (a flag) the copy is cut there. With ``stored_copies="all"`` the episode is
     also stored as played, under its own mission, first (so DQN is ACTRCE without teachers).
+    ``timeouts="terminal"``: a copy that runs to the played episode's time-out (truncated at the step
+    limit, not ended by the env's rule under its mission) is stored with its last step terminal.
     Returns the number of advice copies stored.
     """
     acts = np.asarray(episode.actions)
+    timed_out = timeouts == "terminal" and bool(episode.truncated[-1])
+
+    def flags(terminated: Sequence[bool]) -> np.ndarray:
+        out = np.array(terminated, dtype=bool)
+        if timed_out and len(out) == len(acts) and not out[-1]:
+            out[-1] = True  # the step limit ends the task: no value after it
+        return out
+
     if stored_copies == "all":
         played = np.asarray(episode.rewards, dtype=np.float32)
-        buffer.add_episode(arrays, acts, played, np.asarray(episode.terminated), table.id(episode.mission))
+        buffer.add_episode(arrays, acts, played, flags(episode.terminated), table.id(episode.mission))
     for goal in advice:
         n = len(goal)
         kept = {k: v[: n + 1] for k, v in arrays.items()}
-        buffer.add_episode(kept, acts[:n], goal.rewards, goal.terminated, table.id(goal.mission))
+        buffer.add_episode(kept, acts[:n], goal.rewards, flags(goal.terminated), table.id(goal.mission))
     return len(advice)
 
 
@@ -502,7 +512,7 @@ def train(cfg: Config, run_dir: str | Path, resume: bool = False, progress: bool
         for i in recorder.record(actions, next_obs, reward, term, trunc, info, autoreset):
             arrays, episode = recorder.episode(i)
             c["advice"] += relabel_and_store(learner.buffer, table, arrays, episode, teachers.advice(episode, c["frame"]),
-                                             cfg.stored_copies)
+                                             cfg.stored_copies, cfg.timeouts)
             recent.append(float(sum(episode.rewards) > 0))
             c["episodes"] += 1
         new_frames = int((~autoreset).sum())  # the autoreset sub-envs' actions were ignored: no frame
