@@ -842,3 +842,49 @@ def test_relabel_and_store_writes_the_played_copy_then_one_copy_per_advice():
         for s, goal in zip(starts[first:], advice):
             assert np.array_equal(stored["reward"][s: s + len(goal)], goal.rewards)
     envs.close()
+
+
+def test_a_shipped_agent_and_its_committed_logs_make_a_light_checkpoint_that_resumes(tmp_path):
+    """run.light_from_agent: both checkpoints lost, the agent and logs kept: --resume goes on from the agent's frame."""
+    import json
+
+    from langgoal_baselines.checkpoints import load_checkpoint
+    from langgoal_baselines.run import light_from_agent
+
+    cfg = Config(env_id=SINGLE, algo="actrce", **{**TINY, "total_frames": 1_500, "log_every": 100})
+    first = train(cfg, tmp_path, progress=False)
+    shipped = load_checkpoint(tmp_path / "agent.pt", required=("model",))
+    for name in ("checkpoint.pt", "light.pt"):
+        (tmp_path / name).unlink()  # the machine is gone; agent.pt shipped, the logs were committed
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    for name in ("config.json", "progress.csv", "eval.csv"):
+        (logs / name).write_bytes((tmp_path / name).read_bytes())
+
+    wrong = json.loads((logs / "config.json").read_text())
+    (logs / "config.json").write_text(json.dumps({**wrong, "seed": wrong["seed"] + 1}))
+    with pytest.raises(ValueError, match="its seed is 0.*has 1"):
+        light_from_agent(tmp_path / "agent.pt", logs)
+    (logs / "config.json").write_text(json.dumps(wrong))
+    rows = (logs / "progress.csv").read_text().splitlines()
+    (logs / "progress.csv").write_text("\n".join(rows[:-1]) + "\n")  # the logs end before the agent
+    with pytest.raises(ValueError, match=f"no row at the agent's frame {first['frames']:,}"):
+        light_from_agent(tmp_path / "agent.pt", logs)
+    (logs / "progress.csv").write_text("\n".join(rows) + "\n")
+
+    path = light_from_agent(tmp_path / "agent.pt", logs)
+    with pytest.raises(FileExistsError, match="light.pt exists"):
+        light_from_agent(tmp_path / "agent.pt", logs)
+    light = load_checkpoint(path, required=("config", "counters", "model"))
+    assert light["light"] is True and light["counters"]["frame"] == first["frames"]
+    assert light["counters"]["updates"] == first["updates"] and light["counters"]["episodes"] == first["episodes"]
+    assert light["counters"]["last_eval"] == first["mt_success"]
+    assert all(torch.equal(light["model"][k], v.half()) for k, v in shipped["model"].items())
+
+    summary = train(Config(env_id=SINGLE, algo="actrce", **{**TINY, "total_frames": 3_000}), logs, resume=True, progress=False)
+    after = load_checkpoint(logs / "checkpoint.pt", required=("counters",))
+    assert after["counters"]["segments"] == [{"frame": first["frames"], "light": True}]
+    assert summary["frames"] >= 3_000 and summary["updates"] > first["updates"]
+    assert summary["episodes"] > first["episodes"]
+    frames = [int(r["frame"]) for r in _read(logs / "progress.csv")]
+    assert frames == sorted(set(frames)) and first["frames"] in frames  # each frame once, across the two segments

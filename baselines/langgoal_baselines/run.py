@@ -64,6 +64,59 @@ def light_copy(state: dict[str, Any], keep: tuple[str, ...] = ()) -> dict[str, A
     return {**light, "model": model, "light": True}
 
 
+
+def light_from_agent(agent_path: str | Path, run_dir: str | Path) -> Path:
+    """Write ``run_dir/light.pt`` from a shipped agent and the run's committed logs; returns its path.
+
+    For a run whose full and light checkpoints are both gone but whose agent shipped
+    (``langgoal_baselines/checkpoints/``) and whose ``config.json`` / ``progress.csv`` / ``eval.csv`` are
+    committed under ``baselines/results/``: the agent's float16 weights, its instruction table, the
+    config and the counters of the ``progress.csv`` row at the agent's frame make a light checkpoint that
+    ``--resume`` goes on from (empty buffer, fresh optimizer, fresh target). It carries no RNG states, so
+    the resumed run's random streams start from the config's seed and the frame, not where they stood.
+
+    Raises:
+        FileExistsError: ``run_dir`` already holds ``checkpoint.pt`` or ``light.pt`` (nothing is overwritten).
+        ValueError: the agent is not this run's (env, seed or algorithm differ) or ``progress.csv`` has
+            no row at the agent's frame.
+    """
+    run_dir = Path(run_dir)
+    for name in (CHECKPOINT, LIGHT):
+        if (run_dir / name).exists():
+            raise FileExistsError(f"{run_dir / name} exists: resume from it (nothing was overwritten)")
+    missing = [name for name in ("config.json", "progress.csv") if not (run_dir / name).is_file()]
+    if missing:
+        raise FileNotFoundError(f"{run_dir} has no {' or '.join(missing)}: copy the run's committed logs there first")
+    agent = load_checkpoint(agent_path, required=("metadata", "instructions", "model"))
+    meta = agent["metadata"]
+    config = json.loads((run_dir / "config.json").read_text())
+    from langgoal_baselines import algorithms
+
+    algorithm, teachers = algorithms.resolve(config["algo"], config.get("teachers"))
+    ours = {"env_id": config["env_id"], "seed": config["seed"], "algo": algorithm.label(teachers)}
+    for key, theirs in ((k, meta.get(k)) for k in ours):
+        if ours[key] != theirs:
+            raise ValueError(f"{agent_path}: its {key} is {theirs!r}, the run in {run_dir} has {ours[key]!r}: "
+                             "not this run's agent")
+    frame = int(meta["frames"])
+    with (run_dir / "progress.csv").open() as f:
+        rows = {int(r["frame"]): r for r in csv.DictReader(f)}
+    if frame not in rows:
+        raise ValueError(f"{run_dir / 'progress.csv'} has no row at the agent's frame {frame:,} (its last: "
+                         f"{max(rows, default=0):,}): the logs are not the agent's run, or end before it")
+    row = rows[frame]
+    counters: dict[str, Any] = {"frame": frame, "wall": float(row["wall"]), "last_eval": None, "segments": []}
+    counters.update({k: int(row[k]) for k in ("updates", "episodes", "advice") if row.get(k)})
+    evals = run_dir / "eval.csv"
+    if evals.exists():
+        with evals.open() as f:
+            at = [r for r in csv.DictReader(f) if r["split"] == "train" and int(r["frame"]) == frame]
+        if at:
+            counters["last_eval"], counters["last_eval_frame"] = float(at[-1]["success"]), frame
+    state = {"config": config, "metadata": {k: v for k, v in meta.items() if k not in ("frames", "name")},
+             "instructions": list(agent["instructions"]), "counters": counters, "model": agent["model"]}
+    return save_checkpoint(light_copy(state), run_dir / LIGHT)
+
 class CSVLog:
     """Append-only CSV whose rows after a resume point can be dropped (no duplicated frames)."""
 
@@ -256,3 +309,20 @@ class Run:
                    "updates": c["updates"], "episodes": c["episodes"], **(extra or {}), "mt_success": c["last_eval"]}
         (self.dir / "summary.json").write_text(json.dumps(summary, indent=1))
         return summary
+
+
+if __name__ == "__main__":
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m langgoal_baselines.run",
+                                     description="Make RUN_DIR/light.pt from a shipped agent and the run's committed "
+                                                 "logs, so that langgoal-train --run-dir RUN_DIR --resume goes on.")
+    parser.add_argument("agent", help="the shipped agent.pt of the run")
+    parser.add_argument("run_dir", help="the run's folder: its config.json, progress.csv and eval.csv")
+    args = parser.parse_args()
+    from langgoal_baselines.checkpoints import CheckpointError
+
+    try:
+        print(f"wrote {light_from_agent(args.agent, args.run_dir)}")
+    except (CheckpointError, FileNotFoundError, FileExistsError, ValueError) as e:
+        sys.exit(f"python -m langgoal_baselines.run: error: {e}")
