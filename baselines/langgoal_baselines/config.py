@@ -382,9 +382,10 @@ class DQNConfig(AdviceConfig):
                                     "after T has a value; the last step is not trained on) or terminal (a timed-out "
                                     "episode's last step is a terminal 0, as in Arnold's DQN)", choices=TIMEOUTS,
                        in_name="time-outs terminal")  # the words of its one non-default value, terminal
-    # Not in the paper (one-step Double DQN): a standard DQN improvement issue 26 allows where a measured comparison
-    # shows it pays; the recurrent Doom net only, whose minibatch is a run of consecutive frames
-    n_step: int = hp(1, "n-step returns (1 = the paper's one-step targets); > 1: the discounted rewards of up to n "
+    # Appendix E: the sequential minibatch "allows us to perform n-step Q learning as outlined in [A3C]", no n given
+    # (Arnold's recurrent DQN, which the paper built on, is one-step); the recurrent Doom net only, whose minibatch is
+    # a run of consecutive frames
+    n_step: int = hp(1, "n-step returns (1 = one-step targets; appendix E allows n-step, gives no n); > 1: the discounted rewards of up to n "
                         "steps, bootstrapped after them, cut at the episode's end and the sequence's (Doom nets only)",
                      check=positive_int, in_name="{}-step returns")
 

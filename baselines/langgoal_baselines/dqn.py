@@ -14,8 +14,8 @@ run's config as defaults < the env's preset < explicit values (the command
 line's flags). ViZDoom runs train the recurrent
 :class:`~langgoal_baselines.networks.DoomNet` on sequential minibatches
 (:func:`minibatch`): ``batch_size`` runs of ``sequence_length`` consecutive
-frames, each from the start of a random stored episode (one-step targets as in
-the paper; ``n_step`` > 1: :func:`n_step_targets`). ``frame="HxW"``
+frames, each from the start of a random stored episode (one-step targets by
+default; ``n_step`` > 1: :func:`n_step_targets`). ``frame="HxW"``
 makes the Doom agent shrink frames in its own forward pass (saved with the
 agent, so evaluation on the protocol's full frames does the same).
 
@@ -171,7 +171,7 @@ def recurrent_dqn_loss(net, target, batch: dict[str, Any], gamma: float, n_step:
     Both nets are unrolled over the T frames from a zero state (reset at each
     episode start); the value of step t's next state is read at step t + 1
     of the same unroll, so the last step of each sequence is not trained on.
-    ``n_step`` > 1: :func:`n_step_targets` (not in the paper; ``DQNConfig.n_step``).
+    ``n_step`` > 1: :func:`n_step_targets` (``DQNConfig.n_step``; appendix E allows it, gives no n).
     """
     ids = torch.as_tensor(batch["mission"]).reshape(-1)  # time-major, one mission per frame
     images = torch.as_tensor(batch["obs"]["image"])
