@@ -238,6 +238,7 @@ def test_behaviour_counts_what_the_agent_did(tmp_path, capsys):
     assert abs(sum(result["action_share"].values()) - 1) < 1e-9
     assert sum(result["action_counts"].values()) == round(result["mean_length"] * 6)
     assert result["objects_reached"] is None  # a KGW info has no "reached"
+    assert result["target"] is None  # nor a room with a target in view or not
     out = tmp_path / "behaviour.json"
     assert main(["behaviour", "--agent", "actrce-dqn", "--env", "LangGoal/KGW-Single-v0", "--episodes", "5",
                  "--out", str(out)]) == 0
@@ -246,3 +247,41 @@ def test_behaviour_counts_what_the_agent_did(tmp_path, capsys):
         with pytest.raises(SystemExit):
             main(["behaviour", "--agent", "actrce-dqn", "--env", "LangGoal/KGW-Single-v0", *argv])
         assert says in capsys.readouterr().err
+
+
+def test_behaviour_splits_a_single_target_doom_room_by_where_the_target_was(monkeypatch):
+    """Doom-Hard: episodes by target in view at the start / brought into view / never seen, their successes counted."""
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    from langgoal_baselines.behaviour import behaviour, report
+
+    class Turner:  # turns left on every step: never reaches an object, sweeps the room with its view
+        def act(self, obs):
+            return 0
+
+    class Walker:  # forward on every step
+        def act(self, obs):
+            return 2
+
+    env, episodes, seed = "LangGoal/Doom-Hard-v0", 8, 40
+    check = gym.make(env, instructions="train")
+    try:  # the independent count: the reset's own info, with the behaviour's reset seeds
+        at_start = 0
+        for k in range(episodes):
+            seen = check.reset(seed=seed + k)[1]["seen"]
+            at_start += check.unwrapped.room.targets[0] in seen
+    finally:
+        check.close()
+    turned = behaviour(Turner(), env, episodes=episodes, seed=seed)
+    t = turned["target"]
+    assert t["in_view"] == at_start and t["in_view"] + t["found"] + t["never_seen"] == episodes
+    assert turned["success"] == 0 and t["in_view_success"] == t["found_success"] == t["never_seen_success"] == 0
+    assert t["in_view_wrong"] == t["found_wrong"] == t["never_seen_wrong"] == 0  # it never reaches an object
+    assert t["found"] > 0  # turning brings an out-of-view target into view
+    walking = behaviour(Walker(), env, episodes=episodes, seed=seed)
+    walked = walking["target"]
+    assert walked["in_view"] == at_start  # the split is the room's, not the agent's
+    groups = ("in_view", "found", "never_seen")
+    assert sum(walked[g + "_success"] for g in groups) == round(walking["success"] * episodes)
+    assert sum(walked[g + "_wrong"] for g in groups) + round(walking["success"] * episodes) == sum(
+        n * int(c) for c, n in walking["objects_reached"].items())  # one object ends a Hard episode
+    assert "the target in view at the start: " in report(turned)

@@ -6,6 +6,12 @@ rooms, how many objects each episode reached (``info["reached"]``). It tells a s
 slow one: the Doom-Compose agents at 275k frames turned on 94-96% of their steps and reached no object
 in most episodes, where a Doom-Easy agent that solves its room goes forward on about half of them
 (baselines/README.md, "Doom-Compose runs").
+
+On a single-target Doom room it also splits the episodes by whether the target was in view at the
+start (``info["seen"]`` after the reset: the field of view against the true positions,
+:mod:`langgoal_envs.doom.view`) and counts, of those that began with it out of view, how many brought
+it into view; in each group, how many succeeded and how many ended at another object. It tells a
+learner that cannot find the target from one that sees it and does not go to it.
 """
 
 from __future__ import annotations
@@ -26,9 +32,15 @@ def behaviour(agent: Any, env_id: str, episodes: int = 40, seed: int = 1000) -> 
     names = list(getattr(env.unwrapped, "action_names", range(env.action_space.n)))
     actions: Counter[int] = Counter()
     lengths, successes, reached = [], [], Counter()
+    search = Counter()  # the single-target split (module docstring)
+    single = False
     try:
         for k in range(episodes):
             obs, info = env.reset(seed=seed + k)
+            room = getattr(env.unwrapped, "room", None)  # a Doom room's layout, drawn at the reset
+            single = room is not None and len(room.targets) == 1  # Doom-Compose has two: no one "the target"
+            target = room.targets[0] if single else None
+            at_start = single and target in info["seen"]
             reset_agent(agent, None)
             done, steps, reward = False, 0, 0.0
             while not done:
@@ -40,6 +52,12 @@ def behaviour(agent: Any, env_id: str, episodes: int = 40, seed: int = 1000) -> 
             successes.append(float(reward) > 0)
             if "reached" in info:
                 reached[len(info["reached"])] += 1
+            if single:
+                found = target in info["seen"]
+                key = "in_view" if at_start else "found" if found else "never_seen"
+                search[key] += 1
+                search[key + "_success"] += successes[-1]
+                search[key + "_wrong"] += bool(info["reached"]) and not successes[-1]  # ended at another object
     finally:
         env.close()
     total = sum(actions.values())
@@ -51,6 +69,9 @@ def behaviour(agent: Any, env_id: str, episodes: int = 40, seed: int = 1000) -> 
         "action_share": {str(names[a]): actions[a] / total for a in range(len(names))},
         "action_counts": {str(names[a]): actions[a] for a in range(len(names))},
         "objects_reached": {str(n): reached[n] for n in sorted(reached)} or None,
+        # episodes (and their successes) by where the target was: in view at the start, brought into view, never
+        "target": {f"{where}{what}": search[f"{where}{what}"] for where in ("in_view", "found", "never_seen")
+                   for what in ("", "_success", "_wrong")} if single else None,
     }
 
 
@@ -61,6 +82,12 @@ def report(result: dict[str, Any]) -> str:
              f"mean length {result['mean_length']:.1f}", f"actions: {shares}"]
     if result["objects_reached"]:
         lines.append("objects reached per episode: " + ", ".join(f"{n}: {c}" for n, c in result["objects_reached"].items()))
+    t = result.get("target")
+    if t:
+        said = {w: f"{t[w]} ({t[w + '_success']} successes, {t[w + '_wrong']} at another object)"
+                for w in ("in_view", "found", "never_seen")}
+        lines.append(f"the target in view at the start: {said['in_view']}; out of view: brought into view in "
+                     f"{said['found']}, never seen in {said['never_seen']}")
     return "\n".join(lines)
 
 
