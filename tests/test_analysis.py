@@ -239,6 +239,7 @@ def test_behaviour_counts_what_the_agent_did(tmp_path, capsys):
     assert sum(result["action_counts"].values()) == round(result["mean_length"] * 6)
     assert result["objects_reached"] is None  # a KGW info has no "reached"
     assert result["target"] is None  # nor a room with a target in view or not
+    assert result["turn_reversals"] is None  # nor turns
     out = tmp_path / "behaviour.json"
     assert main(["behaviour", "--agent", "actrce-dqn", "--env", "LangGoal/KGW-Single-v0", "--episodes", "5",
                  "--out", str(out)]) == 0
@@ -261,6 +262,14 @@ def test_behaviour_splits_a_single_target_doom_room_by_where_the_target_was(monk
     class Walker:  # forward on every step
         def act(self, obs):
             return 2
+
+    class Ditherer:  # left, right, left, ... from each episode's start
+        def reset(self):
+            self.last = 1
+
+        def act(self, obs):
+            self.last = 1 - self.last
+            return self.last
 
     env, episodes, seed = "LangGoal/Doom-Hard-v0", 8, 40
     check = gym.make(env, instructions="train")
@@ -285,3 +294,7 @@ def test_behaviour_splits_a_single_target_doom_room_by_where_the_target_was(monk
     assert sum(walked[g + "_wrong"] for g in groups) + round(walking["success"] * episodes) == sum(
         n * int(c) for c, n in walking["objects_reached"].items())  # one object ends a Hard episode
     assert "the target in view at the start: " in report(turned)
+    assert turned["turn_reversals"] == walking["turn_reversals"] == 0
+    dithered = behaviour(Ditherer(), env, episodes=2, seed=seed)
+    assert dithered["mean_length"] == 30 and dithered["turn_reversals"] == 29 / 30  # all but each episode's first step
+    assert "turn reversals 97% of steps" in report(dithered)

@@ -12,6 +12,10 @@ start (``info["seen"]`` after the reset: the field of view against the true posi
 :mod:`langgoal_envs.doom.view`) and counts, of those that began with it out of view, how many brought
 it into view; in each group, how many succeeded and how many ended at another object. It tells a
 learner that cannot find the target from one that sees it and does not go to it.
+
+Where the actions include ``turn_left`` and ``turn_right`` (the Doom rooms), ``turn_reversals`` is the
+share of steps that turn the other way from the step before: a learner dithering in place (left, right,
+left, ...) scores near 1, one that sweeps the room in one direction near 0, uniform random play 2/9.
 """
 
 from __future__ import annotations
@@ -34,6 +38,8 @@ def behaviour(agent: Any, env_id: str, episodes: int = 40, seed: int = 1000) -> 
     lengths, successes, reached = [], [], Counter()
     search = Counter()  # the single-target split (module docstring)
     single = False
+    turns = {names.index("turn_left"), names.index("turn_right")} if {"turn_left", "turn_right"} <= set(names) else None
+    reversals = 0
     try:
         for k in range(episodes):
             obs, info = env.reset(seed=seed + k)
@@ -42,10 +48,12 @@ def behaviour(agent: Any, env_id: str, episodes: int = 40, seed: int = 1000) -> 
             target = room.targets[0] if single else None
             at_start = single and target in info["seen"]
             reset_agent(agent, None)
-            done, steps, reward = False, 0, 0.0
+            done, steps, reward, last = False, 0, 0.0, None
             while not done:
                 action = int(agent.act(obs))
                 actions[action] += 1
+                reversals += bool(turns) and {last, action} == turns
+                last = action
                 obs, reward, terminated, truncated, info = env.step(action)
                 steps, done = steps + 1, terminated or truncated
             lengths.append(steps)
@@ -69,6 +77,7 @@ def behaviour(agent: Any, env_id: str, episodes: int = 40, seed: int = 1000) -> 
         "action_share": {str(names[a]): actions[a] / total for a in range(len(names))},
         "action_counts": {str(names[a]): actions[a] for a in range(len(names))},
         "objects_reached": {str(n): reached[n] for n in sorted(reached)} or None,
+        "turn_reversals": reversals / total if turns else None,
         # episodes (and their successes) by where the target was: in view at the start, brought into view, never
         "target": {f"{where}{what}": search[f"{where}{what}"] for where in ("in_view", "found", "never_seen")
                    for what in ("", "_success", "_wrong")} if single else None,
@@ -80,6 +89,8 @@ def report(result: dict[str, Any]) -> str:
     shares = ", ".join(f"{name} {share:.0%}" for name, share in result["action_share"].items())
     lines = [f"{result['env_id']}, {result['episodes']} train episodes: success {result['success']:.3f}, "
              f"mean length {result['mean_length']:.1f}", f"actions: {shares}"]
+    if result.get("turn_reversals") is not None:
+        lines[-1] += f"; turn reversals {result['turn_reversals']:.0%} of steps"
     if result["objects_reached"]:
         lines.append("objects reached per episode: " + ", ".join(f"{n}: {c}" for n, c in result["objects_reached"].items()))
     t = result.get("target")
