@@ -240,10 +240,22 @@ def test_behaviour_counts_what_the_agent_did(tmp_path, capsys):
     assert result["objects_reached"] is None  # a KGW info has no "reached"
     assert result["target"] is None  # nor a room with a target in view or not
     assert result["turn_reversals"] is None  # nor turns
+    assert result["action_gap"] is None  # a random agent has no scores
+
+    class Scored:  # always the same scores: the gap is theirs
+        last_scores = np.array([[0.5, 0.3, 0.1, 0.0]])
+
+        def act(self, obs):
+            return 0
+
+    scored = behaviour(Scored(), "LangGoal/KGW-Single-v0", episodes=2, seed=3)
+    assert scored["action_gap"] == pytest.approx(0.2) and scored["relative_gap"] == pytest.approx(0.4)
     out = tmp_path / "behaviour.json"
     assert main(["behaviour", "--agent", "actrce-dqn", "--env", "LangGoal/KGW-Single-v0", "--episodes", "5",
                  "--out", str(out)]) == 0
-    assert json.loads(out.read_text())["episodes"] == 5 and "actions: up " in capsys.readouterr().out
+    shipped = json.loads(out.read_text())
+    assert shipped["episodes"] == 5 and "actions: up " in capsys.readouterr().out
+    assert shipped["action_gap"] >= 0  # the shipped Q-agent keeps its scores
     for argv, says in ((["--out", str(out)], "exists; behaviour never overwrites it"), (["--episodes", "0"], "must be >= 1")):
         with pytest.raises(SystemExit):
             main(["behaviour", "--agent", "actrce-dqn", "--env", "LangGoal/KGW-Single-v0", *argv])

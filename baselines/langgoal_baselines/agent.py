@@ -124,6 +124,7 @@ class QAgent:
         self.epsilon = float(epsilon)
         self._rng = np.random.default_rng(0)
         self._state = None
+        self.last_scores: torch.Tensor | None = None  # the last step's action scores (_greedy)
         self._goals: dict[str, GoalEncoding] = {}
         self._batch_goals: tuple[tuple[str, ...], GoalEncoding] | None = None
 
@@ -190,6 +191,7 @@ class QAgent:
         else:
             out = self.net(image, goal, history)
         q = action_scores(out)
+        self.last_scores = q  # (B, n_actions): what langgoal-analyze behaviour reads for the action gap
         actions = q.argmax(1).numpy()
         if self.epsilon > 0.0:
             explore = self._rng.random(len(actions)) < self.epsilon

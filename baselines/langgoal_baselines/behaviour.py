@@ -16,6 +16,12 @@ learner that cannot find the target from one that sees it and does not go to it.
 Where the actions include ``turn_left`` and ``turn_right`` (the Doom rooms), ``turn_reversals`` is the
 share of steps that turn the other way from the step before: a learner dithering in place (left, right,
 left, ...) scores near 1, one that sweeps the room in one direction near 0, uniform random play 2/9.
+
+Where the agent keeps its action scores (a Q-agent's ``last_scores``), ``action_gap`` is the median over
+steps of the best score minus the second best, and ``relative_gap`` the median of that over the best
+score. With discount gamma, acting right one step later costs a fraction 1 - gamma of the value
+(0.01 at the Doom rooms' 0.99): where the net's own gaps are several times that, the order of its near-equal
+actions is its estimation noise, not the discount.
 """
 
 from __future__ import annotations
@@ -40,6 +46,7 @@ def behaviour(agent: Any, env_id: str, episodes: int = 40, seed: int = 1000) -> 
     single = False
     turns = {names.index("turn_left"), names.index("turn_right")} if {"turn_left", "turn_right"} <= set(names) else None
     reversals = 0
+    gaps, relative = [], []
     try:
         for k in range(episodes):
             obs, info = env.reset(seed=seed + k)
@@ -52,6 +59,11 @@ def behaviour(agent: Any, env_id: str, episodes: int = 40, seed: int = 1000) -> 
             while not done:
                 action = int(agent.act(obs))
                 actions[action] += 1
+                scores = getattr(agent, "last_scores", None)
+                if scores is not None:
+                    best, second = np.sort(np.asarray(scores, dtype=np.float64).reshape(-1))[::-1][:2]
+                    gaps.append(best - second)
+                    relative.append((best - second) / best if best > 0 else np.nan)
                 reversals += bool(turns) and {last, action} == turns
                 last = action
                 obs, reward, terminated, truncated, info = env.step(action)
@@ -78,6 +90,8 @@ def behaviour(agent: Any, env_id: str, episodes: int = 40, seed: int = 1000) -> 
         "action_counts": {str(names[a]): actions[a] for a in range(len(names))},
         "objects_reached": {str(n): reached[n] for n in sorted(reached)} or None,
         "turn_reversals": reversals / total if turns else None,
+        "action_gap": float(np.median(gaps)) if gaps else None,
+        "relative_gap": float(np.nanmedian(relative)) if gaps and not np.isnan(relative).all() else None,
         # episodes (and their successes) by where the target was: in view at the start, brought into view, never
         "target": {f"{where}{what}": search[f"{where}{what}"] for where in ("in_view", "found", "never_seen")
                    for what in ("", "_success", "_wrong")} if single else None,
@@ -91,6 +105,10 @@ def report(result: dict[str, Any]) -> str:
              f"mean length {result['mean_length']:.1f}", f"actions: {shares}"]
     if result.get("turn_reversals") is not None:
         lines[-1] += f"; turn reversals {result['turn_reversals']:.0%} of steps"
+    if result.get("action_gap") is not None:
+        rel = result.get("relative_gap")
+        lines.append(f"action gap (best minus second-best score, median over steps): {result['action_gap']:.4f}"
+                     + (f", {rel:.1%} of the best score" if rel is not None else ""))
     if result["objects_reached"]:
         lines.append("objects reached per episode: " + ", ".join(f"{n}: {c}" for n, c in result["objects_reached"].items()))
     t = result.get("target")
