@@ -765,12 +765,27 @@ def test_a_generated_entry_name_the_board_refuses_is_said_before_training(tmp_pa
     assert planned_entry_name(cli.run_config(cli.parser("dqn").parse_args(["--env", SINGLE]))) == "DQN (gru, KGW-Single-v0)"
 
 
+def _random_episode(envs, layout, rng: np.random.Generator, seed: int):
+    """One uniformly random episode of a one-env batched env, recorded: ``(arrays, episode)``."""
+    from langgoal_baselines.dqn import EpisodeRecorder
+
+    recorder = EpisodeRecorder(1, tuple(layout))
+    obs, _ = envs.reset(seed=seed)
+    recorder.start(0, obs)
+    ended, autoreset = [], np.zeros(1, dtype=bool)
+    while not ended:
+        actions = rng.integers(0, int(envs.single_action_space.n), 1)
+        obs, reward, term, trunc, info = envs.step(actions)
+        ended = recorder.record(actions, obs, reward, term, trunc, info, autoreset)
+    return recorder.episode(0)
+
+
 def test_timeouts_terminal_ends_every_copy_of_a_timed_out_episode_and_nothing_else():
     """``timeouts="terminal"``: each stored copy of an episode cut by the step limit ends on a terminal step; an
     episode the env ended itself is stored as it is; the default stores the flags the env gave."""
     from langgoal_envs.relabel import AdviceBudget
 
-    from langgoal_baselines.dqn import EpisodeRecorder, Teachers, obs_layout, relabel_and_store
+    from langgoal_baselines.dqn import Teachers, obs_layout, relabel_and_store
 
     envs = gym.make_vec(SINGLE, num_envs=1, vectorization_mode="vector_entry_point", max_steps=3)
     layout = obs_layout(envs.single_observation_space)
@@ -780,15 +795,7 @@ def test_timeouts_terminal_ends_every_copy_of_a_timed_out_episode_and_nothing_el
                         AdviceBudget(1.0, 10))
     seen = set()
     for seed in range(40):
-        recorder = EpisodeRecorder(1, tuple(layout))
-        obs, _ = envs.reset(seed=seed)
-        recorder.start(0, obs)
-        ended, autoreset = [], np.zeros(1, dtype=bool)
-        while not ended:
-            actions = rng.integers(0, int(envs.single_action_space.n), 1)
-            obs, reward, term, trunc, info = envs.step(actions)
-            ended = recorder.record(actions, obs, reward, term, trunc, info, autoreset)
-        arrays, episode = recorder.episode(0)
+        arrays, episode = _random_episode(envs, layout, rng, seed)
         advice = teachers.advice(episode, frame=0)
         timed_out = bool(episode.truncated[-1])
         seen.add(timed_out)
@@ -813,19 +820,11 @@ def test_relabel_and_store_writes_the_played_copy_then_one_copy_per_advice():
     the env's rewards for it; ``stored_copies="advice"`` leaves the played copy out."""
     from langgoal_envs.relabel import AdviceBudget
 
-    from langgoal_baselines.dqn import EpisodeRecorder, Teachers, obs_layout, relabel_and_store
+    from langgoal_baselines.dqn import Teachers, obs_layout, relabel_and_store
 
     envs = gym.make_vec(SINGLE, num_envs=1, vectorization_mode="vector_entry_point")
     layout = obs_layout(envs.single_observation_space)
-    recorder, rng = EpisodeRecorder(1, tuple(layout)), np.random.default_rng(0)
-    obs, _ = envs.reset(seed=5)
-    recorder.start(0, obs)
-    ended, autoreset = [], np.zeros(1, dtype=bool)
-    while not ended:
-        actions = rng.integers(0, int(envs.single_action_space.n), 1)
-        obs, reward, term, trunc, info = envs.step(actions)
-        ended = recorder.record(actions, obs, reward, term, trunc, info, autoreset)
-    arrays, episode = recorder.episode(0)
+    arrays, episode = _random_episode(envs, layout, np.random.default_rng(0), seed=5)
     teachers = Teachers(advice_teachers(Config(algo="actrce")), envs.unwrapped.language, np.random.default_rng(1),
                         AdviceBudget(1.0, 10))
     advice = teachers.advice(episode, frame=0)
