@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import textwrap
 from pathlib import Path
 
 from langgoal_baselines import algorithms, config
@@ -41,11 +42,19 @@ from langgoal_baselines.config import DQNConfig
 DEFAULT_ALGO = DQNConfig.algo
 
 
+class HelpFormatter(argparse.HelpFormatter):
+    """argparse's, wrapping only at spaces: a hyphenated word ("timed-out", "one-step") is never split."""
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False)
+
+
 def parser(algo: str = DEFAULT_ALGO) -> argparse.ArgumentParser:
     """The flags of ``algo`` (a learner's name or a run label): the common ones, its options and its Config's fields."""
     algorithm, _ = algorithms.resolve(algo)
     cls = algorithm.config_class()
-    p = argparse.ArgumentParser(prog="langgoal-train", description="Train an algorithm of the registry on a LangGoal env.")
+    p = argparse.ArgumentParser(prog="langgoal-train", description="Train an algorithm of the registry on a LangGoal env.",
+                                formatter_class=HelpFormatter)
     p.add_argument("--algo", default=algo, choices=algorithms.algo_choices(),
                    help="the learner, or a run label naming learner and teachers (actrce = dqn with --teachers actrce; "
                         "dqn alone: no advice) (default %(default)s)")
