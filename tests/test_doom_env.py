@@ -315,19 +315,24 @@ def _engine_pid(tmpdir: str) -> int:
 
 def test_close_is_idempotent_and_frees_everything(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    shm_before = set(os.listdir("/dev/shm"))
+    from langgoal_envs.doom.game import OWNER_FILE, SHM_PREFIXES
+
     env = gym.make("LangGoal/Doom-Hard-v0")
     env.reset(seed=0)
     env.step(2)
     engine = env.unwrapped.engine
     tmpdir, pid = engine.tmpdir, _engine_pid(engine.tmpdir)
     assert not os.path.commonpath([tmpdir, str(tmp_path)]) == str(tmp_path)
-    assert set(os.listdir("/dev/shm")) - shm_before  # the engine's shared memory exists while it runs
+    with open(os.path.join(tmpdir, OWNER_FILE), encoding="ascii") as f:
+        instance_id = f.read().split()[1]
+    # this engine's shared memory, by its own instance id (other engines on the machine may come and go meanwhile)
+    shm = [os.path.join("/dev/shm", prefix + instance_id) for prefix in SHM_PREFIXES]
+    assert any(os.path.exists(p) for p in shm)  # it exists while the engine runs
     env.close()
     env.close()
     assert not os.path.exists(tmpdir)
     assert not os.path.exists(f"/proc/{pid}") or open(f"/proc/{pid}/stat").read().split()[2] == "Z"
-    assert not (set(os.listdir("/dev/shm")) - shm_before) & {n for n in os.listdir("/dev/shm") if "ViZDoom" in n}
+    assert not [p for p in shm if os.path.exists(p)]
     assert os.listdir(tmp_path) == []  # nothing written to the working directory
     with pytest.raises(DoomEngineError, match="closed"):
         env.reset(seed=0)
