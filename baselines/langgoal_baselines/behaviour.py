@@ -35,6 +35,9 @@ import numpy as np
 
 from langgoal_envs.agents import reset_agent
 
+#: Where a single-target room's target was: in view at the start, brought into view later, never seen.
+WHERE = ("in_view", "found", "never_seen")
+
 
 def behaviour(agent: Any, env_id: str, episodes: int = 40, seed: int = 1000) -> dict[str, Any]:
     """Counts of ``agent`` playing ``episodes`` train episodes of ``env_id`` (see the module docstring)."""
@@ -93,7 +96,7 @@ def behaviour(agent: Any, env_id: str, episodes: int = 40, seed: int = 1000) -> 
         "action_gap": float(np.median(gaps)) if gaps else None,
         "relative_gap": float(np.nanmedian(relative)) if gaps and not np.isnan(relative).all() else None,
         # episodes (and their successes) by where the target was: in view at the start, brought into view, never
-        "target": {f"{where}{what}": search[f"{where}{what}"] for where in ("in_view", "found", "never_seen")
+        "target": {f"{where}{what}": search[f"{where}{what}"] for where in WHERE
                    for what in ("", "_success", "_wrong")} if single else None,
     }
 
@@ -114,7 +117,7 @@ def report(result: dict[str, Any]) -> str:
     t = result.get("target")
     if t:
         said = {w: f"{t[w]} ({t[w + '_success']} successes, {t[w + '_wrong']} at another object)"
-                for w in ("in_view", "found", "never_seen")}
+                for w in WHERE}
         lines.append(f"the target in view at the start: {said['in_view']}; out of view: brought into view in "
                      f"{said['found']}, never seen in {said['never_seen']}")
     return "\n".join(lines)
