@@ -27,7 +27,10 @@ are :data:`ACTRCE` (knowledgeable + discouraging), :data:`ACTRCE_MINUS`
 (optimistic + discouraging) and :data:`PESSIMISTIC` (pre-training);
 :data:`ACTRCE_SEEN` (knowledgeable + seen-only discouraging) tests whether
 negative advice about objects never in view holds back search on Doom-Hard
-(issue 27).
+(issue 27), and :data:`KNOWLEDGEABLE` (the knowledgeable teacher alone, no
+negative advice; not the paper's) whether negative advice makes the agent
+shy of reaching objects (issue 27's caution hypothesis). Without negative
+advice the stored zero-reward data is the played episode's own copy alone.
 """
 
 from __future__ import annotations
@@ -143,12 +146,13 @@ ACTRCE: tuple[Teacher, ...] = (Knowledgeable(), Discouraging())
 ACTRCE_MINUS: tuple[Teacher, ...] = (Optimistic(), Discouraging())
 PESSIMISTIC: tuple[Teacher, ...] = (Pessimistic(),)
 ACTRCE_SEEN: tuple[Teacher, ...] = (Knowledgeable(), SeenDiscouraging())
+KNOWLEDGEABLE: tuple[Teacher, ...] = (Knowledgeable(),)
 GROUPS: dict[str, tuple[Teacher, ...]] = {"actrce": ACTRCE, "actrce-minus": ACTRCE_MINUS, "pessimistic": PESSIMISTIC,
-                                          "actrce-seen": ACTRCE_SEEN}
+                                          "actrce-seen": ACTRCE_SEEN, "knowledgeable": KNOWLEDGEABLE}
 
 
 def teacher_group(name: str) -> tuple[Teacher, ...]:
-    """A named teacher group: ``actrce``, ``actrce-minus``, ``pessimistic`` or ``actrce-seen``."""
+    """A named teacher group: ``actrce``, ``actrce-minus``, ``pessimistic``, ``actrce-seen`` or ``knowledgeable``."""
     try:
         return GROUPS[name]
     except KeyError:

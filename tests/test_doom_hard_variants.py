@@ -1,5 +1,6 @@
 """Issue 27's Doom-Hard variants: what the agent saw (``info["seen"]``), the seen-only discouraging teacher
-(``actrce-seen``) and the advice-only replay mix (``stored_copies="advice"``).
+(``actrce-seen``), the group without negative advice (``knowledgeable``) and the advice-only replay mix
+(``stored_copies="advice"``).
 
 Doom episodes here are a few hundred frames of random play; the DQN runs are tiny KGW-Single runs
 without learning (their buffers are what is checked), as in ``test_baselines.py``.
@@ -23,7 +24,8 @@ from langgoal_baselines.dqn import Config, train
 from langgoal_baselines.algorithms import ALGORITHMS, algo_choices
 from langgoal_baselines.submit import changed_settings, settings_flags
 from langgoal_envs.relabel import Episode, relabel
-from langgoal_envs.teachers import ACTRCE_SEEN, Discouraging, Knowledgeable, SeenDiscouraging, teacher_group
+from langgoal_envs.teachers import (ACTRCE, ACTRCE_SEEN, KNOWLEDGEABLE, Discouraging, Knowledgeable, SeenDiscouraging,
+                                    teacher_group)
 
 HARD = "LangGoal/Doom-Hard-v0"
 SINGLE = "LangGoal/KGW-Single-v0"
@@ -183,6 +185,32 @@ def test_the_actrce_seen_group_is_named_and_trained_like_the_others():
     split = cli.run_config(cli.parser("dqn").parse_args(["--env", HARD, "--algo", "dqn", "--teachers", "actrce-seen"]))
     assert split == cfg
 
+
+
+@needs_vizdoom
+def test_the_knowledgeable_group_is_actrce_without_its_negative_advice():
+    """Same episodes, same draws: ``knowledgeable`` relabels with exactly ACTRCE's reward-1 copies, and no other."""
+    from langgoal_envs.doom.language import doom_language
+
+    language = doom_language("single")
+    positives = 0
+    for e in _random_episodes(10, seed=1):
+        mine = relabel(e, language, KNOWLEDGEABLE, np.random.default_rng(7))
+        theirs = relabel(e, language, ACTRCE, np.random.default_rng(7))  # the knowledgeable teacher draws first
+        assert [g.advice for g in mine] == [g.advice for g in theirs if g.advice.reward == 1.0]
+        assert all(g.advice.reward == 1.0 and g.rewards.sum() == 1.0 for g in mine)
+        assert bool(mine) == bool(e.infos[-1]["reached"])  # advice exactly when an object was reached
+        positives += len(mine)
+    assert positives > 0
+
+
+def test_the_knowledgeable_group_is_named_and_trained_like_the_others():
+    assert [type(t) for t in teacher_group("knowledgeable")] == [Knowledgeable]
+    assert "knowledgeable" in algo_choices()
+    assert [type(t) for t in dqn.advice_teachers(Config(algo="knowledgeable"))] == [Knowledgeable]
+    assert ALGORITHMS["dqn"].display_name("knowledgeable") == "Knowledgeable-DQN"
+    cfg = cli.run_config(cli.parser("knowledgeable").parse_args(["--env", HARD, "--algo", "knowledgeable"]))
+    assert (cfg.algo, cfg.teachers, cfg.label, cfg.buffer_size) == ("dqn", "knowledgeable", "knowledgeable", 20_000)
 
 # ------------------------------------------------------------------ advice-only replay
 def _episodes(buf: dict) -> list[slice]:

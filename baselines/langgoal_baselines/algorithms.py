@@ -10,7 +10,7 @@ A run is a learner (``algo``: ``dqn``, ``a3c``, ...) and a teacher group (``teac
 group of :data:`langgoal_envs.teachers.GROUPS`). Its *label* names both in one string: the learner's
 name without teachers, ``{name}-{group}`` with them, except DQN's, which keep the names the runs
 and entries had before the two were split (``actrce``, ``actrce-minus``, ``pessimistic``,
-``actrce-seen``; ``dqn`` alone is DQN without advice). Every label is also accepted where an
+``actrce-seen``, ``knowledgeable``; ``dqn`` alone is DQN without advice). Every label is also accepted where an
 ``algo`` is (:func:`resolve`), so ``--algo actrce`` and a ``config.json`` holding ``"algo": "actrce"``
 still mean DQN with the ACTRCE teachers. Agent files, run folders, submission files and
 leaderboard entries carry the label.
@@ -99,7 +99,7 @@ class Algorithm:
         return tuple(kw.get("dest", flags[0].lstrip("-").replace("-", "_")) for flags, kw in self.options)
 
 
-_DQN_GROUPS = ("actrce", "actrce-minus", "pessimistic", "actrce-seen")
+_DQN_GROUPS = ("actrce", "actrce-minus", "pessimistic", "actrce-seen", "knowledgeable")
 _RAY_HELP = ("workers as Ray actors: on a Ray started here without ADDRESS, else on the cluster at ADDRESS (auto, "
              "HOST:6379, ray://HOST:10001); needs the ray extra. Default: local Hogwild processes")
 
@@ -108,7 +108,7 @@ ALGORITHMS: dict[str, Algorithm] = {a.name: a for a in (
     Algorithm("dqn", "DQN", "langgoal_baselines.config:DQNConfig", "langgoal_baselines.dqn:train", learns_from_advice=True,
               labels={g: g for g in _DQN_GROUPS},
               displays={"actrce": "ACTRCE-DQN", "actrce-minus": "ACTRCE-minus DQN", "pessimistic": "Pessimistic-DQN",
-                        "actrce-seen": "ACTRCE-seen DQN"}),
+                        "actrce-seen": "ACTRCE-seen DQN", "knowledgeable": "Knowledgeable-DQN"}),
     Algorithm("a3c", "GA-A3C", "langgoal_baselines.config:A3CConfig", "langgoal_baselines.a3c:train",
               options=((("--ray",), dict(nargs="?", const="", default=None, metavar="ADDRESS", help=_RAY_HELP)),)),
 )}

@@ -10,7 +10,7 @@ Examples::
     langgoal-train --run-dir runs/kgw-single-actrce-gru-s0 --resume --frames 3000000
 
 ``--algo`` is the learner (:mod:`langgoal_baselines.algorithms`: ``dqn``, ``a3c``) and ``--teachers``
-the teacher group (``none``, ``actrce``, ``actrce-minus``, ``pessimistic``, ``actrce-seen``); a run
+the teacher group (``none``, ``actrce``, ``actrce-minus``, ``pessimistic``, ``actrce-seen``, ``knowledgeable``); a run
 label such as ``actrce`` names both, as ``--algo`` always did (``dqn`` alone: no advice). The
 default is ACTRCE-DQN. The flags after them are the algorithm's Config fields
 (:mod:`langgoal_baselines.config`; ``langgoal-train --algo a3c -h``): a flag not given takes the

@@ -31,7 +31,8 @@ advice copies alone, as Algorithm 1 does. The learning step is
 :func:`gradient_step`. Teacher groups (``Config.teachers``): ``actrce`` (knowledgeable +
 discouraging), ``actrce-minus`` (optimistic + discouraging), ``pessimistic``
 (pre-training, appendix F), ``actrce-seen`` (knowledgeable + discouraging
-about objects seen during the episode only; the Doom envs), ``none`` (DQN).
+about objects seen during the episode only; the Doom envs), ``knowledgeable``
+(the knowledgeable teacher alone, no negative advice), ``none`` (DQN).
 
 A "frame" is one env step of one sub-env in which the agent acted (the
 ignored autoreset steps of the batched env are not counted).
