@@ -332,3 +332,48 @@ def test_analyze_names_a_missing_agent_file_without_a_traceback(tmp_path, capsys
     assert analyze(["activity", "--agent", str(missing), "--env", SINGLE]) == 2
     assert capsys.readouterr().err == (f"langgoal-analyze: error: cannot load '{missing}': no such file. "
                                        "Check the path (a run folder's agent.pt or checkpoint.pt).\n")
+
+
+def test_resume_keeps_the_run_s_frame_target_and_refuses_any_other_change(run, tmp_path, capsys):
+    """``--resume`` without ``--frames`` goes on to the run's own target, not the env preset's; a flag that
+    would change another setting is refused by name, before anything is written (the checkpoint's settings
+    are what training would use, so such a flag was once silently ignored)."""
+    import json
+    import shutil
+
+    from langgoal_baselines import cli
+
+    folder = tmp_path / "copy"
+    folder.mkdir()
+    for name in ("checkpoint.pt", "config.json"):
+        shutil.copy2(run / name, folder / name)
+    saved = json.loads((folder / "config.json").read_text())
+    target, gamma, batch = saved["total_frames"], saved["gamma"], saved["batch_size"]
+    assert gamma != 0.5 and batch != 4
+
+    def resumed(*flags: str):
+        args = cli.parser("dqn").parse_args(["--run-dir", str(folder), "--resume", *flags])
+        cfg = cli.run_config(args)
+        return cfg, cli.resumed_config(cfg, args, folder)
+
+    preset, cfg = resumed()
+    assert preset.total_frames != target and cfg.total_frames == target  # the preset's budget is not the run's
+    assert resumed("--frames", "900")[1].total_frames == 900
+    same = ("--gamma", str(gamma), "--seed", str(saved["seed"]), "--threads", str(saved["threads"]))
+    assert resumed(*same)[1].total_frames == target  # the run's own values: accepted
+    with pytest.raises(ValueError, match=rf"only --frames may change.*gamma=0\.5 \(the run's: {gamma}\), "
+                                         rf"batch_size=4 \(the run's: {batch}\)"):
+        resumed("--gamma", "0.5", "--batch-size", "4")
+    with pytest.raises(ValueError, match=r"the run in .* is 'dqn', not 'actrce'; drop --algo/--teachers"):
+        args = cli.parser("actrce").parse_args(["--run-dir", str(folder), "--resume", "--algo", "actrce"])
+        cli.resumed_config(cli.run_config(args), args, folder)
+
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    assert cli.main(["--run-dir", str(folder), "--resume", "--gamma", "0.5", "--no-progress", "--no-submission"]) == 2
+    assert f"gamma=0.5 (the run's: {gamma})" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before  # nothing written
+
+    (folder / "config.json").unlink()  # a bare checkpoint: its own config is the record
+    assert resumed()[1].total_frames == target
+    with pytest.raises(ValueError, match=r"gamma=0\.5"):
+        resumed("--gamma", "0.5")

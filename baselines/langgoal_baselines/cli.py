@@ -33,6 +33,7 @@ import argparse
 import json
 import sys
 import textwrap
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from langgoal_baselines import algorithms, config
@@ -84,6 +85,26 @@ def run_config(args: argparse.Namespace) -> config.TrainConfig:
     return cls.for_env(env_id, **{**values, "algo": algorithm.name, "teachers": teachers})
 
 
+def recorded_config(run_dir: str | Path) -> dict | None:
+    """The run in ``run_dir``'s recorded settings (its ``config.json``), or None where it has none.
+
+    Raises:
+        SystemExit: naming the file, where it is not a JSON object.
+    """
+    saved = Path(run_dir) / "config.json"
+    if not saved.is_file():
+        return None
+    try:
+        data = json.loads(saved.read_text())
+    except (ValueError, UnicodeDecodeError) as e:
+        raise SystemExit(f"langgoal-train: error: {saved} is not a run's config.json (not JSON: {e}); "
+                         "restore it from the run, or pass --algo") from None
+    if not isinstance(data, dict):
+        raise SystemExit(f"langgoal-train: error: {saved} holds a JSON {type(data).__name__}, not a run's config; "
+                         "restore it from the run, or pass --algo")
+    return data
+
+
 def algo_of(argv: list[str]) -> str:
     """The algorithm a command line trains: ``--algo``, else on ``--resume`` the run folder's label, else the default."""
     pre = argparse.ArgumentParser(add_help=False)
@@ -93,21 +114,50 @@ def algo_of(argv: list[str]) -> str:
     known, _ = pre.parse_known_args(argv)
     if known.algo:
         return known.algo
-    saved = Path(known.run_dir or "") / "config.json"
-    if known.resume and known.run_dir and saved.is_file():
-        try:
-            data = json.loads(saved.read_text())
-        except (ValueError, UnicodeDecodeError) as e:
-            raise SystemExit(f"langgoal-train: error: {saved} is not a run's config.json (not JSON: {e}); "
-                             "restore it from the run, or pass --algo") from None
-        if not isinstance(data, dict):
-            raise SystemExit(f"langgoal-train: error: {saved} holds a JSON {type(data).__name__}, not a run's config; "
-                             "restore it from the run, or pass --algo")
+    data = recorded_config(known.run_dir) if known.resume and known.run_dir else None
+    if data is not None:
         try:
             return algorithms.run_label({"algo": DEFAULT_ALGO, **data})
         except ValueError as e:
-            raise SystemExit(f"langgoal-train: error: {saved}: {e}") from None
+            raise SystemExit(f"langgoal-train: error: {Path(known.run_dir) / 'config.json'}: {e}") from None
     return DEFAULT_ALGO
+
+
+def resumed_config(cfg: config.TrainConfig, args: argparse.Namespace, run_dir: Path) -> config.TrainConfig:
+    """The config a ``--resume`` command line goes on with: the run's own, its frame target from ``--frames``
+    where given (else the run's target, never the preset's).
+
+    The checkpoint's settings are the ones training goes on with (:meth:`Run.open`); the flags are checked
+    against the run's ``config.json`` (in a folder without one, a bare checkpoint, against the checkpoint's
+    own config) so that none is silently ignored.
+
+    Raises:
+        ValueError: naming every flag given with another value than the run's; a damaged checkpoint's
+            :class:`~langgoal_baselines.checkpoints.CheckpointError`.
+    """
+    cls = type(cfg)
+    given = config.given(args, cls)
+    data = recorded_config(run_dir)
+    if data is None:
+        from langgoal_baselines.checkpoints import load_checkpoint
+        from langgoal_baselines.run import CHECKPOINT, LIGHT
+
+        found = [run_dir / name for name in (CHECKPOINT, LIGHT) if (run_dir / name).is_file()]
+        if not found:
+            return cfg  # Run.open says what is missing
+        data = load_checkpoint(found[0], required=("config",))["config"]
+    label = algorithms.run_label({"algo": DEFAULT_ALGO, **data})
+    if label != cfg.label:
+        raise ValueError(f"--resume: the run in {run_dir} is {label!r}, not {cfg.label!r}; drop --algo/--teachers "
+                         "(the run goes on with its own)")
+    saved = cls.from_saved({"algo": DEFAULT_ALGO, **data})
+    asked = cls.from_saved({**asdict(saved), **{k: v for k, v in given.items() if k != "total_frames"}})
+    differ = [f"{name}={getattr(asked, name)!r} (the run's: {getattr(saved, name)!r})"
+              for name in cls.field_names() if getattr(asked, name) != getattr(saved, name)]
+    if differ:
+        raise ValueError(f"--resume goes on with the run's own settings, and only --frames may change; this command "
+                         f"also gives {', '.join(differ)}: drop them, or start a new --run-dir")
+    return replace(saved, total_frames=given.get("total_frames", saved.total_frames))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -134,10 +184,16 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         print(f"langgoal-train: error: {e}", file=sys.stderr)
         return 2
-    algorithm = algorithms.ALGORITHMS[cfg.algo]
-    options = {name: getattr(args, name) for name in algorithm.option_names()}
     run_dir = Path(args.run_dir or f"runs/{cfg.env_id.split('/')[-1]}-{cfg.label}-{cfg.encoder}-s{cfg.seed}")
     print(f"langgoal-train: {'resuming the run in' if args.resume else 'run folder'} {run_dir}", file=sys.stderr, flush=True)
+    if args.resume:
+        try:
+            cfg = resumed_config(cfg, args, run_dir)
+        except ValueError as e:  # a flag the run does not have, or a damaged checkpoint
+            print(f"langgoal-train: error: {e}", file=sys.stderr)
+            return 2
+    algorithm = algorithms.ALGORITHMS[cfg.algo]
+    options = {name: getattr(args, name) for name in algorithm.option_names()}
     from langgoal_baselines.checkpoints import CheckpointError
 
     try:
