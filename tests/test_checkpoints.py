@@ -364,7 +364,7 @@ def test_resume_keeps_the_run_s_frame_target_and_refuses_any_other_change(run, t
     with pytest.raises(ValueError, match=rf"only --frames may change.*gamma=0\.5 \(the run's: {gamma}\), "
                                          rf"batch_size=4 \(the run's: {batch}\)"):
         resumed("--gamma", "0.5", "--batch-size", "4")
-    with pytest.raises(ValueError, match=r"the run in .* is 'dqn', not 'actrce'; drop --algo/--teachers"):
+    with pytest.raises(ValueError, match=r"config.json: the run is 'dqn', not 'actrce'; drop --algo/--teachers"):
         args = cli.parser("actrce").parse_args(["--run-dir", str(folder), "--resume", "--algo", "actrce"])
         cli.resumed_config(cli.run_config(args), args, folder)
 
@@ -373,6 +373,9 @@ def test_resume_keeps_the_run_s_frame_target_and_refuses_any_other_change(run, t
     assert f"gamma=0.5 (the run's: {gamma})" in capsys.readouterr().err
     assert {p.name: p.read_bytes() for p in folder.iterdir()} == before  # nothing written
 
+    (folder / "config.json").write_text(json.dumps({**saved, "gamma": "abc"}))  # a bad record, named
+    with pytest.raises(ValueError, match=r"--resume: .*config\.json: gamma='abc'; it must be in \[0, 1\]"):
+        resumed()
     (folder / "config.json").unlink()  # a bare checkpoint: its own config is the record
     assert resumed()[1].total_frames == target
     with pytest.raises(ValueError, match=r"gamma=0\.5"):

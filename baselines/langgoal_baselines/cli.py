@@ -20,7 +20,9 @@ env family's preset (appendix E's ViZDoom settings for DQN on the Doom envs) or 
 Writes to ``--run-dir`` (default ``runs/{env}-{label}-{encoder}-s{seed}``):
 ``progress.csv`` and ``eval.csv`` (and TensorBoard events under ``tb/``),
 ``checkpoint.pt`` (every ``--checkpoint-every`` frames; ``--resume`` goes on
-from it, with the algorithm the run was started with, or from its light copy
+from it, with the algorithm and settings the run was started with, to its own
+frame target unless ``--frames`` gives another (any other changed flag is
+refused, :func:`resumed_config`), or from its light copy
 ``light.pt`` where it is gone; a folder that already holds a run is refused
 without ``--resume``), ``agent.pt`` (the
 final agent), ``curve.png`` (the learning curve), ``summary.json`` and, when
@@ -135,22 +137,26 @@ def resumed_config(cfg: config.TrainConfig, args: argparse.Namespace, run_dir: P
         ValueError: naming every flag given with another value than the run's; a damaged checkpoint's
             :class:`~langgoal_baselines.checkpoints.CheckpointError`.
     """
+    from langgoal_baselines.run import CHECKPOINT, LIGHT
+
     cls = type(cfg)
     given = config.given(args, cls)
-    data = recorded_config(run_dir)
+    found = [run_dir / name for name in (CHECKPOINT, LIGHT) if (run_dir / name).is_file()]
+    if not found:
+        return cfg  # Run.open says what is missing
+    data, source = recorded_config(run_dir), run_dir / "config.json"
     if data is None:
         from langgoal_baselines.checkpoints import load_checkpoint
-        from langgoal_baselines.run import CHECKPOINT, LIGHT
 
-        found = [run_dir / name for name in (CHECKPOINT, LIGHT) if (run_dir / name).is_file()]
-        if not found:
-            return cfg  # Run.open says what is missing
-        data = load_checkpoint(found[0], required=("config",))["config"]
-    label = algorithms.run_label({"algo": DEFAULT_ALGO, **data})
-    if label != cfg.label:
-        raise ValueError(f"--resume: the run in {run_dir} is {label!r}, not {cfg.label!r}; drop --algo/--teachers "
-                         "(the run goes on with its own)")
-    saved = cls.from_saved({"algo": DEFAULT_ALGO, **data})
+        data, source = load_checkpoint(found[0], required=("config",))["config"], found[0]
+    try:
+        label = algorithms.run_label({"algo": DEFAULT_ALGO, **data})
+        if label != cfg.label:
+            raise ValueError(f"the run is {label!r}, not {cfg.label!r}; drop --algo/--teachers (the run goes on "
+                             "with its own)")
+        saved = cls.from_saved({"algo": DEFAULT_ALGO, **data})
+    except (ValueError, TypeError) as e:
+        raise ValueError(f"--resume: {source}: {e}") from None
     asked = cls.from_saved({**asdict(saved), **{k: v for k, v in given.items() if k != "total_frames"}})
     differ = [f"{name}={getattr(asked, name)!r} (the run's: {getattr(saved, name)!r})"
               for name in cls.field_names() if getattr(asked, name) != getattr(saved, name)]
