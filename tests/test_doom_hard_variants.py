@@ -305,3 +305,17 @@ def test_the_advice_survey_counts_what_each_group_says_of_unseen_objects():
     assert 0.0 <= plain["negative_only_unseen"] <= plain["negative_naming_unseen"] <= 1.0
     with pytest.raises(ValueError, match="not a Doom room"):
         survey(SINGLE, episodes=1)
+
+
+@needs_vizdoom
+def test_without_negative_advice_reaching_an_object_pays_in_more_of_the_stored_copies():
+    """A reached object ends the played copy (reward 1 only at the target), one knowledgeable copy (1) and, under
+    ACTRCE, one discouraging copy (0): the rewarded share is (wins + n) / 2n without negative advice, / 3n with it."""
+    from langgoal_envs.doom.advice_survey import survey
+
+    out = survey(HARD, episodes=8, seed=3, groups=("actrce", "knowledgeable"))
+    plain, alone = out["groups"]["actrce"], out["groups"]["knowledgeable"]
+    assert out["reached_share"] > 0 and alone["negative_per_episode"] == 0.0
+    assert alone["positive_per_episode"] == plain["positive_per_episode"] == out["reached_share"]
+    assert 0.5 <= alone["reached_copies_rewarded"] <= 1.0
+    assert alone["reached_copies_rewarded"] == pytest.approx(1.5 * plain["reached_copies_rewarded"], abs=1e-3)

@@ -3,8 +3,11 @@
 ``python -m langgoal_envs.doom.advice_survey [--env ID] [--episodes N] [--seed S] [--groups G ...] [--labels]``
 (also ``main(argv)``; :func:`survey` returns the numbers). Each episode is
 played once with uniformly random actions; every group then advises on it
-(its own generator, seeded from ``--seed``), with one piece of advice per
-teacher as in training (``teacher_k = discouraging_k = 1``). Per group:
+(its own generator, seeded from ``--seed`` and the group's place in
+``--groups``), with one piece of advice per teacher as in training
+(``teacher_k = discouraging_k = 1``). The actions' generator follows
+``--seed`` and the number of groups, so the same ``--seed`` with another
+number of groups plays other episodes. Per group:
 
 * ``copies_per_episode``: advice copies per played episode (positive and
   negative apart too);
@@ -12,6 +15,11 @@ teacher as in training (``teacher_k = discouraging_k = 1``). Per group:
   an object never in view during the episode (``info["seen"]``,
   :mod:`langgoal_envs.doom.view`); ``negative_only_unseen``: the share that
   describes nothing but such objects;
+* ``reached_copies_rewarded``: of the stored copies of episodes that reached
+  an object (the played one and the advice copies), the share whose reward
+  is 1: how often reaching an object pays in what the agent learns from
+  (negative advice makes each such object a terminal 0 under another
+  instruction);
 * with ``--labels``, the same two shares with "in view" taken from the
   engine's labels buffer instead (the env's engine is replaced by one that
   renders it: same room, same frames), an account independent of the
@@ -65,7 +73,8 @@ def survey(env_id: str = "LangGoal/Doom-Hard-v0", episodes: int = 300, seed: int
     teams = {name: teacher_group(name) for name in groups}  # validates the names
     rngs = {name: np.random.default_rng([seed, i]) for i, name in enumerate(groups)}
     actions = np.random.default_rng([seed, len(groups)])
-    keys = ("positive", "negative", "naming_unseen", "only_unseen", "naming_unlabelled", "only_unlabelled")
+    keys = ("positive", "negative", "naming_unseen", "only_unseen", "naming_unlabelled", "only_unlabelled",
+            "reached_copies", "reached_rewarded")
     counts = {name: dict.fromkeys(keys, 0) for name in groups}
     reached = target_at_start = seen_total = 0
     try:
@@ -77,7 +86,7 @@ def survey(env_id: str = "LangGoal/Doom-Hard-v0", episodes: int = 300, seed: int
             shown = _labelled(core) if labels else set()
             done = False
             while not done:
-                _, _, terminated, truncated, info = env.step(int(actions.integers(3)))
+                _, reward, terminated, truncated, info = env.step(int(actions.integers(3)))
                 done = terminated or truncated
                 if labels:
                     shown |= _labelled(core)
@@ -86,7 +95,11 @@ def survey(env_id: str = "LangGoal/Doom-Hard-v0", episodes: int = 300, seed: int
             present = language.present(info)
             for name, group in teams.items():
                 c = counts[name]
-                for a in advise(group, language, info, rngs[name]):
+                advice = advise(group, language, info, rngs[name])
+                if info["reached"]:  # the played copy, then each advice copy, ends at that object
+                    c["reached_copies"] += 1 + len(advice)
+                    c["reached_rewarded"] += (reward > 0) + sum(a.reward > 0 for a in advice)
+                for a in advice:
                     if a.reward > 0:
                         c["positive"] += 1
                         continue
@@ -112,7 +125,8 @@ def survey(env_id: str = "LangGoal/Doom-Hard-v0", episodes: int = 300, seed: int
                "positive_per_episode": share(c["positive"], episodes),
                "negative_per_episode": share(c["negative"], episodes),
                "negative_naming_unseen": share(c["naming_unseen"], c["negative"]),
-               "negative_only_unseen": share(c["only_unseen"], c["negative"])}
+               "negative_only_unseen": share(c["only_unseen"], c["negative"]),
+               "reached_copies_rewarded": share(c["reached_rewarded"], c["reached_copies"])}
         if labels:
             row["negative_naming_unlabelled"] = share(c["naming_unlabelled"], c["negative"])
             row["negative_only_unlabelled"] = share(c["only_unlabelled"], c["negative"])
