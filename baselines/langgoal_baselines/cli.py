@@ -149,12 +149,13 @@ def resumed_config(cfg: config.TrainConfig, args: argparse.Namespace, run_dir: P
         from langgoal_baselines.checkpoints import load_checkpoint
 
         data, source = load_checkpoint(found[0], required=("config",))["config"], found[0]
+    record = {"algo": DEFAULT_ALGO, **data}  # the oldest config files name no algo
     try:
-        label = algorithms.run_label({"algo": DEFAULT_ALGO, **data})
+        label = algorithms.run_label(record)
         if label != cfg.label:
             raise ValueError(f"the run is {label!r}, not {cfg.label!r}; drop --algo/--teachers (the run goes on "
                              "with its own)")
-        saved = cls.from_saved({"algo": DEFAULT_ALGO, **data})
+        saved = cls.from_saved(record)
     except (ValueError, TypeError) as e:
         raise ValueError(f"--resume: {source}: {e}") from None
     asked = cls.from_saved({**asdict(saved), **{k: v for k, v in given.items() if k != "total_frames"}})
