@@ -893,21 +893,29 @@ def test_paper_numbers_stand_on_envs_without_learned_agents(tmp_path):
     assert "arXiv:1902.04546" in page
 
 
-def test_frames_of_seeds_that_trained_apart_read_as_a_range():
-    """The Doom-Easy ACTRCE-DQN entry: its seeds trained 650,003 and 500,002 frames; the row says 500k-650k."""
+def test_frames_of_seeds_read_as_one_figure_or_a_range():
+    """The Doom-Easy ACTRCE-DQN entry: its seeds trained 1,500,003 and 1,500,001 frames, one figure on the page;
+    had seed 1 stopped at 500,002 (as it once did) the row would say 500k-1.5M."""
     stem = "actrce-dqn-gru-doom-easy-v0-update-every-16-60x108-frames"
     raw = (REPO / "leaderboard" / "submissions" / f"{stem}.json").read_bytes()
     data = json.loads(raw)
     env_id = "LangGoal/Doom-Easy-v0"
-    assert curves.seed_frames(data, env_id) == {0: 650_003, 1: 500_002}
+    assert curves.seed_frames(data, env_id) == {0: 1_500_003, 1: 1_500_001}
     cell = site._frames_cell(site.Entry(stem, data, hashlib.sha256(raw).hexdigest(), ()), env_id)
-    assert ">500k\u2013650k</td>" in cell and "seed 0: 650,003; seed 1: 500,002" in cell and 'data-value="500002"' in cell
+    assert ">1.5M</td>" in cell and "seed 0: 1,500,003; seed 1: 1,500,001" in cell and 'data-value="1500001"' in cell
     assert display.frames_span([900_001, 900_400]) == "900k" and display.frames_span([900_001, 1_000_002]) == "900k\u20131.0M"
-    no_curves = dict(data, learning_curves={})
+    # seed 1 cut short: its curve ends at 500,002 and the entry claims the fewest frames
+    cut = [dict(c, points=[p for p in c["points"] if p[0] <= 500_002]) if c["training_seed"] == 1 else c
+           for c in data["learning_curves"][env_id]]
+    apart = dict(data, metadata=dict(data["metadata"], training_frames=500_002), learning_curves={env_id: cut})
+    assert curves.seed_frames(apart, env_id) == {0: 1_500_003, 1: 500_002}
+    cell = site._frames_cell(site.Entry(stem, apart, "0" * 64, ()), env_id)
+    assert ">500k\u20131.5M</td>" in cell and "seed 0: 1,500,003; seed 1: 500,002" in cell and 'data-value="500002"' in cell
+    no_curves = dict(apart, learning_curves={})
     assert curves.seed_frames(no_curves, env_id) == {0: 500_002, 1: 500_002}  # without curves, the one number
     # curves that run past the claimed frames (the fewest of the seeds') show the claim as well: nothing hidden
     claims_less = dict(data, metadata=dict(data["metadata"], training_frames=5))
-    assert ">5–650k</td>" in site._frames_cell(site.Entry(stem, claims_less, "0" * 64, ()), env_id)
+    assert ">5–1.5M</td>" in site._frames_cell(site.Entry(stem, claims_less, "0" * 64, ()), env_id)
 
 
 def test_the_doom_oracle_is_not_described_as_kgws():
